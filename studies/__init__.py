@@ -1,0 +1,1 @@
+"""Resolution studies: profiles at many steps x shear tests at many normal stresses."""
