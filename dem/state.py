@@ -1,0 +1,451 @@
+"""Structure-of-arrays state of the 2D DEM engine.
+
+Every container is a small dataclass of plain numpy arrays, one array per
+quantity (structure of arrays), so that the Numba kernels receive contiguous
+float64 / int arrays and no Python objects. Kernels see the containers as
+named tuples of the same arrays (:meth:`_ArrayBlock.kernel_view`), which Numba
+accepts as arguments and resolves at compile time.
+
+Units are SI throughout (m, kg, s, N, N·m, J). Disks have out-of-plane
+thickness ``thickness`` (default 1 m, the PFC2D convention), so forces are
+"N per ``thickness`` of disk" exactly as in PFC2D.
+
+Conventions (physics.md §0.2, §0.3)
+-----------------------------------
+* A contact joins ball ``i`` (= A) and ball ``j`` (= B) with ``i < j`` always.
+  ``n`` points from A to B, ``t_hat = (-n_y, n_x)``.
+* Normal forces are compression positive; the linear and parallel-bond shear
+  forces are scalars in the local frame, force on B ``= -F_n n ... `` see
+  :mod:`dem.laws.registry` for the exact assembly. ``force_x, force_y`` of a
+  contact is the *total* force that the contact applies to ball B (A gets the
+  negative); ``moment_a`` / ``moment_b`` are the total moments about the
+  centres of A and B (lever arms plus any contact moment).
+* Contact kinds are in :mod:`dem.laws.registry` (LINEAR = 0, BONDED = 1,
+  SMOOTH_JOINT = 2).
+* Smooth-joint contacts: ``sj_upper_is_b = 1`` when ball B (``j``) is on
+  surface 2 (the upper block, on the ``+n_j`` side); 0 when ball A is.
+
+Linear stiffness convention: PFC2D 3.x / Potyondy & Cundall (2004) — each ball
+carries normal and shear stiffnesses ``kn``, ``ks`` (N/m); a contact combines
+them in series, ``K = k_A k_B / (k_A + k_B)``, and takes the smaller friction
+coefficient (physics.md §1.1 a). For a ball–wall contact the wall stiffness is
+the second spring of the series.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+
+import numpy as np
+
+#: recorded in saved files and model metadata
+STIFFNESS_CONVENTION = "PFC2D-3.x series ball stiffnesses (physics.md 1.1a): K = kA kB / (kA + kB); friction = min"
+
+_TUPLE_CACHE: dict = {}
+
+
+def _named_tuple_type(cls):
+    if cls not in _TUPLE_CACHE:
+        names = [f.name for f in dataclasses.fields(cls)]
+        _TUPLE_CACHE[cls] = collections.namedtuple(cls.__name__ + "View", names)
+    return _TUPLE_CACHE[cls]
+
+
+class _ArrayBlock:
+    """Shared helpers for a dataclass whose fields are arrays of equal length."""
+
+    #: name -> (dtype, trailing shape, default fill value)
+    SPEC: dict = {}
+
+    @classmethod
+    def empty(cls, count: int):
+        """Arrays of length ``count`` filled with the default of each field."""
+        arrays = {}
+        for name, (dtype, tail, fill) in cls.SPEC.items():
+            arrays[name] = np.full((count,) + tail, fill, dtype=dtype)
+        return cls(**arrays)
+
+    def __len__(self) -> int:
+        first = next(iter(self.SPEC))
+        return int(getattr(self, first).shape[0])
+
+    def take(self, index: np.ndarray):
+        """A new block with rows ``index`` (copies)."""
+        return type(self)(**{name: getattr(self, name)[index].copy() for name in self.SPEC})
+
+    def copy(self):
+        return type(self)(**{name: getattr(self, name).copy() for name in self.SPEC})
+
+    def kernel_view(self):
+        """The same arrays as a named tuple that Numba kernels accept."""
+        tuple_type = _named_tuple_type(type(self))
+        return tuple_type(*[getattr(self, name) for name in self.SPEC])
+
+    def validate(self) -> None:
+        count = len(self)
+        for name, (dtype, tail, _fill) in self.SPEC.items():
+            array = getattr(self, name)
+            if array.dtype != np.dtype(dtype) or array.shape != (count,) + tail or not array.flags.c_contiguous:
+                raise ValueError(
+                    f"{type(self).__name__}.{name}: expected C-contiguous {np.dtype(dtype)} array of shape "
+                    f"{(count,) + tail}, found {array.dtype} {array.shape}"
+                )
+
+    def to_dict(self, prefix: str) -> dict:
+        return {prefix + name: getattr(self, name) for name in self.SPEC}
+
+    @classmethod
+    def from_dict(cls, data, prefix: str):
+        return cls(**{name: np.ascontiguousarray(data[prefix + name]) for name in cls.SPEC})
+
+
+F8 = np.float64
+I4 = np.int32
+I8 = np.int64
+I1 = np.int8
+
+
+@dataclasses.dataclass
+class Balls(_ArrayBlock):
+    """Disks. ``fixed[:, 0..2]`` = x, y, rotation held at the prescribed velocity / spin.
+
+    ``mass``/``inertia`` are the physical values (used for gravity and reported
+    energies); ``inertial_mass``/``inertial_inertia`` enter the law of motion and
+    differ from them only under density scaling (physics.md 4.4).
+    ``damping_work`` and ``boundary_work`` are cumulative work (J) of the local
+    damping force and of the constraint that holds fixed DOFs at their
+    prescribed velocity.
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    spin: np.ndarray
+    rotation: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    inertial_mass: np.ndarray
+    inertial_inertia: np.ndarray
+    force: np.ndarray
+    moment: np.ndarray
+    fixed: np.ndarray
+    prescribed_velocity: np.ndarray
+    prescribed_spin: np.ndarray
+    block: np.ndarray
+    kn: np.ndarray
+    ks: np.ndarray
+    friction: np.ndarray
+    damping_work: np.ndarray
+    boundary_work: np.ndarray
+
+    SPEC = {
+        "position": (F8, (2,), 0.0),
+        "velocity": (F8, (2,), 0.0),
+        "spin": (F8, (), 0.0),
+        "rotation": (F8, (), 0.0),
+        "radius": (F8, (), 0.0),
+        "mass": (F8, (), 0.0),
+        "inertia": (F8, (), 0.0),
+        "inertial_mass": (F8, (), 0.0),
+        "inertial_inertia": (F8, (), 0.0),
+        "force": (F8, (2,), 0.0),
+        "moment": (F8, (), 0.0),
+        "fixed": (np.bool_, (3,), False),
+        "prescribed_velocity": (F8, (2,), 0.0),
+        "prescribed_spin": (F8, (), 0.0),
+        "block": (I4, (), 0),
+        "kn": (F8, (), 0.0),
+        "ks": (F8, (), 0.0),
+        "friction": (F8, (), 0.0),
+        "damping_work": (F8, (), 0.0),
+        "boundary_work": (F8, (), 0.0),
+    }
+
+
+@dataclasses.dataclass
+class Walls(_ArrayBlock):
+    """Straight two-sided wall segments ``p0 -> p1`` moving with ``velocity``.
+
+    ``force`` is the total force the balls exert on the wall, ``moment`` its
+    moment about the wall midpoint; ``work`` is the cumulative work the wall
+    has done on the balls (boundary work, J). ``kn``/``ks`` are the wall's own
+    spring stiffnesses, combined in series with the ball's.
+    """
+
+    p0: np.ndarray
+    p1: np.ndarray
+    velocity: np.ndarray
+    kn: np.ndarray
+    ks: np.ndarray
+    friction: np.ndarray
+    force: np.ndarray
+    moment: np.ndarray
+    work: np.ndarray
+    reference_p0: np.ndarray
+
+    SPEC = {
+        "p0": (F8, (2,), 0.0),
+        "p1": (F8, (2,), 0.0),
+        "velocity": (F8, (2,), 0.0),
+        "kn": (F8, (), 0.0),
+        "ks": (F8, (), 0.0),
+        "friction": (F8, (), 0.0),
+        "force": (F8, (2,), 0.0),
+        "moment": (F8, (), 0.0),
+        "work": (F8, (), 0.0),
+        "reference_p0": (F8, (2,), 0.0),
+    }
+
+
+@dataclasses.dataclass
+class Contacts(_ArrayBlock):
+    """Ball–ball contacts and neighbour candidates, sorted by (i, j), i < j.
+
+    Rows include pairs within the Verlet range that do not touch
+    (``active == 0``). ``active`` = the linear part is in contact (overlap > 0)
+    or, for a smooth joint, the joint has formed.
+
+    Linear part: ``kn, ks`` (N/m), ``friction``, ``normal_mode`` (0 absolute,
+    1 incremental), ``fn, fs`` (N), ``un, us`` accumulated relative
+    displacement (m) of B wrt A in the contact frame.
+
+    Parallel bond (physics.md 2): ``pb_kn, pb_ks`` per-area stiffnesses (Pa/m),
+    ``pb_radius`` (m), ``pb_tensile, pb_shear`` strengths (Pa), ``pb_fn, pb_fs,
+    pb_moment`` bond force (N) / moment (N·m), ``pb_state`` 0 intact,
+    1 broken in tension, 2 broken in shear.
+
+    Smooth joint (physics.md 3): frame ``sj_nx, sj_ny`` (unit normal into
+    surface 2), per-area ``sj_kn, sj_ks`` (Pa/m), ``sj_area`` (m²),
+    ``sj_friction``, ``sj_tan_dilation``, ``sj_tensile``, ``sj_cohesion`` (Pa),
+    ``sj_tan_bond_friction``, forces ``sj_fn, sj_fs``, displacements ``sj_un,
+    sj_us``, ``sj_state`` 0 unbonded, 1 bonded, 2 broken tension, 3 broken
+    shear, and ``sj_upper_is_b``.
+
+    Outputs of the force kernel: ``force_x, force_y`` (total force on B),
+    ``moment_a, moment_b``; cumulative ``slip_work`` (friction dissipation, J)
+    and ``breakage_energy`` (strain energy released by bond breakage, J).
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    kind: np.ndarray
+    active: np.ndarray
+    normal_mode: np.ndarray
+    kn: np.ndarray
+    ks: np.ndarray
+    friction: np.ndarray
+    fn: np.ndarray
+    fs: np.ndarray
+    un: np.ndarray
+    us: np.ndarray
+    pb_kn: np.ndarray
+    pb_ks: np.ndarray
+    pb_radius: np.ndarray
+    pb_tensile: np.ndarray
+    pb_shear: np.ndarray
+    pb_fn: np.ndarray
+    pb_fs: np.ndarray
+    pb_moment: np.ndarray
+    pb_state: np.ndarray
+    sj_nx: np.ndarray
+    sj_ny: np.ndarray
+    sj_kn: np.ndarray
+    sj_ks: np.ndarray
+    sj_area: np.ndarray
+    sj_friction: np.ndarray
+    sj_tan_dilation: np.ndarray
+    sj_tensile: np.ndarray
+    sj_cohesion: np.ndarray
+    sj_tan_bond_friction: np.ndarray
+    sj_fn: np.ndarray
+    sj_fs: np.ndarray
+    sj_un: np.ndarray
+    sj_us: np.ndarray
+    sj_state: np.ndarray
+    sj_upper_is_b: np.ndarray
+    force_x: np.ndarray
+    force_y: np.ndarray
+    moment_a: np.ndarray
+    moment_b: np.ndarray
+    slip_work: np.ndarray
+    breakage_energy: np.ndarray
+
+    SPEC = {
+        "i": (I4, (), 0),
+        "j": (I4, (), 0),
+        "kind": (I1, (), 0),
+        "active": (I1, (), 0),
+        "normal_mode": (I1, (), 0),
+        "kn": (F8, (), 0.0),
+        "ks": (F8, (), 0.0),
+        "friction": (F8, (), 0.0),
+        "fn": (F8, (), 0.0),
+        "fs": (F8, (), 0.0),
+        "un": (F8, (), 0.0),
+        "us": (F8, (), 0.0),
+        "pb_kn": (F8, (), 0.0),
+        "pb_ks": (F8, (), 0.0),
+        "pb_radius": (F8, (), 0.0),
+        "pb_tensile": (F8, (), 0.0),
+        "pb_shear": (F8, (), 0.0),
+        "pb_fn": (F8, (), 0.0),
+        "pb_fs": (F8, (), 0.0),
+        "pb_moment": (F8, (), 0.0),
+        "pb_state": (I1, (), 0),
+        "sj_nx": (F8, (), 0.0),
+        "sj_ny": (F8, (), 1.0),
+        "sj_kn": (F8, (), 0.0),
+        "sj_ks": (F8, (), 0.0),
+        "sj_area": (F8, (), 0.0),
+        "sj_friction": (F8, (), 0.0),
+        "sj_tan_dilation": (F8, (), 0.0),
+        "sj_tensile": (F8, (), 0.0),
+        "sj_cohesion": (F8, (), 0.0),
+        "sj_tan_bond_friction": (F8, (), 0.0),
+        "sj_fn": (F8, (), 0.0),
+        "sj_fs": (F8, (), 0.0),
+        "sj_un": (F8, (), 0.0),
+        "sj_us": (F8, (), 0.0),
+        "sj_state": (I1, (), 0),
+        "sj_upper_is_b": (I1, (), 1),
+        "force_x": (F8, (), 0.0),
+        "force_y": (F8, (), 0.0),
+        "moment_a": (F8, (), 0.0),
+        "moment_b": (F8, (), 0.0),
+        "slip_work": (F8, (), 0.0),
+        "breakage_energy": (F8, (), 0.0),
+    }
+
+    def keys(self, n_balls: int) -> np.ndarray:
+        """Pair keys ``i * n_balls + j`` (int64), increasing along the arrays."""
+        return self.i.astype(np.int64) * n_balls + self.j.astype(np.int64)
+
+
+@dataclasses.dataclass
+class WallContacts(_ArrayBlock):
+    """Ball–wall contacts and candidates, sorted by (ball, wall).
+
+    The wall is side A, the ball side B: ``n`` points from the closest wall
+    point to the ball centre. ``force_x, force_y`` is the force on the ball;
+    ``point_x, point_y`` the contact point (for the wall moment).
+    """
+
+    ball: np.ndarray
+    wall: np.ndarray
+    active: np.ndarray
+    kn: np.ndarray
+    ks: np.ndarray
+    friction: np.ndarray
+    fn: np.ndarray
+    fs: np.ndarray
+    force_x: np.ndarray
+    force_y: np.ndarray
+    point_x: np.ndarray
+    point_y: np.ndarray
+    slip_work: np.ndarray
+
+    SPEC = {
+        "ball": (I4, (), 0),
+        "wall": (I4, (), 0),
+        "active": (I1, (), 0),
+        "kn": (F8, (), 0.0),
+        "ks": (F8, (), 0.0),
+        "friction": (F8, (), 0.0),
+        "fn": (F8, (), 0.0),
+        "fs": (F8, (), 0.0),
+        "force_x": (F8, (), 0.0),
+        "force_y": (F8, (), 0.0),
+        "point_x": (F8, (), 0.0),
+        "point_y": (F8, (), 0.0),
+        "slip_work": (F8, (), 0.0),
+    }
+
+
+@dataclasses.dataclass
+class Neighbours:
+    """Verlet bookkeeping derived from the contact lists (rebuilt, never saved separately
+    except ``reference_position`` which decides when the next rebuild happens).
+
+    ``i_start[b] : i_start[b + 1]`` are the contacts with ``i == b`` (contacts
+    are sorted by i); ``j_list[j_start[b] : j_start[b + 1]]`` the contacts with
+    ``j == b`` in increasing contact index; ``wc_start`` likewise for wall
+    contacts (sorted by ball).
+    """
+
+    i_start: np.ndarray
+    j_start: np.ndarray
+    j_list: np.ndarray
+    wc_start: np.ndarray
+    reference_position: np.ndarray
+
+    def kernel_view(self):
+        return (self.i_start, self.j_start, self.j_list, self.wc_start)
+
+
+@dataclasses.dataclass
+class Parameters:
+    """Run parameters (SI).
+
+    dt : timestep (s). gravity : (gx, gy) m/s². damping : PFC local damping α.
+    thickness : disk thickness t (m). skin : Verlet skin (m), the list is rebuilt when
+    a ball has moved more than skin/2. gap_tolerance : pairs with surface gap below it
+    are kept as candidates / can be bonded (m). normal_mode : 0 absolute, 1 incremental
+    for new linear contacts. max_step_fraction : instability guard, a ball moving more
+    than this fraction of its radius in one step stops the run.
+    Joint rule (Bahaaddini et al. 2013 genesis): when ``joint_rule`` is true, a new
+    contact between balls of different ``block`` ids becomes a smooth joint with the
+    frame of the ``joint_profile`` (x, y) polyline segment under its contact point and
+    the ``sj_*`` properties; ``upper_block`` names the block on surface 2.
+    """
+
+    dt: float = 1e-6
+    gravity: tuple = (0.0, 0.0)
+    damping: float = 0.7
+    thickness: float = 1.0
+    skin: float = 0.0
+    gap_tolerance: float = 0.0
+    normal_mode: int = 0
+    max_step_fraction: float = 0.25
+    joint_rule: bool = False
+    joint_profile: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+    upper_block: int = 1
+    sj_kn: float = 0.0
+    sj_ks: float = 0.0
+    sj_radius_multiplier: float = 1.0
+    sj_friction: float = 0.0
+    sj_tan_dilation: float = 0.0
+    sj_tensile: float = 0.0
+    sj_cohesion: float = 0.0
+    sj_tan_bond_friction: float = 0.0
+    sj_bonded: bool = False
+
+    def to_json_dict(self) -> dict:
+        out = dataclasses.asdict(self)
+        out["gravity"] = [float(g) for g in self.gravity]
+        out["joint_profile"] = np.asarray(self.joint_profile, dtype=float).tolist()
+        return out
+
+    @classmethod
+    def from_json_dict(cls, data: dict) -> "Parameters":
+        data = dict(data)
+        data["gravity"] = tuple(data["gravity"])
+        data["joint_profile"] = np.asarray(data["joint_profile"], dtype=float).reshape(-1, 2)
+        return cls(**data)
+
+
+@dataclasses.dataclass
+class State:
+    """Everything that defines a run; ``ledger`` holds cumulative energy terms of
+    contacts that no longer exist: [slip work, bond breakage energy]."""
+
+    balls: Balls
+    walls: Walls
+    contacts: Contacts
+    wall_contacts: WallContacts
+    neighbours: Neighbours
+    params: Parameters
+    step: int = 0
+    time: float = 0.0
+    ledger: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    energy_reference: float = 0.0
