@@ -17,6 +17,7 @@ from dem.laws.parallel_bond import (
     bond_stiffness,
     bond_stresses,
     gaussian_strengths,
+    parallel_bond_energy,
     parallel_bond_force_on_b,
     parallel_bond_update,
 )
@@ -195,6 +196,7 @@ def test_strain_energy_equals_work_of_loading():
     s_part = fs ** 2 / (2 * ks * area)
     b_part = m ** 2 / (2 * kn * inertia)
     assert energy == pytest.approx(n_part + s_part + b_part, rel=1e-12)
+    assert parallel_bond_energy(kn, ks, rb, T, fn, fs, m) == pytest.approx(energy, rel=1e-14)
 
 
 def test_gaussian_strengths_positive_reproducible_and_unbiased():

@@ -70,6 +70,7 @@ __all__ = [
     "bond_stresses",
     "parallel_bond_update",
     "parallel_bond_force_on_b",
+    "parallel_bond_energy",
     "gaussian_strengths",
 ]
 
@@ -281,6 +282,41 @@ def parallel_bond_force_on_b(nx, ny, fn, fs):
     fx = fn * nx - fs * ny
     fy = fn * ny + fs * nx
     return fx, fy
+
+
+@njit(cache=True)
+def parallel_bond_energy(kn_bar, ks_bar, radius_bar, thickness, fn, fs, moment):
+    """Elastic strain energy stored in a parallel bond.
+
+    Parameters
+    ----------
+    kn_bar, ks_bar : float
+        Bond stiffness per unit area [Pa/m].
+    radius_bar, thickness : float
+        Bond radius and disk thickness [m].
+    fn, fs, moment : float
+        Bond forces [N] and moment [N·m].
+
+    Returns
+    -------
+    energy : float
+        ``F̄_n²/(2k̄_nĀ) + F̄_s²/(2k̄_sĀ) + M̄²/(2k̄_nĪ)`` [J] (terms with zero
+        stiffness are skipped). Evaluated on the forces *before* a step in
+        which the bond breaks, it estimates the energy released by the
+        breakage (to within one load increment).
+
+    References
+    ----------
+    .. [1] Potyondy & Cundall (2004), section 2.2 (bond springs).
+    """
+    area = 2.0 * radius_bar * thickness
+    inertia = 2.0 * radius_bar ** 3 * thickness / 3.0
+    energy = 0.0
+    if kn_bar > 0.0:
+        energy += 0.5 * fn * fn / (kn_bar * area) + 0.5 * moment * moment / (kn_bar * inertia)
+    if ks_bar > 0.0:
+        energy += 0.5 * fs * fs / (ks_bar * area)
+    return energy
 
 
 def gaussian_strengths(mean, std, count, rng):
