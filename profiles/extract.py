@@ -1,0 +1,321 @@
+"""Cut 2-D profiles parallel to the shear direction out of a gridded surface.
+
+physics.md §9.0 steps 3–5: grid rows parallel to x at chosen y, NaN ends
+cropped, optional least-squares detrending, shift to PFC coordinates (x and
+z start at 0, as ``tx - tx(1)`` and ``profiles - profiles(1)`` in the thesis'
+Appendix A), and point resampling at a project step Δx.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import xarray as xr
+
+from profiles.errors import ProfileInputError
+
+__all__ = ["extract_profiles", "resample_profile", "profiles_from_scan", "DEFAULT_N_PROFILES"]
+
+#: Number of profiles when neither ``n_profiles`` nor ``y_positions`` is given (Appendix A: ``np = 5``).
+DEFAULT_N_PROFILES = 5
+
+
+def _check_surface(surface) -> xr.DataArray:
+    if not isinstance(surface, xr.DataArray):
+        raise ProfileInputError(
+            f"surface: found {type(surface).__name__}; expected an xarray.DataArray z(y, x) "
+            "from profiles.surface.grid_surface"
+        )
+    if set(surface.dims) != {"y", "x"} or surface.ndim != 2:
+        raise ProfileInputError(f"surface: found dims {surface.dims}; expected ('y', 'x')")
+    surface = surface.transpose("y", "x")
+    for axis in ("x", "y"):
+        if axis not in surface.coords:
+            raise ProfileInputError(f"surface: coordinate {axis!r} missing; expected x and y in m")
+        values = np.asarray(surface[axis].values, dtype=np.float64)
+        if values.size < 2 or not np.all(np.diff(values) > 0):
+            raise ProfileInputError(
+                f"surface: coordinate {axis!r} is not strictly increasing with >= 2 nodes"
+            )
+    return surface
+
+
+def _rows_at(surface: xr.DataArray, y_positions: np.ndarray) -> np.ndarray:
+    """Heights along x at each y, linear between the two neighbouring grid rows."""
+    y_nodes = np.asarray(surface["y"].values, dtype=np.float64)
+    z = np.asarray(surface.values, dtype=np.float64)
+    rows = np.empty((y_positions.size, z.shape[1]))
+    for k, y in enumerate(y_positions):
+        upper = int(np.searchsorted(y_nodes, y, side="left"))
+        if upper < y_nodes.size and np.isclose(y_nodes[upper], y, rtol=0.0, atol=1e-12):
+            rows[k] = z[upper]  # on a grid row: take it as is (no 0 * NaN from the neighbour)
+            continue
+        if upper > 0 and np.isclose(y_nodes[upper - 1], y, rtol=0.0, atol=1e-12):
+            rows[k] = z[upper - 1]
+            continue
+        lower = upper - 1
+        weight = (y - y_nodes[lower]) / (y_nodes[upper] - y_nodes[lower])
+        rows[k] = (1.0 - weight) * z[lower] + weight * z[upper]
+    return rows
+
+
+def _line_fit(x: np.ndarray, z: np.ndarray) -> tuple[float, float]:
+    """Least-squares line z ≈ slope * x + intercept (about the mean of x)."""
+    x_mean = x.mean()
+    dx = x - x_mean
+    slope = float(np.dot(dx, z - z.mean()) / np.dot(dx, dx))
+    return slope, float(z.mean() - slope * x_mean)
+
+
+def extract_profiles(surface, *, n_profiles: int | None = None, y_positions=None, crop: bool = True,
+                     to_origin: bool = True, detrend: bool = False) -> list[xr.DataArray]:
+    """Profiles parallel to x (the shear direction) from a gridded surface.
+
+    Parameters
+    ----------
+    surface : xarray.DataArray
+        Heights ``z(y, x)`` in m, as returned by
+        :func:`profiles.surface.grid_surface` (NaN outside the scan).
+    n_profiles : int, optional
+        Number of equally spaced profiles at ``y_min + i W / (n + 1)``,
+        ``i = 1..n``, ``W = y_max − y_min`` (Appendix A's spacing). Default
+        5 when ``y_positions`` is not given either.
+    y_positions : array_like, optional
+        Explicit y of each profile in m (within the grid's y range);
+        heights are interpolated linearly between the neighbouring grid rows.
+        Mutually exclusive with ``n_profiles``.
+    crop : bool
+        Remove the NaN ends (outside the scanned area). A NaN gap inside the
+        profile, or fewer than 3 valid points, raises.
+    to_origin : bool
+        Shift x and z so the profile starts at (0, 0) (PFC coordinates).
+    detrend : bool
+        Subtract the least-squares line z = s x + c (physics.md §9.0 step 5)
+        before the shift to the origin.
+
+    Returns
+    -------
+    profiles : list of xarray.DataArray
+        One per profile, named ``"z"``, dims ``("x",)``, coord x in m;
+        attrs ``profile`` (1-based index), ``y_position_m``, ``units``,
+        ``long_name``, ``grid_step_m``, ``x_offset_m`` and ``z_offset_m``
+        (what the shift to the origin subtracted), ``detrended``,
+        ``trend_slope`` (the subtracted slope, 0 if not detrended).
+
+    Raises
+    ------
+    profiles.errors.ProfileInputError
+        Bad surface or parameters; a profile with an interior NaN gap or with
+        fewer than 3 valid points (the message names the profile and its y).
+
+    References
+    ----------
+    .. [1] The thesis of this project, Appendix A (five equally spaced
+       profiles, ``pt(i) = round(i * p_ty)``, shifted to start at 0).
+    .. [2] physics.md §9.0 steps 3–5 of this project (rows parallel to the
+       shear direction, NaN ends cropped, least-squares detrending).
+    """
+    surface = _check_surface(surface)
+    y_nodes = np.asarray(surface["y"].values, dtype=np.float64)
+    x_nodes = np.asarray(surface["x"].values, dtype=np.float64)
+    y_min, y_max = float(y_nodes[0]), float(y_nodes[-1])
+    if n_profiles is not None and y_positions is not None:
+        raise ProfileInputError("n_profiles and y_positions: found both; expected one of them")
+    if y_positions is None:
+        count = DEFAULT_N_PROFILES if n_profiles is None else n_profiles
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+            raise ProfileInputError(f"n_profiles: found {n_profiles!r}; expected an integer >= 1")
+        width = y_max - y_min
+        positions = y_min + np.arange(1, count + 1) * width / (count + 1)
+    else:
+        try:
+            positions = np.atleast_1d(np.asarray(y_positions, dtype=np.float64))
+        except (TypeError, ValueError):
+            raise ProfileInputError(
+                f"y_positions: found {y_positions!r}; expected y values in m"
+            ) from None
+        if positions.ndim != 1 or positions.size == 0:
+            raise ProfileInputError(f"y_positions: found shape {positions.shape}; expected a 1-D list")
+        outside = ~np.isfinite(positions) | (positions < y_min - 1e-12) | (positions > y_max + 1e-12)
+        if outside.any():
+            raise ProfileInputError(
+                f"y_positions: found {positions[outside][0]!r} m; expected finite values within the "
+                f"surface's y range [{y_min!r}, {y_max!r}] m"
+            )
+        positions = np.clip(positions, y_min, y_max)
+
+    step = surface.attrs.get("grid_step_m", float(x_nodes[1] - x_nodes[0]))
+    rows = _rows_at(surface, positions)
+    profiles = []
+    for index, (y, heights) in enumerate(zip(positions, rows), start=1):
+        label = f"profile {index} at y = {y:.6g} m"
+        x = x_nodes
+        z = heights
+        valid = np.isfinite(z)
+        if np.count_nonzero(valid) < 3:
+            raise ProfileInputError(
+                f"{label}: found {np.count_nonzero(valid)} valid point(s); expected at least 3 "
+                "(is this y outside the scanned area?)"
+            )
+        if crop:
+            first, last = np.flatnonzero(valid)[[0, -1]]
+            x, z = x[first:last + 1], z[first:last + 1]
+            gaps = np.flatnonzero(~np.isfinite(z))
+            if gaps.size:
+                raise ProfileInputError(
+                    f"{label}: found {gaps.size} NaN node(s) inside the profile (x = "
+                    f"{x[gaps[0]]:.6g} to {x[gaps[-1]]:.6g} m, a hole in the scan); expected a "
+                    "continuous profile (choose another y or fill the hole)"
+                )
+        valid = np.isfinite(z)
+        slope = 0.0
+        if detrend:
+            slope, intercept = _line_fit(x[valid], z[valid])
+            z = z - (slope * x + intercept)
+        x_offset = z_offset = 0.0
+        if to_origin:
+            first_valid = int(np.flatnonzero(valid)[0])
+            x_offset, z_offset = float(x[first_valid]), float(z[first_valid])
+            x = x - x_offset
+            z = z - z_offset
+        profiles.append(
+            xr.DataArray(
+                np.array(z, dtype=np.float64),
+                dims=("x",),
+                coords={"x": ("x", np.array(x, dtype=np.float64),
+                              {"units": "m", "long_name": "distance along shear direction"})},
+                name="z",
+                attrs={
+                    "units": "m",
+                    "long_name": "profile height",
+                    "profile": index,
+                    "y_position_m": float(y),
+                    "grid_step_m": float(step),
+                    "x_offset_m": x_offset,
+                    "z_offset_m": z_offset,
+                    "detrended": int(bool(detrend)),
+                    "trend_slope": slope,
+                },
+            )
+        )
+    return profiles
+
+
+def resample_profile(x, z, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Point-sample a fine profile at ``x_k = x_0 + k Δx`` by linear interpolation.
+
+    Parameters
+    ----------
+    x, z : (N,) array_like
+        Fine profile in m; x strictly increasing, N ≥ 2, all finite.
+    step : float
+        Sampling interval Δx in m, > 0 and smaller than the profile length
+        ``x[-1] − x[0]``.
+
+    Returns
+    -------
+    x_new, z_new : ndarray
+        ``x_new = x[0] + k * step`` for every k with ``x_new <= x[-1]`` (a
+        node within 1e-9 Δx of the end is kept and placed on it), and the
+        linearly interpolated heights. No averaging or low-pass filtering.
+
+    Notes
+    -----
+    The profile length becomes ``M Δx`` with ``M = floor(L / Δx)``; a
+    remainder shorter than Δx at the end is dropped (physics.md §9.0 step 4).
+
+    References
+    ----------
+    .. [1] Yu, X. & Vayssade, B. (1991). Joint profiles and their roughness
+       parameters. Int. J. Rock Mech. Min. Sci. Geomech. Abstr. 28, 333–336
+       (Z2 regressions fitted to profiles point-sampled at 0.25–1 mm).
+    .. [2] physics.md §9.0 step 4 of this project (point sampling, no
+       averaging before sampling).
+    """
+    try:
+        x = np.asarray(x, dtype=np.float64)
+        z = np.asarray(z, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ProfileInputError("x, z: expected 1-D arrays of numbers in m") from None
+    if x.ndim != 1 or z.ndim != 1 or x.shape != z.shape:
+        raise ProfileInputError(f"x, z: found shapes {x.shape} and {z.shape}; expected equal 1-D shapes")
+    if x.size < 2:
+        raise ProfileInputError(f"x: found {x.size} point(s); expected at least 2")
+    if not (np.isfinite(x).all() and np.isfinite(z).all()):
+        raise ProfileInputError("x, z: found NaN or inf; expected finite values (crop the profile first)")
+    if not np.all(np.diff(x) > 0):
+        where = int(np.flatnonzero(np.diff(x) <= 0)[0])
+        raise ProfileInputError(
+            f"x: found x[{where + 1}] = {x[where + 1]!r} <= x[{where}] = {x[where]!r}; expected "
+            "strictly increasing x"
+        )
+    try:
+        step = float(step)
+    except (TypeError, ValueError):
+        raise ProfileInputError(f"step: found {step!r}; expected a sampling interval in m") from None
+    length = float(x[-1] - x[0])
+    if not np.isfinite(step) or step <= 0.0:
+        raise ProfileInputError(f"step: found {step!r} m; expected a finite interval > 0 m")
+    if step >= length:
+        raise ProfileInputError(
+            f"step: found {step!r} m, not shorter than the profile length {length!r} m; expected "
+            "step < length (at least one interval)"
+        )
+    intervals = int(np.floor(length / step + 1e-9))
+    x_new = x[0] + step * np.arange(intervals + 1)
+    x_new[-1] = min(x_new[-1], x[-1])  # a node at the end up to rounding sits on the end
+    z_new = np.interp(x_new, x, z)
+    return x_new, z_new
+
+
+def profiles_from_scan(path: str | os.PathLike, *, units: str = "mm", grid_step: float = 0.5e-3,
+                       n_profiles: int | None = 5, y_positions=None, columns=(0, 1, 2),
+                       delimiter: str | None = None, mesh_points: str = "vertices",
+                       shear_angle_deg: float = 0.0, convention: str | None = None,
+                       remove_plane: bool = False, method: str = "linear", crop: bool = True,
+                       to_origin: bool = True, detrend: bool = False):
+    """Read a scan, orient it, grid it and cut profiles: the §9.0 pipeline.
+
+    Parameters
+    ----------
+    path : path-like
+        Scan file (see :func:`profiles.io.read_scan`).
+    units, columns, delimiter, mesh_points
+        Passed to :func:`profiles.io.read_scan`.
+    grid_step : float
+        Grid spacing in m (:func:`profiles.surface.grid_surface` ``step``).
+    n_profiles, y_positions, crop, to_origin, detrend
+        Passed to :func:`extract_profiles` (``y_positions`` overrides
+        ``n_profiles``). ``y_positions`` are in the oriented frame, in m.
+    shear_angle_deg, convention, remove_plane
+        Passed to :func:`profiles.surface.orient_points`.
+    method : {"linear", "cubic", "nearest"}
+        Grid interpolation.
+
+    Returns
+    -------
+    surface : xarray.DataArray
+        The gridded surface z(y, x) in m (attr ``source`` = the file name).
+    profiles : list of xarray.DataArray
+        As :func:`extract_profiles`.
+
+    References
+    ----------
+    .. [1] The thesis of this project, Appendix A.
+    """
+    from profiles.io import read_scan
+    from profiles.surface import grid_surface, orient_points
+
+    points = read_scan(path, units=units, columns=columns, delimiter=delimiter, mesh_points=mesh_points)
+    oriented = orient_points(points, shear_angle_deg=shear_angle_deg, convention=convention,
+                             remove_plane=remove_plane)
+    surface = grid_surface(oriented, step=grid_step, method=method)
+    surface.attrs["source"] = os.fspath(path)
+    if y_positions is not None:
+        n_profiles = None
+    profiles = extract_profiles(surface, n_profiles=n_profiles, y_positions=y_positions, crop=crop,
+                                to_origin=to_origin, detrend=detrend)
+    for profile in profiles:
+        profile.attrs["source"] = os.fspath(path)
+    return surface, profiles

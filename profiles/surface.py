@@ -1,0 +1,296 @@
+"""Orient a scanned point cloud and interpolate it on a regular (x, y) grid.
+
+physics.md §9.0 steps 1–2: rotate the scan so the shear direction is +x,
+optionally remove the mean plane, then grid the heights with
+:func:`scipy.interpolate.griddata`-type interpolation on a Delaunay
+triangulation, NaN outside the convex hull of the points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from scipy.interpolate import CloughTocher2DInterpolator, LinearNDInterpolator, NearestNDInterpolator
+from scipy.spatial import Delaunay, QhullError
+
+from profiles.errors import ProfileInputError
+
+__all__ = ["fit_plane", "orient_points", "grid_surface", "GRID_METHODS", "MAX_GRID_NODES"]
+
+#: Interpolation methods of :func:`grid_surface` (as in ``scipy.interpolate.griddata``).
+GRID_METHODS = ("linear", "cubic", "nearest")
+#: Largest grid (nodes) :func:`grid_surface` builds: 4e7 float64 = 320 MB.
+MAX_GRID_NODES = 40_000_000
+
+
+def _as_points(points, name: str = "points") -> np.ndarray:
+    array = np.asarray(points, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ProfileInputError(f"{name}: found shape {array.shape}; expected (N, 3) x, y, z in m")
+    if array.shape[0] < 3:
+        raise ProfileInputError(f"{name}: found {array.shape[0]} point(s); expected at least 3")
+    if not np.isfinite(array).all():
+        raise ProfileInputError(f"{name}: found NaN or inf coordinates; expected finite values")
+    return array
+
+
+def _check_not_collinear(xy: np.ndarray, name: str) -> None:
+    centred = xy - xy.mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    if singular[0] == 0.0 or singular[1] <= 1e-9 * singular[0]:
+        raise ProfileInputError(
+            f"{name}: found (x, y) all on one line; expected points spread over a surface"
+        )
+
+
+def fit_plane(points) -> tuple[float, float, float]:
+    """Least-squares plane ``z = a x + b y + c`` through a point cloud.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        x, y, z in m; N ≥ 3, (x, y) not all on one line.
+
+    Returns
+    -------
+    (a, b, c) : tuple of float
+        Slopes ``a = dz/dx``, ``b = dz/dy`` (dimensionless) and intercept
+        ``c`` in m, minimising ``Σ (z − a x − b y − c)²``.
+
+    Notes
+    -----
+    Solved about the centroid (better conditioned for scanner coordinates
+    far from the origin), then shifted back.
+
+    References
+    ----------
+    .. [1] Björck, Å. (1996). Numerical Methods for Least Squares Problems.
+       SIAM (linear least squares via orthogonal factorisation).
+    """
+    array = _as_points(points)
+    _check_not_collinear(array[:, :2], "points")
+    centre = array.mean(axis=0)
+    centred = array - centre
+    design = centred[:, :2]
+    (a, b), *_ = np.linalg.lstsq(design, centred[:, 2], rcond=None)
+    c = centre[2] - a * centre[0] - b * centre[1]
+    return float(a), float(b), float(c)
+
+
+def orient_points(points, *, shear_angle_deg: float = 0.0, convention: str | None = None,
+                  remove_plane: bool = False) -> np.ndarray:
+    """Rotate a scan about z so the shear direction is +x; optionally level it.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        x, y, z in m, in the scanner's frame.
+    shear_angle_deg : float
+        Direction of shear in the scanner frame, in degrees counter-clockwise
+        from +x. The points are rotated by ``-shear_angle_deg`` about z, so
+        that direction becomes +x.
+    convention : {None, "appendix"}
+        ``"appendix"``: the thesis' Appendix A change of frame ``x' = −y``,
+        ``y' = x`` (a rotation by +90°, i.e. shear along −y of the scanner).
+        Cannot be combined with a non-zero ``shear_angle_deg``.
+    remove_plane : bool
+        Subtract the least-squares plane ``z = a x + b y + c`` (after the
+        rotation), so the mean plane is z = 0.
+
+    Returns
+    -------
+    oriented : ndarray, shape (N, 3)
+        New array; the input is not modified.
+
+    References
+    ----------
+    .. [1] The thesis of this project, Appendix A (``X = -data(:,2)``,
+       ``Y = data(:,1)``).
+    .. [2] Tatone, B.S.A. & Grasselli, G. (2009). A method to evaluate the
+       three-dimensional roughness of fracture surfaces in brittle geomaterials.
+       Rev. Sci. Instrum. 80, 125110 (scan aligned to the shear direction and
+       mean plane before analysis).
+    """
+    array = _as_points(points)
+    try:
+        angle = float(shear_angle_deg)
+    except (TypeError, ValueError):
+        raise ProfileInputError(
+            f"shear_angle_deg: found {shear_angle_deg!r}; expected an angle in degrees"
+        ) from None
+    if not np.isfinite(angle):
+        raise ProfileInputError(f"shear_angle_deg: found {shear_angle_deg!r}; expected a finite angle")
+    oriented = array.copy()
+    if convention is not None:
+        if convention != "appendix":
+            raise ProfileInputError(
+                f"convention: found {convention!r}; expected None or 'appendix'"
+            )
+        if angle != 0.0:
+            raise ProfileInputError(
+                f"shear_angle_deg: found {angle!r} together with convention='appendix'; expected "
+                "one of the two (the appendix convention fixes the rotation)"
+            )
+        oriented[:, 0] = -array[:, 1]
+        oriented[:, 1] = array[:, 0]
+    elif angle != 0.0:
+        theta = np.deg2rad(angle)
+        cos, sin = np.cos(theta), np.sin(theta)
+        oriented[:, 0] = cos * array[:, 0] + sin * array[:, 1]
+        oriented[:, 1] = -sin * array[:, 0] + cos * array[:, 1]
+    if remove_plane:
+        a, b, c = fit_plane(oriented)
+        oriented[:, 2] -= a * oriented[:, 0] + b * oriented[:, 1] + c
+    return oriented
+
+
+def _grid_axis(lower: float, upper: float, step: float) -> np.ndarray:
+    # Nodes lower + k*step up to upper; a 1e-9 relative slack keeps the last
+    # node when (upper - lower)/step is an integer up to rounding.
+    count = int(np.floor((upper - lower) / step * (1.0 + 1e-12) + 1e-9)) + 1
+    return lower + step * np.arange(count)
+
+
+def _barycentric_transforms(triangulation: Delaunay) -> np.ndarray:
+    """Closed-form 2-D barycentric transforms, laid out as ``Delaunay.transform``.
+
+    ``transform[s, :2, :]`` is the inverse of ``[r0 - r2, r1 - r2]`` (columns)
+    and ``transform[s, 2, :]`` is ``r2``; degenerate triangles get NaN, as in
+    scipy.
+    """
+    vertices = triangulation.points[triangulation.simplices]
+    origin = vertices[:, 2, :]
+    a = vertices[:, 0, 0] - origin[:, 0]
+    b = vertices[:, 1, 0] - origin[:, 0]
+    c = vertices[:, 0, 1] - origin[:, 1]
+    d = vertices[:, 1, 1] - origin[:, 1]
+    determinant = a * d - b * c
+    scale = np.maximum(np.abs(a * d), np.abs(b * c))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = np.stack((np.stack((d, -b), axis=-1), np.stack((-c, a), axis=-1)), axis=1)
+        inverse /= determinant[:, None, None]
+    inverse[np.abs(determinant) <= 1e3 * np.finfo(float).eps * scale] = np.nan
+    return np.ascontiguousarray(np.concatenate((inverse, origin[:, None, :]), axis=1))
+
+
+def _triangulate(xy: np.ndarray) -> Delaunay:
+    """Delaunay triangulation with its barycentric transforms precomputed.
+
+    scipy computes ``Delaunay.transform`` lazily with one small LAPACK call
+    per triangle; with a multi-threaded OpenBLAS on a busy machine that took
+    2–7 s for 40 000 triangles (measured), against milliseconds for the
+    vectorised closed form. The closed form is installed in the cache slot
+    scipy reads (``_transform``); if a scipy version lacks it, scipy's own
+    (slow but correct) computation is used.
+    """
+    try:
+        triangulation = Delaunay(xy)
+    except QhullError as exc:
+        raise ProfileInputError(
+            f"points: triangulation failed ({exc}); expected a 2-D spread of (x, y)"
+        ) from None
+    if getattr(triangulation, "_transform", "missing") is None:
+        triangulation._transform = _barycentric_transforms(triangulation)
+    return triangulation
+
+
+def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.DataArray:
+    """Interpolate scan heights on a regular grid ``z(y, x)``.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        x, y, z in m (oriented: x is the shear direction).
+    step : float
+        Grid spacing in m, the same along x and y (default 0.5 mm, the
+        thesis' Appendix A). Must be > 0 and not larger than the extent of
+        the scan in x or y.
+    method : {"linear", "cubic", "nearest"}
+        As in :func:`scipy.interpolate.griddata`: piecewise-linear on the
+        Delaunay triangulation (default), Clough–Tocher C1 cubic, or the
+        nearest point. All three give NaN outside the convex hull of the
+        points (for ``"nearest"`` the hull mask is applied explicitly).
+
+    Returns
+    -------
+    surface : xarray.DataArray
+        ``z`` with dims ``("y", "x")``, coords x and y in m (nodes
+        ``min + k*step`` up to the maximum of the points), attrs ``units``,
+        ``long_name``, ``grid_step_m``, ``method``, ``n_points``.
+
+    Notes
+    -----
+    One Delaunay triangulation is built and shared by the interpolator and
+    the hull mask; the interpolators are those ``griddata`` itself uses, so
+    inside the hull the heights equal
+    ``griddata(points[:, :2], points[:, 2], (X, Y), method)``. Nodes lying
+    on the hull boundary to within rounding may be NaN here where griddata's
+    wider tolerance gives a value.
+    A plane is reproduced exactly (to rounding) by "linear" and "cubic".
+
+    References
+    ----------
+    .. [1] Barber, C.B., Dobkin, D.P. & Huhdanpaa, H. (1996). The Quickhull
+       algorithm for convex hulls. ACM Trans. Math. Softw. 22, 469–483.
+    .. [2] Alfeld, P. (1984). A trivariate Clough–Tocher scheme for tetrahedral
+       data. Comput. Aided Geom. Des. 1, 169–181 (the "cubic" scheme).
+    """
+    array = _as_points(points)
+    if method not in GRID_METHODS:
+        raise ProfileInputError(f"method: found {method!r}; expected one of {GRID_METHODS}")
+    try:
+        step = float(step)
+    except (TypeError, ValueError):
+        raise ProfileInputError(f"step: found {step!r}; expected a grid spacing in m") from None
+    if not np.isfinite(step) or step <= 0.0:
+        raise ProfileInputError(f"step: found {step!r} m; expected a finite spacing > 0 m")
+    xy = array[:, :2]
+    _check_not_collinear(xy, "points")
+    lower = xy.min(axis=0)
+    upper = xy.max(axis=0)
+    extent = upper - lower
+    if step > extent.min():
+        raise ProfileInputError(
+            f"step: found {step!r} m, larger than the scan extent "
+            f"({extent[0]!r} m in x, {extent[1]!r} m in y); expected a spacing below both"
+        )
+    x_nodes = _grid_axis(lower[0], upper[0], step)
+    y_nodes = _grid_axis(lower[1], upper[1], step)
+    if x_nodes.size * y_nodes.size > MAX_GRID_NODES:
+        raise ProfileInputError(
+            f"step: found {step!r} m, giving a {y_nodes.size} x {x_nodes.size} grid; expected at "
+            f"most {MAX_GRID_NODES} nodes (use a larger step)"
+        )
+    triangulation = _triangulate(xy)
+    grid_x, grid_y = np.meshgrid(x_nodes, y_nodes)
+    query = np.column_stack((grid_x.ravel(), grid_y.ravel()))
+    z = array[:, 2]
+    # Mask the hull first and interpolate only inside it: scipy's interpolators
+    # fall back to a brute-force simplex search for every query outside the
+    # hull, which costs seconds for a grid with a wide NaN margin.
+    inside = triangulation.find_simplex(query) >= 0
+    heights = np.full(query.shape[0], np.nan)
+    if method == "linear":
+        interpolator = LinearNDInterpolator(triangulation, z)
+    elif method == "cubic":
+        interpolator = CloughTocher2DInterpolator(triangulation, z)
+    else:
+        interpolator = NearestNDInterpolator(xy, z)
+    heights[inside] = interpolator(query[inside])
+    heights = heights.reshape(grid_x.shape)
+    return xr.DataArray(
+        heights,
+        dims=("y", "x"),
+        coords={
+            "y": ("y", y_nodes, {"units": "m", "long_name": "y (across shear)"}),
+            "x": ("x", x_nodes, {"units": "m", "long_name": "x (shear direction)"}),
+        },
+        name="z",
+        attrs={
+            "units": "m",
+            "long_name": "surface height",
+            "grid_step_m": step,
+            "method": method,
+            "n_points": int(array.shape[0]),
+        },
+    )
