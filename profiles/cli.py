@@ -1,0 +1,406 @@
+"""Sub-commands ``jointlab profiles`` and ``jointlab roughness``.
+
+``jointlab profiles SCAN --out DIR`` runs the whole pre-processing chain of
+physics.md 9.0 on a scan (read → orient → grid → extract → resample at each
+step → roughness) and writes, into DIR:
+
+===============================================  ==============================================
+``roughness.csv``                                one row per profile and step: ``profile``,
+                                                 ``y_mm``, ``step_mm``, then every roughness key
+``profiles.nc``                                  all profiles × steps × roughness, and the
+                                                 gridded surface (netCDF-4, SI units)
+``profiles/profile_{p}_step_{s}mm.csv``          each profile at each step (``x_mm,z_mm``)
+``pfc/profile_{p}_step_{s}mm_table490.txt``      PFC2D table 490 (x, z in m, Appendix A)
+``pfc/profile_{p}_step_{s}mm_table491.txt``      PFC2D table 491 (segment index, property number)
+``surface_map.png``                              gridded surface, heights in mm, profile lines
+``profiles_step_{s}mm.png``                      the profiles at one step, stacked
+``scan_render.png``                              3-D rendering (skipped with a message when no
+                                                 off-screen VTK back end works)
+===============================================  ==============================================
+
+Everything is computed first and written into a hidden temporary folder
+next to DIR, which is renamed to DIR at the end: on any error nothing is left
+behind. An existing DIR is refused unless ``--overwrite`` is given, which
+replaces it as a whole.
+
+``jointlab roughness PROFILE.csv`` prints the roughness of one profile CSV
+(resampled at ``--step`` when given).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from profiles.errors import ProfileInputError
+
+__all__ = ["register", "STEP_RANGE_MM", "DEFAULT_STEPS_MM"]
+
+#: Allowed sampling steps of ``jointlab profiles`` in mm (the thesis' range, physics.md 9.0).
+STEP_RANGE_MM = (0.5, 10.0)
+#: Default steps in mm (those of the thesis' resolution study).
+DEFAULT_STEPS_MM = (0.5, 1.0, 1.5, 3.0, 10.0)
+#: Keys always present in the ``--json`` output of both commands.
+JSON_KEYS = ("profile", "step_mm", "n_segments", "imax_deg", "iavg_deg", "imax_reverse_deg", "iavg_reverse_deg",
+             "z2", "rp", "jrc_tse_cruden", "theta_max_c1_deg", "fractal_dimension", "hurst_exponent")
+# columns of the short human-readable table: key, header, width, format
+_TABLE_COLUMNS = (
+    ("profile", "prof", 4, "d"), ("y_mm", "y[mm]", 7, ".2f"), ("step_mm", "dx[mm]", 6, "g"),
+    ("n_segments", "M", 5, "d"), ("imax_deg", "imax+", 6, ".2f"), ("iavg_deg", "iavg+", 6, ".2f"),
+    ("imax_reverse_deg", "imax-", 6, ".2f"), ("iavg_reverse_deg", "iavg-", 6, ".2f"),
+    ("z2", "Z2", 7, ".4f"), ("rp", "Rp", 7, ".4f"), ("jrc_tse_cruden", "JRC_TC", 6, ".2f"),
+    ("theta_max_c1_deg", "th*/(C+1)", 9, ".2f"), ("fractal_dimension", "D", 6, ".4f"),
+    ("hurst_exponent", "H", 5, ".3f"),
+)
+
+
+def register(subparsers) -> None:
+    """Add the ``profiles`` and ``roughness`` sub-commands to a ``jointlab`` parser."""
+    profiles = subparsers.add_parser(
+        "profiles", help="scan -> gridded surface -> profiles at several steps -> roughness, tables, plots",
+        description="Extract 2D profiles from a scanned joint surface, resample them at each step, compute "
+                    "their roughness and write tables (CSV, netCDF, PFC), figures and a 3-D rendering to --out.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    profiles.add_argument("scan", type=Path, help="scan file: text x y z, or an STL/PLY/OBJ mesh")
+    profiles.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (must not exist)")
+    profiles.add_argument("--steps", type=float, nargs="+", default=list(DEFAULT_STEPS_MM), metavar="MM",
+                          help=f"sampling steps in mm, each within {STEP_RANGE_MM[0]:g}-{STEP_RANGE_MM[1]:g}")
+    profiles.add_argument("--n-profiles", type=int, default=5, metavar="N",
+                          help="number of equally spaced profiles across y")
+    profiles.add_argument("--grid-step", type=float, default=None, metavar="MM",
+                          help="grid spacing in mm (default: min(0.5, smallest step / 2))")
+    profiles.add_argument("--units", default="mm", help="length unit of a text scan (m, cm, mm, um, in)")
+    profiles.add_argument("--columns", type=int, nargs=3, default=[0, 1, 2], metavar=("X", "Y", "Z"),
+                          help="0-based columns of x, y, z in a text scan")
+    profiles.add_argument("--delimiter", default=None, help="column delimiter of a text scan (default: blanks)")
+    orientation = profiles.add_mutually_exclusive_group()
+    orientation.add_argument("--shear-angle", type=float, default=0.0, metavar="DEG",
+                             help="shear direction in the scan frame, degrees counter-clockwise from +x")
+    orientation.add_argument("--appendix-orientation", action="store_true",
+                             help="the thesis' Appendix A frame change x' = -y, y' = x")
+    profiles.add_argument("--remove-plane", action="store_true", help="subtract the least-squares mean plane")
+    profiles.add_argument("--method", choices=("linear", "cubic", "nearest"), default="linear",
+                          help="griddata interpolation method")
+    profiles.add_argument("--detrend", action="store_true",
+                          help="subtract the least-squares line of each extracted profile")
+    profiles.add_argument("--overwrite", action="store_true", help="replace an existing --out folder")
+    profiles.add_argument("--no-render", action="store_true", help="skip the 3-D rendering")
+    profiles.add_argument("--json", action="store_true", help="print the roughness rows as JSON on stdout")
+    profiles.set_defaults(func=_run_profiles)
+
+    roughness = subparsers.add_parser(
+        "roughness", help="roughness parameters of one profile CSV",
+        description="Roughness of one profile CSV (header x_mm,z_mm; or two columns x, z in mm).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    roughness.add_argument("profile", type=Path, help="profile CSV (x_mm,z_mm)")
+    roughness.add_argument("--step", type=float, default=None, metavar="MM",
+                           help="resample the profile at this step (mm) by point sampling first")
+    roughness.add_argument("--detrend", action="store_true", help="subtract the least-squares line first")
+    roughness.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    roughness.set_defaults(func=_run_roughness)
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def _validated_steps(steps_mm) -> list[float]:
+    low, high = STEP_RANGE_MM
+    seen: set[float] = set()
+    for step in steps_mm:
+        if not math.isfinite(step) or not (low <= step <= high):
+            raise ProfileInputError(
+                f"--steps: {step:g} mm is outside {low:g}-{high:g} mm (the sampling steps the profile analysis "
+                "supports)")
+        if step in seen:
+            raise ProfileInputError(f"--steps: {step:g} mm is given twice")
+        seen.add(step)
+    return [float(s) for s in steps_mm]
+
+
+def _validated_grid_step(grid_step_mm, steps_mm) -> float:
+    smallest = min(steps_mm)
+    if grid_step_mm is None:
+        return min(0.5, smallest / 2.0)
+    if not math.isfinite(grid_step_mm) or grid_step_mm <= 0:
+        raise ProfileInputError(f"--grid-step: must be a positive length in mm, got {grid_step_mm:g}")
+    if grid_step_mm > smallest / 2.0:
+        _note("profiles", f"warning: --grid-step {grid_step_mm:g} mm is more than half the smallest step "
+                          f"{smallest:g} mm; profiles at that step follow the grid interpolation, not the scan "
+                          "(physics.md 9.0: grid well below the smallest step)")
+    return float(grid_step_mm)
+
+
+def _note(command: str, message: str) -> None:
+    print(f"jointlab {command}: {message}", file=sys.stderr)
+
+
+def _step_label(step_mm: float) -> str:
+    return f"{step_mm:g}mm"
+
+
+# ----------------------------------------------------------------------------- output folder
+
+
+@contextlib.contextmanager
+def _staged_folder(out: Path, *, overwrite: bool):
+    """Yield an empty hidden folder next to ``out``; move it onto ``out`` on success.
+
+    On failure the staging folder, and any parent folders this created, are
+    removed, so nothing is left behind.
+    """
+    if out.exists() and not overwrite:
+        raise ProfileInputError(f"--out: {out} already exists; choose a new folder or pass --overwrite")
+    if out.exists() and not out.is_dir():
+        raise ProfileInputError(f"--out: {out} exists and is not a folder")
+    parent = out.parent if str(out.parent) else Path(".")
+    created: list[Path] = []
+    probe = parent
+    while not probe.exists():
+        created.append(probe)
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise ProfileInputError(f"--out: {probe} is not a folder")
+    staging: Path | None = None
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+        yield staging
+        if out.exists():
+            retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=parent))
+            os.replace(out, retired / out.name)
+            os.replace(staging, out)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    except BaseException:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+        for folder in created:  # innermost first; only folders this call made, and only if empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+
+
+# ----------------------------------------------------------------------------- output helpers
+
+
+def _clean_number(value):
+    """JSON-friendly value: NaN/inf -> None, numpy scalars -> Python."""
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    return value
+
+
+def _print_json(payload) -> None:
+    if isinstance(payload, list):
+        clean = [{k: _clean_number(v) for k, v in row.items()} for row in payload]
+    else:
+        clean = {k: _clean_number(v) for k, v in payload.items()}
+    print(json.dumps(clean, indent=2, allow_nan=False))
+
+
+def _format_cell(value, width: int, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "nan".rjust(width)
+    try:
+        return format(value, spec).rjust(width)
+    except (ValueError, TypeError):
+        return str(value).rjust(width)
+
+
+def _print_table(rows: list[dict]) -> None:
+    widths = [max(width, len(header)) for _, header, width, _ in _TABLE_COLUMNS]
+    print("  ".join(header.rjust(w) for (_, header, _, _), w in zip(_TABLE_COLUMNS, widths)))
+    for row in rows:
+        print("  ".join(_format_cell(row.get(key), w, spec) for (key, _, _, spec), w in zip(_TABLE_COLUMNS, widths)))
+    print("angles in degrees (+ facing the shear direction +x, - facing -x); M = segments; "
+          "Z2, Rp, JRC, D, H dimensionless")
+
+
+def _write_roughness_csv(path: Path, rows: list[dict]) -> None:
+    from profiles.atomic import atomic_path
+
+    columns = list(rows[0].keys())
+    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([repr(float(v)) if isinstance(v, (float, np.floating)) else v
+                             for v in (row[c] for c in columns)])
+
+
+def _roughness_quietly(x, z, step_m, warned: list[str]):
+    """profile_roughness, collecting its warnings (e.g. regressions used away from their step)."""
+    from profiles.roughness import profile_roughness
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = profile_roughness(x, z, step=step_m)
+    warned.extend(str(w.category.__name__) for w in caught)
+    return result
+
+
+def _detrended(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    # least-squares line removed (physics.md 9.0 step 5)
+    slope, intercept = np.polyfit(x, z, 1)
+    return z - (slope * x + intercept)
+
+
+# ----------------------------------------------------------------------------- jointlab profiles
+
+
+def _run_profiles(args) -> int:
+    from profiles.extract import extract_profiles, resample_profile
+    from profiles.io import read_scan
+    from profiles.plots import plot_profiles, plot_surface_map
+    from profiles.render import render_surface
+    from profiles.roughness import ROUGHNESS_ATTRS
+    from profiles.surface import grid_surface, orient_points
+    from profiles.tables import profiles_dataset, write_netcdf, write_pfc_tables, write_profile_csv
+
+    steps_mm = _validated_steps(args.steps)
+    if args.n_profiles < 1:
+        raise ProfileInputError(f"--n-profiles: must be at least 1, got {args.n_profiles}")
+    grid_step_mm = _validated_grid_step(args.grid_step, steps_mm)
+    out = Path(args.out)
+    if out.exists() and not args.overwrite:  # checked again when staging; fail before the slow part
+        raise ProfileInputError(f"--out: {out} already exists; choose a new folder or pass --overwrite")
+
+    points = read_scan(args.scan, units=args.units, columns=tuple(args.columns), delimiter=args.delimiter)
+    points = orient_points(points, shear_angle_deg=0.0 if args.appendix_orientation else args.shear_angle,
+                           convention="appendix" if args.appendix_orientation else None,
+                           remove_plane=args.remove_plane)
+    surface = grid_surface(points, step=grid_step_mm * 1e-3, method=args.method)
+    fine_profiles = extract_profiles(surface, n_profiles=args.n_profiles, crop=True, to_origin=True,
+                                     detrend=args.detrend)
+
+    y_positions = [float(p.attrs.get("y_position_m", math.nan)) for p in fine_profiles]
+    sampled: list[list[tuple[np.ndarray, np.ndarray]]] = []
+    roughness: list[list[dict]] = []
+    rows: list[dict] = []
+    warned: list[str] = []
+    for index, fine in enumerate(fine_profiles, start=1):
+        number = int(fine.attrs.get("profile", index))
+        y_m = float(fine.attrs.get("y_position_m", math.nan))
+        x_fine = np.asarray(fine[fine.dims[0]].values, dtype=float)
+        z_fine = np.asarray(fine.values, dtype=float)
+        per_step, per_rough = [], []
+        for step_mm in steps_mm:
+            where = f"profile {number} (y = {y_m * 1e3:.2f} mm) at step {step_mm:g} mm"
+            try:
+                x, z = resample_profile(x_fine, z_fine, step_mm * 1e-3)
+                result = _roughness_quietly(x, z, step_mm * 1e-3, warned)
+            except ProfileInputError as error:
+                raise ProfileInputError(f"{where}: {error}") from None
+            per_step.append((np.asarray(x, float), np.asarray(z, float)))
+            per_rough.append(result)
+            row = {"profile": number, "y_mm": y_m * 1e3, "step_mm": step_mm}
+            row.update((k, v) for k, v in result.items() if k != "step_mm")
+            rows.append(row)
+        sampled.append(per_step)
+        roughness.append(per_rough)
+
+    provenance = {
+        "source": str(args.scan),
+        "units_of_source": args.units,
+        "grid_step_m": grid_step_mm * 1e-3,
+        "grid_method": args.method,
+        "orientation": "appendix" if args.appendix_orientation else f"shear_angle_deg={args.shear_angle:g}",
+        "remove_plane": bool(args.remove_plane),
+        "detrend": bool(args.detrend),
+        "n_profiles": len(fine_profiles),
+        "profile_sampling": "point sampling by linear interpolation of the gridded profile (physics.md 9.0)",
+    }
+    dataset = profiles_dataset(sampled, np.asarray(steps_mm) * 1e-3, roughness, surface=surface,
+                               provenance=provenance, y_positions=y_positions, roughness_attrs=ROUGHNESS_ATTRS)
+
+    with _staged_folder(out, overwrite=args.overwrite) as staging:
+        (staging / "profiles").mkdir()
+        (staging / "pfc").mkdir()
+        for per_step, row_group in zip(sampled, _group_rows(rows, len(steps_mm))):
+            for (x, z), row in zip(per_step, row_group):
+                stem = f"profile_{row['profile']}_step_{_step_label(row['step_mm'])}"
+                write_profile_csv(staging / "profiles" / f"{stem}.csv", x, z)
+                write_pfc_tables(staging / "pfc", x, z, name=stem)
+        write_netcdf(dataset, staging / "profiles.nc")
+        _write_roughness_csv(staging / "roughness.csv", rows)
+        plot_surface_map(surface, staging / "surface_map.png",
+                         profile_y=y_positions,
+                         title=f"gridded surface of {Path(args.scan).name} (grid {grid_step_mm:g} mm, {args.method})")
+        for s, step_mm in enumerate(steps_mm):
+            plot_profiles([per_step[s] for per_step in sampled],
+                          staging / f"profiles_step_{_step_label(step_mm)}.png", step=step_mm * 1e-3,
+                          labels=[f"profile {row['profile']} (y = {row['y_mm']:.1f} mm)"
+                                  for row in rows[s::len(steps_mm)]])
+        if args.no_render:
+            _note("profiles", "3-D rendering skipped (--no-render)")
+        else:
+            render_surface(surface, staging / "scan_render.png")
+    if warned:
+        _note("profiles", f"note: {len(warned)} JRC values come from regressions applied more than 10 % away "
+                          "from their fitting step (raw values kept; see physics.md 9.2)")
+    if args.json:
+        _print_json(rows)
+    else:
+        _print_table(rows)
+        print(f"wrote {out}/: roughness.csv, profiles.nc, {len(rows)} profile CSVs and PFC table pairs, figures")
+    return 0
+
+
+def _group_rows(rows: list[dict], per_group: int) -> list[list[dict]]:
+    return [rows[k:k + per_group] for k in range(0, len(rows), per_group)]
+
+
+# ----------------------------------------------------------------------------- jointlab roughness
+
+
+def _run_roughness(args) -> int:
+    from profiles.tables import read_profile_csv
+
+    x, z = read_profile_csv(args.profile)
+    step_m = None
+    if args.step is not None:
+        if not math.isfinite(args.step) or args.step <= 0:
+            raise ProfileInputError(f"--step: must be a positive length in mm, got {args.step:g}")
+        from profiles.extract import resample_profile
+
+        step_m = args.step * 1e-3
+        x, z = resample_profile(x, z, step_m)
+        x, z = np.asarray(x, float), np.asarray(z, float)
+    if args.detrend:
+        z = _detrended(x, z)
+    warned: list[str] = []
+    result = _roughness_quietly(x, z, step_m, warned)
+    row = {"profile": str(args.profile), "step_mm": result["step_mm"] if args.step is None else args.step}
+    row.update((k, v) for k, v in result.items() if k != "step_mm")
+    if warned:
+        _note("roughness", f"note: {len(warned)} JRC values come from regressions applied more than 10 % away "
+                           "from their fitting step (raw values kept; see physics.md 9.2)")
+    if args.json:
+        _print_json(row)
+        return 0
+    from profiles.roughness import ROUGHNESS_ATTRS
+
+    print(f"roughness of {args.profile} ({row['n_segments']} segments, step {row['step_mm']:g} mm)")
+    for key, value in row.items():
+        if key == "profile":
+            continue
+        units = ROUGHNESS_ATTRS.get(key, ("", ""))[0]
+        shown = "nan" if value is None or (isinstance(value, float) and not math.isfinite(value)) else (
+            f"{value:d}" if isinstance(value, (int, np.integer)) else f"{value:.6g}")
+        print(f"  {key:<26} {shown:>12} {'' if units in ('1', '') else units}")
+    return 0
