@@ -320,20 +320,49 @@ def self_affine_profile(
     return x, _scale_to_rms(z, target)
 
 
+def _aliased_power(rows: int, columns: int, hurst: float, aliases: int = 3) -> np.ndarray:
+    """Power spectrum of a point-sampled isotropic self-affine field on an rfft2 grid.
+
+    The continuous field has P(q) ∝ |q|^-(2 + 2H). Sampling on the grid folds
+    all wavenumbers q + (m, n)/Δx onto q (aliasing); summing those copies,
+    rather than truncating P at the Nyquist wavenumber, makes the grid
+    variogram follow the power law down to the smallest lags. Copies with
+    |m|, |n| <= ``aliases`` are summed exactly, the rest by the integral
+    2π R^-2H / (2H) over the plane outside a disc of equal area. Frequencies
+    are in cycles per sample (Δx drops out after rescaling to the rms).
+    """
+    exponent = -(1.0 + hurst)  # power of |f|^2
+    fy = np.fft.fftfreq(rows)[:, None]
+    fx = np.fft.rfftfreq(columns)[None, :]
+    power = np.zeros((rows, fx.size))
+    for m in range(-aliases, aliases + 1):
+        for n in range(-aliases, aliases + 1):
+            radius2 = (fx + m) ** 2 + (fy + n) ** 2
+            if m == 0 and n == 0:
+                radius2[0, 0] = 1.0  # the mean term, zeroed by the caller
+            power += radius2**exponent
+    disc_radius = (2 * aliases + 1) / math.sqrt(math.pi)
+    power += 2.0 * math.pi * disc_radius ** (-2.0 * hurst) / (2.0 * hurst)
+    return power
+
+
 def self_affine_surface(
     nx: int, ny: int, spacing: float, hurst: float, rms: float, seed: int, *, pad_factor: int = 2
 ) -> np.ndarray:
     """Seeded isotropic self-affine surface by spectral (Fourier-filter) synthesis.
 
     White Gaussian noise on a grid ``pad_factor`` times larger in each
-    direction is filtered in the Fourier domain by ``|k|^-(1 + H)`` (2-D
-    power spectrum ``∝ |k|^-(2 + 2H)``, so a straight profile cut from it
-    has a 1-D spectrum ``∝ k^-(1 + 2H)``); the zero-wavenumber term is
-    removed. The top-left ``ny x nx`` window is kept, which avoids the
-    periodicity of the synthesis grid, then the mean is removed and the
-    heights scaled to rms ``rms`` exactly. (Spectral synthesis truncates the
-    spectrum at the Nyquist wavenumber, so the variogram at the smallest lags
-    is slightly flatter than the pure power law.)
+    direction is filtered in the Fourier domain by the square root of the
+    2-D power spectrum ``P(k) ∝ |k|^-(2 + 2H)`` (so a straight profile cut
+    from it has a 1-D spectrum ``∝ k^-(1 + 2H)`` and variogram ``∝ h^2H``);
+    the zero-wavenumber term is removed. The spectrum is the *aliased* one of
+    a point-sampled continuous field (copies shifted by multiples of the
+    sampling wavenumber are summed) instead of being truncated at the
+    Nyquist wavenumber, which would flatten the variogram at the smallest
+    lags (an H = 0.3 surface would look like H ≈ 0.43 over lags 1-8 Δx).
+    The top-left ``ny x nx`` window is kept, which avoids the periodicity of
+    the synthesis grid; then the mean is removed and the heights scaled to
+    rms ``rms`` exactly.
 
     Parameters
     ----------
@@ -371,11 +400,7 @@ def self_affine_surface(
     big_rows, big_columns = pad * rows, pad * columns
     white = rng.standard_normal((big_rows, big_columns))
     spectrum = np.fft.rfft2(white)
-    ky = np.fft.fftfreq(big_rows, d=dx)[:, None]
-    kx = np.fft.rfftfreq(big_columns, d=dx)[None, :]
-    radius = np.hypot(kx, ky)
-    radius[0, 0] = 1.0  # placeholder; the mean term is zeroed below
-    spectrum *= radius ** (-(1.0 + h))
+    spectrum *= np.sqrt(_aliased_power(big_rows, big_columns, h))
     spectrum[0, 0] = 0.0
     z = np.fft.irfft2(spectrum, s=(big_rows, big_columns))[:rows, :columns]
     return _scale_to_rms(np.ascontiguousarray(z), target)
