@@ -147,8 +147,8 @@ def _validate_options(units: str, columns, delimiter, mesh_points: str) -> tuple
 
 # --------------------------------------------------------------------------- text
 def _locate_problem(lines: list[str], first: int, delimiter: str | None, ncols: int,
-                    needed: int, path: Path) -> ProfileInputError:
-    """Walk the data part line by line and describe the first bad line."""
+                    needed: int, path: Path) -> ProfileInputError | None:
+    """Walk the data part line by line and describe the first bad line (None if all are good)."""
     name = _DELIMITER_NAMES.get(delimiter, repr(delimiter))
     for index in range(first, len(lines)):
         body = _strip_comment(lines[index])
@@ -193,7 +193,7 @@ def _locate_problem(lines: list[str], first: int, delimiter: str | None, ncols: 
                     f"{where}, column {col + 1}: found non-numeric token {token!r}{hint}; "
                     "expected a number"
                 )
-    return ProfileInputError(f"{path}: could not parse the data lines; expected x y z numbers")
+    return None
 
 
 def _read_text(path: Path, columns: tuple[int, int, int], delimiter: str | None) -> np.ndarray:
@@ -251,7 +251,13 @@ def _read_text(path: Path, columns: tuple[int, int, int], delimiter: str | None)
             raise ValueError("column count")
     except (ValueError, UserWarning):
         lines = text.splitlines()
-        raise _locate_problem(lines, first, delimiter, ncols, needed, path) from None
+        problem = _locate_problem(lines, first, delimiter, ncols, needed, path)
+        if problem is not None:
+            raise problem from None
+        # Nothing wrong line by line (e.g. whitespace-only lines in a ','/';' file,
+        # which loadtxt reads as an empty field): parse the cleaned lines.
+        bodies = [body for body in map(_strip_comment, lines[first:]) if body]
+        data = np.array([[float(t) for t in _split(body, delimiter)] for body in bodies], dtype=np.float64)
 
     points = np.ascontiguousarray(data[:, list(columns)])
     finite = np.isfinite(points)
