@@ -42,14 +42,10 @@ import numpy as np
 #: recorded in saved files and model metadata
 STIFFNESS_CONVENTION = "PFC2D-3.x series ball stiffnesses (physics.md 1.1a): K = kA kB / (kA + kB); friction = min"
 
-_TUPLE_CACHE: dict = {}
-
 
 def _named_tuple_type(cls):
-    if cls not in _TUPLE_CACHE:
-        names = [f.name for f in dataclasses.fields(cls)]
-        _TUPLE_CACHE[cls] = collections.namedtuple(cls.__name__ + "View", names)
-    return _TUPLE_CACHE[cls]
+    # module-level named tuples (picklable), so that Numba can cache kernels taking them
+    return globals()[cls.__name__ + "View"]
 
 
 class _ArrayBlock:
@@ -360,6 +356,12 @@ class WallContacts(_ArrayBlock):
         "point_y": (F8, (), 0.0),
         "slip_work": (F8, (), 0.0),
     }
+
+
+BallsView = collections.namedtuple("BallsView", list(Balls.SPEC))
+WallsView = collections.namedtuple("WallsView", list(Walls.SPEC))
+ContactsView = collections.namedtuple("ContactsView", list(Contacts.SPEC))
+WallContactsView = collections.namedtuple("WallContactsView", list(WallContacts.SPEC))
 
 
 @dataclasses.dataclass

@@ -1,0 +1,108 @@
+"""Energy ledger: where the work done on the assembly went.
+
+Balance (checked by the tests)::
+
+    kinetic + strain + gravity_potential + friction + damping + breakage
+        = energy_reference + boundary_work
+
+* kinetic: ½ m* v² + ½ I* ω² with the leapfrog velocities v(t - dt/2) and the
+  inertial masses.
+* strain: elastic energy in linear contacts, wall contacts, parallel bonds and
+  smooth joints (``F²/(2K)`` per spring).
+* gravity_potential: ``-Σ m g·x`` (physical masses).
+* friction: cumulative Coulomb slip dissipation (contacts, wall contacts,
+  smooth joints), including contacts since deleted.
+* damping: cumulative work removed by local damping (>= 0).
+* breakage: strain energy of bonds at the moment they broke.
+* boundary_work: work of moving walls and of the constraints that hold fixed
+  DOFs at their prescribed velocities.
+
+``energy_reference`` is the mechanical energy when the ledger was started
+(:meth:`dem.simulation.Simulation.reset_energy`). The balance is exact for the
+law of motion (see :mod:`dem.integrate`) and closes to O(dt) for the contact
+springs (force evaluated at the start of the step).
+
+References
+----------
+Itasca PFC 7 documentation, "Energy Tracing" (boundary, strain, slip and damping energies).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .laws.linear import linear_strain_energy
+from .laws.registry import BONDED, SMOOTH_JOINT, bond_strain_energy
+from .state import State
+
+
+@njit(cache=True)
+def _contact_strain(C, thickness):
+    linear = 0.0
+    bond = 0.0
+    joint = 0.0
+    for k in range(C.kind.shape[0]):
+        kind = C.kind[k]
+        if kind == SMOOTH_JOINT:
+            area = C.sj_area[k]
+            if C.sj_kn[k] > 0.0 and area > 0.0:
+                joint += 0.5 * C.sj_fn[k] ** 2 / (C.sj_kn[k] * area)
+            if C.sj_ks[k] > 0.0 and area > 0.0:
+                joint += 0.5 * C.sj_fs[k] ** 2 / (C.sj_ks[k] * area)
+            continue
+        linear += linear_strain_energy(C.kn[k], C.ks[k], C.fn[k], C.fs[k])
+        if kind == BONDED:
+            bond += bond_strain_energy(C.pb_kn[k], C.pb_ks[k], C.pb_radius[k], thickness,
+                                       C.pb_fn[k], C.pb_fs[k], C.pb_moment[k])
+    return linear, bond, joint
+
+
+@njit(cache=True)
+def _wall_strain(WC):
+    total = 0.0
+    for q in range(WC.kn.shape[0]):
+        total += linear_strain_energy(WC.kn[q], WC.ks[q], WC.fn[q], WC.fs[q])
+    return total
+
+
+def kinetic_energy(state: State) -> float:
+    """Translational + rotational kinetic energy (J) with inertial masses."""
+    b = state.balls
+    return float(0.5 * np.sum(b.inertial_mass * np.einsum("ij,ij->i", b.velocity, b.velocity))
+                 + 0.5 * np.sum(b.inertial_inertia * b.spin ** 2))
+
+
+def mechanical_energy(state: State) -> float:
+    """kinetic + strain + gravity potential (J)."""
+    ledger = energy_ledger(state, include_balance=False)
+    return ledger["kinetic"] + ledger["strain"] + ledger["gravity_potential"]
+
+
+def energy_ledger(state: State, include_balance: bool = True) -> dict:
+    """All terms of the energy balance (J) as a dict; ``balance_error`` is
+    left side minus right side of the balance in the module docstring."""
+    b = state.balls
+    g = np.asarray(state.params.gravity, dtype=float)
+    linear, bond, joint = _contact_strain(state.contacts.kernel_view(), state.params.thickness)
+    wall = _wall_strain(state.wall_contacts.kernel_view())
+    out = {
+        "kinetic": kinetic_energy(state),
+        "strain_linear": float(linear),
+        "strain_wall": float(wall),
+        "strain_bond": float(bond),
+        "strain_smooth_joint": float(joint),
+        "gravity_potential": float(-np.sum(b.mass * (b.position @ g))),
+        "friction": float(np.sum(state.contacts.slip_work) + np.sum(state.wall_contacts.slip_work)
+                          + state.ledger[0]),
+        "damping": float(-np.sum(b.damping_work)),
+        "breakage": float(np.sum(state.contacts.breakage_energy) + state.ledger[1]),
+        "boundary_work": float(np.sum(state.walls.work) + np.sum(b.boundary_work)),
+    }
+    out["strain"] = out["strain_linear"] + out["strain_wall"] + out["strain_bond"] + out["strain_smooth_joint"]
+    if include_balance:
+        out["energy_reference"] = float(state.energy_reference)
+        left = (out["kinetic"] + out["strain"] + out["gravity_potential"] + out["friction"] + out["damping"]
+                + out["breakage"])
+        out["balance_error"] = left - state.energy_reference - out["boundary_work"]
+    return out

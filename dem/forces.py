@@ -1,0 +1,260 @@
+"""Contact force kernel: geometry, law dispatch and the ball-side (A) gather.
+
+One parallel pass over balls ``a``: for every contact row with ``i == a``
+(rows are sorted by i, so they are contiguous) it computes the pair geometry,
+calls :func:`dem.laws.registry.update_contact`, writes the contact's total
+force and moments to the per-contact arrays, and sums the A-side reactions
+into ``balls.force`` / ``balls.moment`` in row order; then the ball's wall
+contacts. Each iteration writes only its own rows and its own ball, so the
+result does not depend on the number of threads. The B-side contributions
+are gathered afterwards (:mod:`dem.integrate`) through the CSR ``j_list``,
+again in a fixed order.
+
+The joint rule (Bahaaddini et al. 2013 shear-box genesis, physics.md §8.3)
+is applied here, at contact formation: a LINEAR row between balls of
+different blocks that starts to touch becomes a SMOOTH_JOINT whose frame is
+that of the joint-profile segment under the contact point.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from .laws.registry import LINEAR, SMOOTH_JOINT, update_contact
+from .laws.smooth_joint import segment_under_point
+from .laws.wall import closest_point_on_segment, wall_update
+
+
+@njit(cache=True)
+def form_joint_contact(k, C, ax, ay, nx, ny, arm_a, radius_a, radius_b, block_b, P):
+    """Turn row ``k`` into a smooth joint (joint rule), frame from the profile segment
+    under the contact point ``x_c = x_A + arm_a n``.
+
+    References
+    ----------
+    Bahaaddini, M., Sharrock, G. & Hebblewhite, B.K. (2013). Numerical direct shear
+    tests to model the shear behaviour of rock joints. Computers and Geotechnics
+    51:101-115.
+    """
+    cx = ax + arm_a * nx
+    seg = segment_under_point(P.profile_x, P.profile_y, cx)
+    dx = P.profile_x[seg + 1] - P.profile_x[seg]
+    dy = P.profile_y[seg + 1] - P.profile_y[seg]
+    length = math.hypot(dx, dy)
+    jnx = -dy / length
+    jny = dx / length
+    C.kind[k] = SMOOTH_JOINT
+    C.active[k] = 1
+    C.sj_nx[k] = jnx
+    C.sj_ny[k] = jny
+    C.sj_upper_is_b[k] = 1 if block_b == P.upper_block else 0
+    C.sj_kn[k] = P.sj_kn
+    C.sj_ks[k] = P.sj_ks
+    C.sj_area[k] = 2.0 * P.sj_radius_multiplier * min(radius_a, radius_b) * P.thickness
+    C.sj_friction[k] = P.sj_friction
+    C.sj_tan_dilation[k] = P.sj_tan_dilation
+    C.sj_tensile[k] = P.sj_tensile
+    C.sj_cohesion[k] = P.sj_cohesion
+    C.sj_tan_bond_friction[k] = P.sj_tan_bond_friction
+    C.sj_state[k] = 1 if P.sj_bonded else 0
+    C.sj_fn[k] = 0.0
+    C.sj_fs[k] = 0.0
+    C.sj_un[k] = 0.0
+    C.sj_us[k] = 0.0
+    C.fn[k] = 0.0
+    C.fs[k] = 0.0
+
+
+@njit(cache=True, parallel=True, boundscheck=False)
+def contact_pass(B, W, C, WC, i_start, wc_start, P):
+    """Force-displacement update of every contact and wall contact; A-side gather.
+
+    Uses positions x(t) and velocities v(t - dt/2) (the displacement increment
+    of the last step is ``v dt``). Writes ``C.force_x/force_y/moment_a/moment_b``,
+    ``WC.force_x/force_y/point_x/point_y`` and, per ball, the sum of its A-side and
+    wall actions into ``B.force``/``B.moment``.
+    """
+    b_block = B.block
+    b_force = B.force
+    b_moment = B.moment
+    b_position = B.position
+    b_radius = B.radius
+    b_spin = B.spin
+    b_velocity = B.velocity
+    c_active = C.active
+    c_fn = C.fn
+    c_force_x = C.force_x
+    c_force_y = C.force_y
+    c_fs = C.fs
+    c_j = C.j
+    c_kind = C.kind
+    c_moment_a = C.moment_a
+    c_moment_b = C.moment_b
+    c_un = C.un
+    c_us = C.us
+    p_dt = P.dt
+    p_joint_rule = P.joint_rule
+    p_normal_mode = P.normal_mode
+    p_thickness = P.thickness
+    w_p0 = W.p0
+    w_p1 = W.p1
+    w_velocity = W.velocity
+    wc_active = WC.active
+    wc_fn = WC.fn
+    wc_force_x = WC.force_x
+    wc_force_y = WC.force_y
+    wc_friction = WC.friction
+    wc_fs = WC.fs
+    wc_kn = WC.kn
+    wc_ks = WC.ks
+    wc_point_x = WC.point_x
+    wc_point_y = WC.point_y
+    wc_slip_work = WC.slip_work
+    wc_wall = WC.wall
+
+    n = b_radius.shape[0]
+    dt = p_dt
+    thickness = p_thickness
+    joint_rule = p_joint_rule
+    for a in prange(n):
+        ax = b_position[a, 0]
+        ay = b_position[a, 1]
+        vax = b_velocity[a, 0]
+        vay = b_velocity[a, 1]
+        wa = b_spin[a]
+        ra = b_radius[a]
+        sum_fx = 0.0
+        sum_fy = 0.0
+        sum_m = 0.0
+        for k in range(i_start[a], i_start[a + 1]):
+            b = c_j[k]
+            dx = b_position[b, 0] - ax
+            dy = b_position[b, 1] - ay
+            rb = b_radius[b]
+            rsum = ra + rb
+            d2 = dx * dx + dy * dy
+            kind = c_kind[k]
+            if kind == LINEAR and d2 >= rsum * rsum:
+                # not touching: no force, history forgotten (contact deleted in PFC terms)
+                if c_active[k] != 0:
+                    c_fn[k] = 0.0
+                    c_fs[k] = 0.0
+                    c_un[k] = 0.0
+                    c_us[k] = 0.0
+                    c_active[k] = 0
+                c_force_x[k] = 0.0
+                c_force_y[k] = 0.0
+                c_moment_a[k] = 0.0
+                c_moment_b[k] = 0.0
+                continue
+            d = math.sqrt(d2)
+            inv_d = 1.0 / d
+            nx = dx * inv_d
+            ny = dy * inv_d
+            overlap = rsum - d
+            arm_a = ra - 0.5 * overlap
+            arm_b = rb - 0.5 * overlap
+            wb = b_spin[b]
+            dvx = b_velocity[b, 0] - vax
+            dvy = b_velocity[b, 1] - vay
+            d_un = (dvx * nx + dvy * ny) * dt
+            d_us = (-dvx * ny + dvy * nx - wb * arm_b - wa * arm_a) * dt
+            d_theta = (wb - wa) * dt
+            touching = overlap > 0.0
+            if joint_rule and kind == LINEAR and touching and c_active[k] == 0:
+                if b_block[a] != b_block[b]:
+                    form_joint_contact(k, C, ax, ay, nx, ny, arm_a, ra, rb, b_block[b], P)
+                    kind = SMOOTH_JOINT
+            fx, fy, moment_a, moment_b = update_contact(
+                k, C, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness)
+            c_force_x[k] = fx
+            c_force_y[k] = fy
+            c_moment_a[k] = moment_a
+            c_moment_b[k] = moment_b
+            sum_fx -= fx
+            sum_fy -= fy
+            sum_m += moment_a
+        for q in range(wc_start[a], wc_start[a + 1]):
+            w = wc_wall[q]
+            cx, cy = closest_point_on_segment(ax, ay, w_p0[w, 0], w_p0[w, 1], w_p1[w, 0], w_p1[w, 1])
+            ex = ax - cx
+            ey = ay - cy
+            d2 = ex * ex + ey * ey
+            if d2 >= ra * ra or d2 == 0.0:
+                if wc_active[q] != 0:
+                    wc_fn[q] = 0.0
+                    wc_fs[q] = 0.0
+                    wc_active[q] = 0
+                wc_force_x[q] = 0.0
+                wc_force_y[q] = 0.0
+                continue
+            d = math.sqrt(d2)
+            nx = ex / d
+            ny = ey / d
+            overlap = ra - d
+            arm = ra - 0.5 * overlap
+            dvx = vax - w_velocity[w, 0]
+            dvy = vay - w_velocity[w, 1]
+            d_un = (dvx * nx + dvy * ny) * dt
+            d_us = (-dvx * ny + dvy * nx - wa * arm) * dt
+            forming = wc_active[q] == 0
+            fn, fs, slip = wall_update(wc_kn[q], wc_ks[q], wc_friction[q], overlap, d_un, d_us,
+                                       wc_fn[q], wc_fs[q], p_normal_mode, forming)
+            wc_fn[q] = fn
+            wc_fs[q] = fs
+            wc_active[q] = 1
+            if slip != 0.0:
+                wc_slip_work[q] += slip
+            fx = fn * nx - fs * ny
+            fy = fn * ny + fs * nx
+            wc_force_x[q] = fx
+            wc_force_y[q] = fy
+            wc_point_x[q] = ax - arm * nx
+            wc_point_y[q] = ay - arm * ny
+            sum_fx += fx
+            sum_fy += fy
+            sum_m += -arm * fs
+        b_force[a, 0] = sum_fx
+        b_force[a, 1] = sum_fy
+        b_moment[a] = sum_m
+
+
+@njit(cache=True)
+def wall_pass(W, WC, dt):
+    """Sum wall-contact reactions onto the walls in row order, add their boundary work
+    and move the walls by ``velocity * dt``. Returns the largest squared wall
+    displacement since the last neighbour build."""
+    nw = W.kn.shape[0]
+    for w in range(nw):
+        W.force[w, 0] = 0.0
+        W.force[w, 1] = 0.0
+        W.moment[w] = 0.0
+    for q in range(WC.ball.shape[0]):
+        if WC.active[q] == 0:
+            continue
+        w = WC.wall[q]
+        fx = -WC.force_x[q]
+        fy = -WC.force_y[q]
+        W.force[w, 0] += fx
+        W.force[w, 1] += fy
+        mx = 0.5 * (W.p0[w, 0] + W.p1[w, 0])
+        my = 0.5 * (W.p0[w, 1] + W.p1[w, 1])
+        W.moment[w] += (WC.point_x[q] - mx) * fy - (WC.point_y[q] - my) * fx
+    worst = 0.0
+    for w in range(nw):
+        vx = W.velocity[w, 0]
+        vy = W.velocity[w, 1]
+        # work done by the wall on the balls: reaction on balls (-force on wall) . v dt
+        W.work[w] += -(W.force[w, 0] * vx + W.force[w, 1] * vy) * dt
+        W.p0[w, 0] += vx * dt
+        W.p0[w, 1] += vy * dt
+        W.p1[w, 0] += vx * dt
+        W.p1[w, 1] += vy * dt
+        ex = W.p0[w, 0] - W.reference_p0[w, 0]
+        ey = W.p0[w, 1] - W.reference_p0[w, 1]
+        if ex * ex + ey * ey > worst:
+            worst = ex * ex + ey * ey
+    return worst
+

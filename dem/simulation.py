@@ -1,0 +1,521 @@
+"""Thin Python orchestration of the DEM engine.
+
+The hot loop is :func:`dem.integrate.advance`, one compiled function running
+many steps; Python only returns between chunks (callbacks, neighbour
+rebuilds, stop checks).
+
+Example
+-------
+>>> sim = Simulation.from_arrays(position, radius, density=2650.0, kn=2e8, ks=1e8, friction=0.5,
+...                              gravity=(0.0, -9.81), dt=1e-7)
+>>> sim.add_wall((0.0, 0.0), (0.1, 0.0), kn=2e8)
+>>> sim.run(10_000, callback=lambda s: history.append(s.kinetic_energy()), every=100)
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import tempfile
+
+import numpy as np
+
+from . import energy as _energy
+from .errors import DEMInputError, InstabilityError
+from .integrate import STATUS_REBUILD, STATUS_UNSTABLE, advance
+from .io import load_state, save_state
+from .laws.registry import BONDED, LINEAR, SMOOTH_JOINT
+from .laws.smooth_joint import segment_under_point
+from .neighbours import build_csr, empty_neighbours, rebuild
+from .state import STIFFNESS_CONVENTION, Balls, Contacts, Parameters, State, WallContacts, Walls
+from .timestep import critical_timestep, density_scaling
+
+KernelParams = collections.namedtuple(
+    "KernelParams",
+    ["dt", "thickness", "gravity_x", "gravity_y", "damping", "max_step_fraction", "half_skin2", "normal_mode",
+     "joint_rule", "upper_block", "profile_x", "profile_y", "sj_kn", "sj_ks", "sj_radius_multiplier",
+     "sj_friction", "sj_tan_dilation", "sj_tensile", "sj_cohesion", "sj_tan_bond_friction", "sj_bonded"],
+)
+
+
+def _as_array(name, value, shape, dtype=float):
+    try:
+        array = np.array(np.broadcast_to(np.asarray(value, dtype=dtype), shape), dtype=dtype)
+    except (ValueError, TypeError):
+        raise DEMInputError(f"{name}: expected a value broadcastable to shape {shape}, "
+                            f"found {np.shape(value)}") from None
+    if dtype is float and not np.all(np.isfinite(array)):
+        raise DEMInputError(f"{name}: expected finite numbers, found NaN or inf")
+    return array
+
+
+class Simulation:
+    """A DEM run: state plus the methods that advance and inspect it.
+
+    Build with :meth:`from_arrays` (or :meth:`load`); attributes of the
+    :class:`dem.state.State` are at ``sim.state``.
+    """
+
+    def __init__(self, state: State):
+        self.state = state
+        self._needs_rebuild = True
+        #: folder where a state is written when the instability guard fires
+        self.dump_folder = tempfile.gettempdir()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_arrays(cls, position, radius, *, kn, ks=None, friction=0.0, density=2650.0, mass=None,
+                    inertia=None, velocity=None, spin=None, block=None, params: Parameters | None = None,
+                    **parameter_values) -> "Simulation":
+        """Create a run from ball arrays.
+
+        Parameters
+        ----------
+        position : (n, 2) array
+            Centres (m).
+        radius : (n,) array
+            Radii (m), > 0.
+        kn, ks : float or (n,) array
+            Ball normal / shear spring stiffness (N/m). Contacts combine them in
+            series (PFC2D 3.x convention): two equal balls of ``kn`` give a
+            contact of ``kn / 2``. ``ks`` defaults to ``kn``.
+        friction : float or (n,) array
+            Ball friction coefficient; a contact uses the smaller one.
+        density : float
+            Disk density (kg/m³), used when ``mass`` is not given:
+            ``m = ρ π R² t``, ``I = m R² / 2`` (physics.md §0.1).
+        mass, inertia : (n,) arrays, optional
+            Explicit masses (kg) and moments of inertia (kg m²).
+        velocity, spin : arrays, optional
+            Initial velocities (taken as v(-dt/2)).
+        block : (n,) int array, optional
+            Block / group id per ball (joint rule).
+        params : Parameters, optional
+            Run parameters; keyword arguments override its fields
+            (``dt``, ``gravity``, ``damping``, ``skin`` ...).
+        """
+        params = dataclasses.replace(params or Parameters(), **parameter_values)
+        position = np.asarray(position, dtype=float)
+        if position.ndim != 2 or position.shape[1] != 2 or not np.all(np.isfinite(position)):
+            raise DEMInputError(f"position: expected finite (n, 2) array, found shape {position.shape}")
+        n = position.shape[0]
+        radius = _as_array("radius", radius, (n,))
+        if np.any(radius <= 0):
+            raise DEMInputError(f"radius: expected > 0, found min {radius.min()!r}")
+        balls = Balls.empty(n)
+        balls.position[:] = position
+        balls.radius[:] = radius
+        t = float(params.thickness)
+        if mass is None:
+            if not density > 0:
+                raise DEMInputError(f"density: expected > 0 kg/m^3, found {density!r}")
+            balls.mass[:] = density * np.pi * radius ** 2 * t
+        else:
+            balls.mass[:] = _as_array("mass", mass, (n,))
+        balls.inertia[:] = 0.5 * balls.mass * radius ** 2 if inertia is None else _as_array("inertia", inertia, (n,))
+        if np.any(balls.mass <= 0) or np.any(balls.inertia <= 0):
+            raise DEMInputError("mass, inertia: expected > 0 for every ball")
+        balls.inertial_mass[:] = balls.mass
+        balls.inertial_inertia[:] = balls.inertia
+        balls.kn[:] = _as_array("kn", kn, (n,))
+        balls.ks[:] = _as_array("ks", kn if ks is None else ks, (n,))
+        balls.friction[:] = _as_array("friction", friction, (n,))
+        if np.any(balls.kn < 0) or np.any(balls.ks < 0) or np.any(balls.friction < 0):
+            raise DEMInputError("kn, ks, friction: expected >= 0")
+        if velocity is not None:
+            balls.velocity[:] = _as_array("velocity", velocity, (n, 2))
+        if spin is not None:
+            balls.spin[:] = _as_array("spin", spin, (n,))
+        if block is not None:
+            balls.block[:] = _as_array("block", block, (n,), dtype=np.int32)
+        if params.skin <= 0:
+            params = dataclasses.replace(params, skin=0.1 * float(radius.mean()))
+        cls._check_params(params)
+        state = State(balls=balls, walls=Walls.empty(0), contacts=Contacts.empty(0),
+                      wall_contacts=WallContacts.empty(0), neighbours=empty_neighbours(n), params=params)
+        sim = cls(state)
+        sim.reset_energy()
+        return sim
+
+    @staticmethod
+    def _check_params(p: Parameters) -> None:
+        if not (p.dt > 0 and np.isfinite(p.dt)):
+            raise DEMInputError(f"dt: expected a positive timestep in s, found {p.dt!r}")
+        if not (0 <= p.damping < 1):
+            raise DEMInputError(f"damping: expected local damping alpha in [0, 1), found {p.damping!r}")
+        if not p.thickness > 0:
+            raise DEMInputError(f"thickness: expected > 0 m, found {p.thickness!r}")
+        if not (p.skin > 0 and p.gap_tolerance >= 0):
+            raise DEMInputError(f"skin, gap_tolerance: expected skin > 0 and gap_tolerance >= 0 m, "
+                                f"found {p.skin!r}, {p.gap_tolerance!r}")
+        if p.normal_mode not in (0, 1):
+            raise DEMInputError(f"normal_mode: expected 0 (absolute) or 1 (incremental), found {p.normal_mode!r}")
+        if len(p.gravity) != 2:
+            raise DEMInputError(f"gravity: expected (gx, gy), found {p.gravity!r}")
+        if p.joint_rule:
+            prof = np.asarray(p.joint_profile, dtype=float)
+            if prof.ndim != 2 or prof.shape[0] < 2 or prof.shape[1] != 2 or np.any(np.diff(prof[:, 0]) <= 0):
+                raise DEMInputError("joint_profile: expected (m >= 2, 2) polyline with strictly increasing x, "
+                                    f"found shape {prof.shape}")
+
+    @classmethod
+    def load(cls, path) -> "Simulation":
+        """Continue a run saved with :meth:`save` (bit-identical continuation)."""
+        sim = cls(load_state(path))
+        sim._needs_rebuild = False
+        return sim
+
+    def save(self, path) -> None:
+        """Write the whole state to ``path`` (npz, atomic)."""
+        self._ensure_built()
+        save_state(self.state, path)
+
+    @property
+    def metadata(self) -> dict:
+        return {"stiffness_convention": STIFFNESS_CONVENTION, "thickness_m": self.state.params.thickness,
+                "integrator": "central difference (leapfrog) with PFC local damping",
+                "linear_normal_mode_default": ["absolute", "incremental"][self.state.params.normal_mode]}
+
+    # ------------------------------------------------------------------ boundary conditions
+    def add_wall(self, p0, p1, *, kn, ks=None, friction=0.0, velocity=(0.0, 0.0)) -> int:
+        """Add a two-sided wall segment; returns its index. ``kn``/``ks`` are the wall's
+        springs (series with the ball's)."""
+        p0 = _as_array("p0", p0, (2,))
+        p1 = _as_array("p1", p1, (2,))
+        if np.allclose(p0, p1):
+            raise DEMInputError(f"wall: p0 and p1 coincide ({p0.tolist()}), expected a segment of non-zero length")
+        wall = Walls.empty(1)
+        wall.p0[0] = p0
+        wall.p1[0] = p1
+        wall.reference_p0[0] = p0
+        wall.velocity[0] = _as_array("velocity", velocity, (2,))
+        wall.kn[0] = float(kn)
+        wall.ks[0] = float(kn if ks is None else ks)
+        wall.friction[0] = float(friction)
+        old = self.state.walls
+        self.state.walls = Walls(**{name: np.concatenate([getattr(old, name), getattr(wall, name)])
+                                    for name in Walls.SPEC})
+        self._needs_rebuild = True
+        return len(self.state.walls) - 1
+
+    def set_wall_velocity(self, wall: int, velocity) -> None:
+        self.state.walls.velocity[wall] = _as_array("velocity", velocity, (2,))
+
+    def fix(self, balls, *, x=True, y=True, rotation=True, velocity=None, spin=None) -> None:
+        """Hold DOFs of ``balls`` at a prescribed velocity / spin (default: current)."""
+        index = np.atleast_1d(np.asarray(balls, dtype=np.int64))
+        b = self.state.balls
+        b.fixed[index, 0] = bool(x)
+        b.fixed[index, 1] = bool(y)
+        b.fixed[index, 2] = bool(rotation)
+        if velocity is not None:
+            b.prescribed_velocity[index] = _as_array("velocity", velocity, (len(index), 2))
+        else:
+            b.prescribed_velocity[index] = b.velocity[index]
+        b.prescribed_spin[index] = b.spin[index] if spin is None else _as_array("spin", spin, (len(index),))
+
+    def free(self, balls) -> None:
+        self.state.balls.fixed[np.atleast_1d(balls)] = False
+
+    # ------------------------------------------------------------------ contact models
+    def _rows_for_pairs(self, pairs) -> np.ndarray:
+        n = len(self.state.balls)
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        if np.any(pairs < 0) or np.any(pairs >= n) or np.any(pairs[:, 0] == pairs[:, 1]):
+            raise DEMInputError(f"pairs: expected distinct ball indices in [0, {n}), found out-of-range or i == j")
+        rebuild(self.state, extra_pairs=pairs)
+        self._needs_rebuild = False
+        ordered = np.sort(pairs, axis=1)
+        keys = ordered[:, 0] * n + ordered[:, 1]
+        return np.searchsorted(self.state.contacts.keys(n), keys)
+
+    def touching_pairs(self, max_gap: float = 0.0, min_gap: float = -np.inf) -> np.ndarray:
+        """Pairs (i < j) whose surface gap lies in ``[min_gap, max_gap]`` (bond installation window,
+        physics.md §2.6). ``max_gap`` must not exceed ``skin + gap_tolerance``."""
+        if max_gap > self.state.params.skin + self.state.params.gap_tolerance:
+            raise DEMInputError(f"max_gap: {max_gap!r} exceeds the detection range skin + gap_tolerance")
+        self._ensure_built()
+        c = self.state.contacts
+        b = self.state.balls
+        gap = np.hypot(*(b.position[c.j] - b.position[c.i]).T) - b.radius[c.i] - b.radius[c.j]
+        sel = (gap <= max_gap) & (gap >= min_gap)
+        return np.stack([c.i[sel], c.j[sel]], axis=1).astype(np.int64)
+
+    def install_bonds(self, pairs, *, kn_bar, ks_bar, radius_multiplier=1.0, radius_bar=None,
+                      tensile_strength=np.inf, shear_strength=np.inf) -> None:
+        """Make the contacts of ``pairs`` BONDED: linear part in incremental mode (its force
+        starts at zero) plus an intact parallel bond with zero force.
+
+        ``kn_bar, ks_bar`` per-area stiffness (Pa/m); bond radius ``radius_bar`` (m) or
+        ``radius_multiplier * min(R_A, R_B)``; strengths (Pa), scalars or per pair.
+        """
+        rows = self._rows_for_pairs(pairs)
+        m = len(rows)
+        c = self.state.contacts
+        b = self.state.balls
+        if radius_bar is None:
+            radius_bar = radius_multiplier * np.minimum(b.radius[c.i[rows]], b.radius[c.j[rows]])
+        c.kind[rows] = BONDED
+        c.pb_kn[rows] = _as_array("kn_bar", kn_bar, (m,))
+        c.pb_ks[rows] = _as_array("ks_bar", ks_bar, (m,))
+        c.pb_radius[rows] = _as_array("radius_bar", radius_bar, (m,))
+        c.pb_tensile[rows] = np.broadcast_to(np.asarray(tensile_strength, float), (m,))
+        c.pb_shear[rows] = np.broadcast_to(np.asarray(shear_strength, float), (m,))
+        c.pb_fn[rows] = c.pb_fs[rows] = c.pb_moment[rows] = 0.0
+        c.pb_state[rows] = 0
+        c.normal_mode[rows] = 1
+        gap = np.hypot(*(b.position[c.j[rows]] - b.position[c.i[rows]]).T) - b.radius[c.i[rows]] - b.radius[c.j[rows]]
+        touching = gap < 0
+        c.active[rows] = touching.astype(np.int8)
+        c.fn[rows] = 0.0
+        c.fs[rows] = 0.0
+
+    def set_linear_properties(self, pairs, *, kn=None, ks=None, friction=None) -> None:
+        """Override contact stiffness (N/m) / friction of given pairs."""
+        rows = self._rows_for_pairs(pairs)
+        c = self.state.contacts
+        if kn is not None:
+            c.kn[rows] = kn
+        if ks is not None:
+            c.ks[rows] = ks
+        if friction is not None:
+            c.friction[rows] = friction
+
+    def install_smooth_joints(self, pairs, normals, upper_ball, *, kn, ks, radius_multiplier=1.0, friction=0.0,
+                              tan_dilation=0.0, tensile_strength=0.0, cohesion=0.0, tan_bond_friction=0.0,
+                              bonded=False) -> None:
+        """Make ``pairs`` SMOOTH_JOINT contacts with joint normal ``normals`` (m, 2) pointing into
+        surface 2, whose ball is ``upper_ball`` (one of the pair). Forces start at zero."""
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        rows = self._rows_for_pairs(pairs)
+        m = len(rows)
+        c = self.state.contacts
+        b = self.state.balls
+        normals = _as_array("normals", normals, (m, 2))
+        length = np.hypot(normals[:, 0], normals[:, 1])
+        if np.any(length == 0):
+            raise DEMInputError("normals: expected non-zero joint normals")
+        upper_ball = _as_array("upper_ball", upper_ball, (m,), dtype=np.int64)
+        if np.any((upper_ball != pairs[:, 0]) & (upper_ball != pairs[:, 1])):
+            raise DEMInputError("upper_ball: expected one ball of each pair")
+        c.kind[rows] = SMOOTH_JOINT
+        c.active[rows] = 1
+        c.sj_nx[rows] = normals[:, 0] / length
+        c.sj_ny[rows] = normals[:, 1] / length
+        c.sj_upper_is_b[rows] = (upper_ball == c.j[rows]).astype(np.int8)
+        c.sj_kn[rows] = kn
+        c.sj_ks[rows] = ks
+        c.sj_area[rows] = 2.0 * radius_multiplier * np.minimum(b.radius[c.i[rows]], b.radius[c.j[rows]]) \
+            * self.state.params.thickness
+        c.sj_friction[rows] = friction
+        c.sj_tan_dilation[rows] = tan_dilation
+        c.sj_tensile[rows] = tensile_strength
+        c.sj_cohesion[rows] = cohesion
+        c.sj_tan_bond_friction[rows] = tan_bond_friction
+        c.sj_state[rows] = 1 if bonded else 0
+        c.sj_fn[rows] = c.sj_fs[rows] = c.sj_un[rows] = c.sj_us[rows] = 0.0
+        c.fn[rows] = c.fs[rows] = 0.0
+
+    def apply_joint_rule(self) -> int:
+        """Turn every touching contact between balls of different blocks into a smooth joint,
+        frame from the joint-profile segment under its contact point (the rule that
+        :attr:`Parameters.joint_rule` applies to new contacts). Returns the count."""
+        p = self.state.params
+        self._check_params(dataclasses.replace(p, joint_rule=True))
+        self._ensure_built()
+        b = self.state.balls
+        c = self.state.contacts
+        pairs = self.touching_pairs(max_gap=0.0)
+        sel = pairs[b.block[pairs[:, 0]] != b.block[pairs[:, 1]]]
+        if not len(sel):
+            return 0
+        profile = np.asarray(p.joint_profile, dtype=float)
+        xa = b.position[sel[:, 0]]
+        xb = b.position[sel[:, 1]]
+        d = np.hypot(*(xb - xa).T)
+        overlap = b.radius[sel[:, 0]] + b.radius[sel[:, 1]] - d
+        cx = xa[:, 0] + (b.radius[sel[:, 0]] - 0.5 * overlap) * (xb[:, 0] - xa[:, 0]) / d
+        segment = np.array([segment_under_point(profile[:, 0], profile[:, 1], x) for x in cx])
+        delta = profile[segment + 1] - profile[segment]
+        normals = np.stack([-delta[:, 1], delta[:, 0]], axis=1)
+        upper = np.where(b.block[sel[:, 1]] == p.upper_block, sel[:, 1], sel[:, 0])
+        self.install_smooth_joints(sel, normals, upper, kn=p.sj_kn, ks=p.sj_ks,
+                                   radius_multiplier=p.sj_radius_multiplier, friction=p.sj_friction,
+                                   tan_dilation=p.sj_tan_dilation, tensile_strength=p.sj_tensile,
+                                   cohesion=p.sj_cohesion, tan_bond_friction=p.sj_tan_bond_friction,
+                                   bonded=p.sj_bonded)
+        _ = c
+        return len(sel)
+
+    # ------------------------------------------------------------------ running
+    def _kernel_params(self) -> KernelParams:
+        p = self.state.params
+        profile = np.asarray(p.joint_profile, dtype=float).reshape(-1, 2)
+        if profile.shape[0] < 2:
+            profile = np.array([[0.0, 0.0], [1.0, 0.0]])
+        return KernelParams(
+            float(p.dt), float(p.thickness), float(p.gravity[0]), float(p.gravity[1]), float(p.damping),
+            float(p.max_step_fraction), float((0.5 * p.skin) ** 2), int(p.normal_mode), bool(p.joint_rule),
+            int(p.upper_block), np.ascontiguousarray(profile[:, 0]), np.ascontiguousarray(profile[:, 1]),
+            float(p.sj_kn), float(p.sj_ks), float(p.sj_radius_multiplier), float(p.sj_friction),
+            float(p.sj_tan_dilation), float(p.sj_tensile), float(p.sj_cohesion), float(p.sj_tan_bond_friction),
+            bool(p.sj_bonded))
+
+    def _ensure_built(self) -> None:
+        if self._needs_rebuild:
+            rebuild(self.state)
+            self._needs_rebuild = False
+
+    def rebuild_neighbours(self) -> None:
+        """Force a neighbour rebuild now (keeps contact history)."""
+        rebuild(self.state)
+        self._needs_rebuild = False
+
+    def _advance(self, steps: int) -> None:
+        self._check_params(self.state.params)
+        self._ensure_built()
+        P = self._kernel_params()
+        clock = np.array([self.state.time])
+        remaining = int(steps)
+        s = self.state
+        while remaining > 0:
+            nb = s.neighbours
+            done, status, ball = advance(remaining, s.balls.kernel_view(), s.walls.kernel_view(),
+                                         s.contacts.kernel_view(), s.wall_contacts.kernel_view(), nb.i_start,
+                                         nb.j_start, nb.j_list, nb.wc_start, nb.reference_position, P, clock)
+            s.step += int(done)
+            s.time = float(clock[0])
+            remaining -= int(done)
+            if status == STATUS_UNSTABLE:
+                self._raise_instability(int(ball))
+            if status == STATUS_REBUILD:
+                rebuild(s)
+
+    def _raise_instability(self, ball: int) -> None:
+        s = self.state
+        b = s.balls
+        step_length = float(np.hypot(*b.velocity[ball]) * s.params.dt)
+        try:
+            dt_crit = critical_timestep(s, safety=1.0)
+        except Exception:  # noqa: BLE001 - estimate is advisory only
+            dt_crit = float("nan")
+        if not np.all(np.isfinite(b.position[ball])) or not np.all(np.isfinite(b.velocity[ball])):
+            what = "non-finite position or velocity"
+        else:
+            what = (f"moved {step_length:.3e} m in one step, more than {s.params.max_step_fraction} of its "
+                    f"radius {b.radius[ball]:.3e} m")
+        if s.params.dt > dt_crit:
+            cause = f"timestep dt = {s.params.dt:.3e} s exceeds the critical estimate {dt_crit:.3e} s"
+        else:
+            cause = (f"excessive velocity ({np.hypot(*b.velocity[ball]):.3e} m/s) or stiffness "
+                     f"(dt = {s.params.dt:.3e} s, critical estimate {dt_crit:.3e} s)")
+        path = os.path.join(self.dump_folder, f"jointlab_unstable_step{s.step}_ball{ball}_pid{os.getpid()}.npz")
+        try:
+            save_state(s, path)
+        except OSError:
+            path = None
+        raise InstabilityError(
+            f"DEM instability at step {s.step}: ball {ball} {what}; likely cause: {cause}. "
+            f"State saved to {path}", step=s.step, ball=ball, saved_path=path)
+
+    def run(self, steps: int, callback=None, every: int | None = None) -> None:
+        """Advance ``steps`` cycles; call ``callback(sim)`` after every ``every`` steps."""
+        steps = int(steps)
+        if steps < 0:
+            raise DEMInputError(f"steps: expected >= 0, found {steps}")
+        if callback is None or not every:
+            self._advance(steps)
+            return
+        every = int(every)
+        while steps > 0:
+            chunk = min(every, steps)
+            self._advance(chunk)
+            steps -= chunk
+            callback(self)
+
+    def cycle_until(self, ratio: float, max_steps: int, check_every: int = 100) -> bool:
+        """Cycle until :meth:`unbalanced_force_ratio` < ``ratio``; True if reached within ``max_steps``."""
+        done = 0
+        while done < max_steps:
+            chunk = min(check_every, max_steps - done)
+            self._advance(chunk)
+            done += chunk
+            if self.unbalanced_force_ratio() < ratio:
+                return True
+        return False
+
+    # ------------------------------------------------------------------ timestep
+    def critical_timestep(self, safety: float = 0.8) -> float:
+        self._ensure_built()
+        return critical_timestep(self.state, safety)
+
+    def set_timestep(self, dt: float | None = None, safety: float = 0.8) -> float:
+        """Set ``params.dt`` (automatic critical estimate when ``dt`` is None); returns it."""
+        dt = self.critical_timestep(safety) if dt is None else float(dt)
+        self.state.params = dataclasses.replace(self.state.params, dt=dt)
+        self._check_params(self.state.params)
+        return dt
+
+    def scale_density(self, dt: float, safety: float = 0.8) -> None:
+        """Density scaling for quasi-static stages (physics.md §4.4); sets ``params.dt = dt``."""
+        self._ensure_built()
+        density_scaling(self.state, dt, safety)
+        self.state.params = dataclasses.replace(self.state.params, dt=float(dt))
+
+    def reset_density(self) -> None:
+        b = self.state.balls
+        b.inertial_mass[:] = b.mass
+        b.inertial_inertia[:] = b.inertia
+
+    # ------------------------------------------------------------------ observables
+    def kinetic_energy(self) -> float:
+        return _energy.kinetic_energy(self.state)
+
+    def energy(self) -> dict:
+        """Energy ledger (see :mod:`dem.energy`)."""
+        return _energy.energy_ledger(self.state)
+
+    def reset_energy(self) -> None:
+        """Start the energy ledger now: clear cumulative work terms, record the reference."""
+        s = self.state
+        s.balls.damping_work[:] = 0
+        s.balls.boundary_work[:] = 0
+        s.walls.work[:] = 0
+        s.contacts.slip_work[:] = 0
+        s.contacts.breakage_energy[:] = 0
+        s.wall_contacts.slip_work[:] = 0
+        s.ledger[:] = 0
+        s.energy_reference = _energy.mechanical_energy(s)
+
+    def unbalanced_force_ratio(self) -> float:
+        """Mean |unbalanced force| of balls with a free translational DOF over the mean |force| of
+        active contacts (PFC ``ratio-average``), from the forces of the last step."""
+        s = self.state
+        b = s.balls
+        g = np.asarray(s.params.gravity, dtype=float)
+        unbalanced = b.force + b.mass[:, None] * g
+        unbalanced = np.where(b.fixed[:, :2], 0.0, unbalanced)
+        free = ~np.all(b.fixed[:, :2], axis=1)
+        c = s.contacts
+        mags = np.hypot(c.force_x, c.force_y)
+        wall = np.hypot(s.wall_contacts.force_x, s.wall_contacts.force_y)
+        forces = np.concatenate([mags[mags > 0], wall[wall > 0]])
+        if not free.any() or forces.size == 0:
+            return 0.0 if not free.any() else float("inf")
+        return float(np.mean(np.hypot(*unbalanced[free].T)) / np.mean(forces))
+
+    def wall_forces(self) -> np.ndarray:
+        """(n_walls, 2) force of the balls on each wall at the last step (N)."""
+        return self.state.walls.force.copy()
+
+    def contact_count(self, kind: int | None = None) -> int:
+        """Number of contacts carrying force (touching linear parts, intact bonds, smooth joints)."""
+        c = self.state.contacts
+        live = (c.active == 1) | ((c.kind == BONDED) & (c.pb_state == 0)) | (c.kind == SMOOTH_JOINT)
+        if kind is not None:
+            live &= c.kind == kind
+        return int(np.count_nonzero(live))
+
+
+__all__ = ["Simulation", "Parameters", "KernelParams", "LINEAR", "BONDED", "SMOOTH_JOINT", "build_csr"]
