@@ -1,0 +1,150 @@
+"""Benchmark of the profiles pipeline on a 1 M-point synthetic scan.
+
+Builds (untimed) a seeded self-affine surface 100 mm x 100 mm, samples it at
+N irregular (uniformly random) points and writes them as a text scan in mm
+to a temporary folder; then times each stage of ``jointlab profiles``'
+computation:
+
+1. read the text scan (``profiles.io.read_scan``)
+2. orient (``orient_points``, with mean-plane removal)
+3. grid at 0.5 mm (``grid_surface``, linear: Delaunay of all points + interpolation)
+4. extract 5 profiles (``extract_profiles``)
+5. resample each at 0.5, 1, 1.5, 3 and 10 mm (``resample_profile``)
+6. all roughness parameters of the 25 sampled profiles (``profile_roughness``)
+
+and prints the seconds of each stage and their total (target: <= 10 s on the
+project's 2-core machine). Writing the output files is not part of the
+figure. Usage::
+
+    python bench/profiles.py [--points 1000000] [--seed 2026] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+# This file is named like the package it measures; run as a script, its folder comes first on
+# sys.path and would shadow the ``profiles`` package, so take that folder out.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != _HERE]
+
+STEPS_M = (0.5e-3, 1e-3, 1.5e-3, 3e-3, 10e-3)
+SIDE_M = 0.1
+GRID_STEP_M = 0.5e-3
+N_PROFILES = 5
+TARGET_S = 10.0
+
+
+def make_scan(path: Path, n_points: int, seed: int) -> None:
+    """Write ``n_points`` irregular points of a self-affine surface (mm, x y z per line)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from profiles.synthetic import self_affine_surface
+
+    nodes = 1001  # 0.1 mm synthesis grid over 100 mm
+    spacing = SIDE_M / (nodes - 1)
+    heights = self_affine_surface(nodes, nodes, spacing, 0.8, 0.5e-3, seed)
+    axis = np.arange(nodes) * spacing
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0.0, SIDE_M, size=(n_points, 2))
+    # a small tilt, so that orienting with plane removal has work to do
+    z = RegularGridInterpolator((axis, axis), heights)(xy[:, ::-1]) + 0.02 * xy[:, 0] - 0.01 * xy[:, 1]
+    table = np.column_stack([xy, z]) * 1e3
+    with open(path, "w", encoding="ascii") as handle:
+        handle.write("# jointlab benchmark scan, mm\n")
+        np.savetxt(handle, table, fmt="%.5f")
+
+
+def run(n_points: int, seed: int) -> dict:
+    from profiles.extract import extract_profiles, resample_profile
+    from profiles.io import read_scan
+    from profiles.roughness import profile_roughness
+    from profiles.surface import grid_surface, orient_points
+
+    load_before = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory(prefix="jointlab-bench-") as folder:
+        scan = Path(folder) / "scan.txt"
+        start = time.perf_counter()
+        make_scan(scan, n_points, seed)
+        build_s = time.perf_counter() - start
+        size_mb = scan.stat().st_size / 1e6
+
+        times: dict[str, float] = {}
+        cpu_times: dict[str, float] = {}
+
+        def timed(name, function, *args, **kwargs):
+            # wall clock is the figure; CPU time of this process is printed beside it because the
+            # shared 2-core machine is often busy, which inflates wall time but not CPU time
+            start, start_cpu = time.perf_counter(), time.process_time()
+            result = function(*args, **kwargs)
+            times[name] = time.perf_counter() - start
+            cpu_times[name] = time.process_time() - start_cpu
+            return result
+
+        points = timed("read_text", read_scan, scan, units="mm")
+    points = timed("orient", orient_points, points, remove_plane=True)
+    surface = timed("grid_0.5mm", grid_surface, points, step=GRID_STEP_M, method="linear")
+    fine = timed("extract_5_profiles", extract_profiles, surface, n_profiles=N_PROFILES)
+
+    def resample_all():
+        return [[resample_profile(p["x"].values, p.values, step) for step in STEPS_M] for p in fine]
+
+    sampled = timed("resample_5_steps", resample_all)
+
+    def roughness_all():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # regression-step warnings: expected at 3 and 10 mm
+            return [[profile_roughness(x, z, step=step) for (x, z), step in zip(row, STEPS_M)] for row in sampled]
+
+    rows = timed("roughness_25", roughness_all)
+    total = sum(times.values())
+    return {
+        "points": int(points.shape[0]),
+        "scan_file_mb": round(size_mb, 1),
+        "grid_shape": list(surface.shape),
+        "profile_points_fine": [int(p.size) for p in fine],
+        "stages_s": {k: round(v, 3) for k, v in times.items()},
+        "stages_cpu_s": {k: round(v, 3) for k, v in cpu_times.items()},
+        "total_s": round(total, 3),
+        "total_cpu_s": round(sum(cpu_times.values()), 3),
+        "load_average_1min_before": round(load_before, 2),
+        "target_s": TARGET_S,
+        "build_untimed_s": round(build_s, 2),
+        "z2_at_0.5mm_profile_1": rows[0][0]["z2"],
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=1_000_000, help="number of scan points")
+    parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    args = parser.parse_args(argv)
+    result = run(args.points, args.seed)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"profiles pipeline, {result['points']:,} points ({result['scan_file_mb']} MB text), "
+          f"grid {result['grid_shape'][0]} x {result['grid_shape'][1]} at 0.5 mm, {result['machine']}")
+    print(f"  {'stage':<20} {'wall':>8}   {'CPU':>8}")
+    for name, seconds in result["stages_s"].items():
+        print(f"  {name:<20} {seconds:8.3f} s {result['stages_cpu_s'][name]:8.3f} s")
+    print(f"  {'total':<20} {result['total_s']:8.3f} s {result['total_cpu_s']:8.3f} s   (target <= {TARGET_S:g} s wall; "
+          f"building the scan, untimed: {result['build_untimed_s']:.1f} s; "
+          f"load average before: {result['load_average_1min_before']})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
