@@ -244,13 +244,18 @@ def _write_roughness_csv(path: Path, rows: list[dict]) -> None:
 
 
 def _roughness_quietly(x, z, step_m, warned: list[str]):
-    """profile_roughness, collecting its warnings (e.g. regressions used away from their step)."""
-    from profiles.roughness import profile_roughness
+    """profile_roughness; counts its regression-step warnings (one summary line later instead of
+    one warning per JRC value) and passes any other warning on."""
+    from profiles.roughness import RegressionStepWarning, profile_roughness
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = profile_roughness(x, z, step=step_m)
-    warned.extend(str(w.category.__name__) for w in caught)
+    for warning in caught:
+        if issubclass(warning.category, RegressionStepWarning):
+            warned.append(str(warning.message))
+        else:
+            warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     return result
 
 

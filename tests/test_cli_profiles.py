@@ -16,6 +16,7 @@ import pytest
 from scipy.interpolate import RegularGridInterpolator
 
 from profiles.cli import JSON_KEYS
+from profiles.errors import ProfileInputError
 from profiles.roughness import ROUGHNESS_KEYS
 from profiles.synthetic import sawtooth, self_affine_surface
 from profiles.tables import read_pfc_tables, read_profile_csv, read_profiles_netcdf, write_profile_csv
@@ -191,6 +192,20 @@ def test_scan_error_after_validation_leaves_nothing(tmp_path):
     status, _, stderr = _run(["profiles", bad, "--out", tmp_path / "deep" / "er" / "o", "--no-render"])
     assert status == 2 and "bad.txt" in stderr and stderr.count("\n") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.txt"]
+
+
+def test_failure_while_writing_removes_staging_and_created_parents(scan, tmp_path, monkeypatch):
+    import profiles.tables
+
+    def failing_write(ds, path):
+        assert path.parent.name.endswith(".partial")  # outputs go to the staging folder first
+        raise ProfileInputError(f"{path}: simulated failure while writing")
+
+    monkeypatch.setattr(profiles.tables, "write_netcdf", failing_write)
+    status, _, stderr = _run(["profiles", scan, "--steps", "3", "--n-profiles", 1, "--no-render",
+                              "--out", tmp_path / "made" / "by" / "cli" / "o"])
+    assert status == 2 and "simulated failure" in stderr
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_existing_output_refused_unless_overwrite(scan, tmp_path):
