@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import hashlib
 import json
 import math
 import os
@@ -321,6 +322,7 @@ def _run_profiles(args) -> int:
 
     provenance = {
         "source": str(args.scan),
+        "source_sha256": _sha256(Path(args.scan)),
         "units_of_source": args.units,
         "grid_step_m": grid_step_mm * 1e-3,
         "grid_method": args.method,
@@ -364,6 +366,14 @@ def _run_profiles(args) -> int:
         _print_table(rows)
         print(f"wrote {out}/: roughness.csv, profiles.nc, {len(rows)} profile CSVs and PFC table pairs, figures")
     return 0
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _group_rows(rows: list[dict], per_group: int) -> list[list[dict]]:

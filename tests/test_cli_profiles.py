@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import io
 import json
 import math
@@ -125,6 +126,7 @@ def test_profile_files_agree_with_each_other(full_run):
     np.testing.assert_allclose(ds["step"].values, [float(s) * 1e-3 for s in STEPS], rtol=1e-15)
     assert ds["z2"].attrs["units"] == "1" and ds["imax_deg"].attrs["units"] == "degree"
     assert ds.attrs["grid_step_m"] == 0.25e-3 and ds.attrs["grid_method"] == "linear"
+    assert ds.attrs["source_sha256"] == hashlib.sha256(Path(ds.attrs["source"]).read_bytes()).hexdigest()
     assert ds["surface_height"].dims == ("grid_y", "grid_x")
     for p in (1, N_PROFILES):
         for s, step in enumerate(STEPS):
