@@ -1,0 +1,164 @@
+"""Engine-level tests of the smooth joint with real balls (public engine API only).
+
+Oracles (statics / dynamics of one rigid disk on a fixed one, derived in each test):
+* sliding down a joint inclined at theta under gravity, friction mu < tan theta:
+  motion along the joint (not the centre line), acceleration g (sin theta - mu cos theta),
+  whatever the centre-line angle;
+* Patton (one facet): horizontal push, vertical load W, joint rising at i:
+  T/W = tan(phi_b + i) up-slope and tan(phi_b - i) down-slope, rise dy/dx = tan i;
+* dilation angle psi on a horizontal joint under constant load: dy/dx = tan psi and
+  T/W = mu (dilation is kinematic in the smooth-joint law, physics.md 10.3);
+* bonded joint pulled apart: breaks at sigma_c A, opening sigma_c / kn.
+"""
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("dem.simulation")
+numba = pytest.importorskip("numba")
+
+from dem.simulation import Simulation  # noqa: E402
+
+RADIUS = 1e-3
+KN = 1e12        # Pa/m
+KS = 4e11        # Pa/m
+AREA = 2 * RADIUS * 1.0
+
+
+@pytest.fixture(autouse=True)
+def single_thread():
+    """Two-ball models: run the (thread-count independent) kernels on one thread."""
+    old = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(old)
+
+
+def _rotate(vector, angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([c * vector[0] - s * vector[1], s * vector[0] + c * vector[1]])
+
+
+@pytest.mark.parametrize("centre_line_deg", [30.0, 60.0])
+def test_ball_slides_along_inclined_joint_not_along_centre_line(centre_line_deg):
+    theta, mu, g, dt, steps = math.radians(30.0), 0.2, 10.0, 1e-7, 4000
+    joint_normal = np.array([-math.sin(theta), math.cos(theta)])      # joint rising towards +x
+    joint_tangent = np.array([joint_normal[1], -joint_normal[0]])
+    centre_line = _rotate(joint_normal, math.radians(centre_line_deg))
+    position = np.array([[0.0, 0.0], 2 * RADIUS * centre_line])
+    sim = Simulation.from_arrays(position, np.full(2, RADIUS), kn=1e9, friction=0.5, density=2630.0,
+                                 damping=0.0, gravity=(0.0, -g), dt=dt)
+    sim.install_smooth_joints([[0, 1]], [joint_normal], [1], kn=KN, ks=KS, friction=mu)
+    mass = sim.state.balls.mass[1]
+    normal_force = mass * g * math.cos(theta)
+    # start in equilibrium normal to the joint and with friction mobilised (absolute law:
+    # un = -fn/(kn A)), so the motion is uniformly accelerated from step 1
+    c = sim.state.contacts
+    c.sj_un[0], c.sj_fn[0], c.sj_fs[0] = -normal_force / (KN * AREA), normal_force, mu * normal_force
+    sim.fix([0], velocity=[[0.0, 0.0]], spin=[0.0])
+    sim.fix([1], x=False, y=False, rotation=True, spin=[0.0])   # no spin: pure sliding
+    sim.run(steps)
+
+    moved = sim.state.balls.position[1] - position[1]
+    along = moved @ joint_tangent
+    across = moved @ joint_normal
+    acceleration = g * (math.sin(theta) - mu * math.cos(theta))
+    # leapfrog from v(-dt/2) = 0 under constant force: x_n = a dt^2 n (n + 1) / 2 exactly
+    assert along == pytest.approx(-acceleration * dt ** 2 * steps * (steps + 1) / 2, rel=1e-6)
+    assert abs(across) < 1e-9 * abs(along)
+    # sliding along the centre-line tangent would give no component along the centre
+    # line; along the joint the component is |s| sin(angle between centre line and n_j)
+    assert abs(moved @ centre_line) == pytest.approx(abs(along) * math.sin(math.radians(centre_line_deg)),
+                                                     rel=1e-6)
+    assert sim.state.contacts.sj_fs[0] == pytest.approx(mu * sim.state.contacts.sj_fn[0], rel=1e-9)
+
+
+def _push(i_deg, friction_deg, dilation_deg, velocity_x, steps=8000, weight=2000.0, g=10.0):
+    """Upper ball pushed horizontally at constant velocity under a constant vertical load
+    (gravity on a W/g mass), over a fixed ball across a joint rising at ``i_deg``.
+
+    Returns the histories of (x, y) of the upper ball and T/W, with T the horizontal force
+    the push must supply (= minus the horizontal contact force on the ball).
+    """
+    i = math.radians(i_deg)
+    joint_normal = [-math.sin(i), math.cos(i)]
+    position = np.array([[0.0, 0.0], [0.0, 2 * RADIUS]])
+    sim = Simulation.from_arrays(position, np.full(2, RADIUS), kn=1e9, friction=0.5,
+                                 mass=[1.0, weight / g], gravity=(0.0, -g), damping=0.7)
+    sim.install_smooth_joints([[0, 1]], [joint_normal], [1], kn=KN, ks=KS,
+                              friction=math.tan(math.radians(friction_deg)),
+                              tan_dilation=math.tan(math.radians(dilation_deg)))
+    sim.fix([0], velocity=[[0.0, 0.0]], spin=[0.0])
+    sim.fix([1], x=True, y=False, rotation=True, velocity=[[velocity_x, 0.0]], spin=[0.0])
+    sim.set_timestep()
+    positions, ratio = [], []
+
+    def record(s):
+        positions.append(s.state.balls.position[1].copy())
+        ratio.append(-s.state.balls.force[1, 0] / weight)
+
+    sim.run(steps, callback=record, every=100)
+    return np.array(positions), np.array(ratio)
+
+
+# The push moves 2.5e-5 m/s * dt ~ 5e-9 m per step, ~1/300 of the elastic shear
+# displacement at slip: quasi-static. The second half of each run (steady sliding,
+# ~20 um of slip) is compared with the oracle at 1 %.
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_patton_single_inclined_facet(direction):
+    i_deg, phi_deg = 15.0, 30.0
+    positions, ratio = _push(i_deg, phi_deg, 0.0, direction * 2.5e-5)
+    half = len(ratio) // 2
+    expected = math.tan(math.radians(phi_deg + i_deg)) if direction > 0 else \
+        -math.tan(math.radians(phi_deg - i_deg))
+    if direction > 0:
+        assert expected == pytest.approx(1.0, rel=1e-12)            # physics.md 10.1 Patton oracle
+    assert ratio[half:].mean() == pytest.approx(expected, rel=1e-2)
+    assert np.all(np.abs(ratio[half:] - expected) < 2e-2 * abs(expected))
+    rise = (positions[-1, 1] - positions[half, 1]) / (positions[-1, 0] - positions[half, 0])
+    assert rise == pytest.approx(math.tan(math.radians(i_deg)), rel=1e-2)
+
+
+def test_dilation_opens_at_tan_psi_per_unit_slip():
+    psi_deg, mu = 10.0, 0.5
+    positions, ratio = _push(0.0, math.degrees(math.atan(mu)), psi_deg, 2.5e-5)
+    half = len(ratio) // 2
+    opening_rate = (positions[-1, 1] - positions[half, 1]) / (positions[-1, 0] - positions[half, 0])
+    assert opening_rate == pytest.approx(math.tan(math.radians(psi_deg)), rel=1e-2)
+    assert ratio[half:].mean() == pytest.approx(mu, rel=1e-2)
+
+
+def test_no_dilation_no_opening():
+    positions, ratio = _push(0.0, 30.0, 0.0, 2.5e-5, steps=4000)
+    half = len(ratio) // 2
+    assert abs(positions[-1, 1] - positions[half, 1]) < 1e-3 * abs(positions[-1, 0] - positions[half, 0])
+
+
+def test_bonded_joint_breaks_in_tension_at_sigma_c():
+    sigma_c, dt = 5e6, 1e-8
+    joint_normal = np.array([-math.sin(0.3), math.cos(0.3)])
+    position = np.array([[0.0, 0.0], [0.3 * RADIUS, 2 * RADIUS]])
+    sim = Simulation.from_arrays(position, np.full(2, RADIUS), kn=1e9, friction=0.5, density=2630.0,
+                                 damping=0.0, dt=dt)
+    sim.install_smooth_joints([[0, 1]], [joint_normal], [1], kn=KN, ks=KS, friction=0.5,
+                              tensile_strength=sigma_c, cohesion=1e30, bonded=True)
+    opening_at_failure = sigma_c / KN
+    step_opening = opening_at_failure * 1e-3
+    sim.fix([0], velocity=[[0.0, 0.0]], spin=[0.0])
+    sim.fix([1], velocity=[joint_normal * step_opening / dt], spin=[0.0])
+    sim.run(950)
+    c = sim.state.contacts
+    assert c.sj_state[0] == 1
+    last = -c.sj_fn[0]
+    for _ in range(200):
+        sim.run(1)
+        if sim.state.contacts.sj_state[0] != 1:
+            break
+        last = -sim.state.contacts.sj_fn[0]
+    c = sim.state.contacts
+    assert c.sj_state[0] == 2
+    assert sigma_c * AREA * (1 - 1.5e-3) <= last < sigma_c * AREA
+    assert opening_at_failure <= c.sj_un[0] < opening_at_failure + 1.5 * step_opening
+    assert c.sj_fn[0] == 0.0 and c.sj_fs[0] == 0.0
