@@ -186,7 +186,12 @@ def test_matches_scipy_griddata(method):
     x, y = np.meshgrid(surface.x.values, surface.y.values)
     reference = griddata(xy, z, (x, y), method=method)
     inside = np.isfinite(surface.values)
-    np.testing.assert_allclose(surface.values[inside], reference[inside], rtol=0, atol=1e-15)
+    # linear/nearest: same triangles and weights, rounding only. cubic: the
+    # Clough-Tocher nodal gradients come from an iterative solve (relative tol
+    # 1e-6) whose sweep order follows the point order, which grid_surface
+    # changes: |dz| <~ 1e-6 * |grad z| (~0.3) * triangle size (~1e-3 m) = 3e-10 m.
+    tolerance = 1e-9 if method == "cubic" else 1e-15
+    np.testing.assert_allclose(surface.values[inside], reference[inside], rtol=0, atol=tolerance)
     if method != "nearest":  # griddata's nearest does not mask the hull
         assert np.array_equal(np.isnan(surface.values), np.isnan(reference))
 
