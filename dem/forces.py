@@ -25,10 +25,11 @@ from numba import njit, prange
 from .laws.registry import LINEAR, SMOOTH_JOINT, update_contact
 from .laws.smooth_joint import segment_under_point
 from .laws.wall import closest_point_on_segment, wall_update
+from .state import (CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_MOMENT_A, CF_MOMENT_B, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CF_UN, CF_US, CI_ACTIVE, CI_KIND, CI_SJ_STATE, CI_SJ_UPPER_IS_B)
 
 
 @njit(cache=True)
-def form_joint_contact(k, C, ax, ay, nx, ny, arm_a, radius_a, radius_b, block_b, P):
+def form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, radius_a, radius_b, block_b, P):
     """Turn row ``k`` into a smooth joint (joint rule), frame from the profile segment
     under the contact point ``x_c = x_A + arm_a n``.
 
@@ -45,34 +46,34 @@ def form_joint_contact(k, C, ax, ay, nx, ny, arm_a, radius_a, radius_b, block_b,
     length = math.hypot(dx, dy)
     jnx = -dy / length
     jny = dx / length
-    C.kind[k] = SMOOTH_JOINT
-    C.active[k] = 1
-    C.sj_nx[k] = jnx
-    C.sj_ny[k] = jny
-    C.sj_upper_is_b[k] = 1 if block_b == P.upper_block else 0
-    C.sj_kn[k] = P.sj_kn
-    C.sj_ks[k] = P.sj_ks
-    C.sj_area[k] = 2.0 * P.sj_radius_multiplier * min(radius_a, radius_b) * P.thickness
-    C.sj_friction[k] = P.sj_friction
-    C.sj_tan_dilation[k] = P.sj_tan_dilation
-    C.sj_tensile[k] = P.sj_tensile
-    C.sj_cohesion[k] = P.sj_cohesion
-    C.sj_tan_bond_friction[k] = P.sj_tan_bond_friction
-    C.sj_state[k] = 1 if P.sj_bonded else 0
-    C.sj_fn[k] = 0.0
-    C.sj_fs[k] = 0.0
-    C.sj_un[k] = 0.0
-    C.sj_us[k] = 0.0
-    C.fn[k] = 0.0
-    C.fs[k] = 0.0
+    I[CI_KIND][k] = SMOOTH_JOINT
+    I[CI_ACTIVE][k] = 1
+    F[CF_SJ_NX][k] = jnx
+    F[CF_SJ_NY][k] = jny
+    I[CI_SJ_UPPER_IS_B][k] = 1 if block_b == P.upper_block else 0
+    F[CF_SJ_KN][k] = P.sj_kn
+    F[CF_SJ_KS][k] = P.sj_ks
+    F[CF_SJ_AREA][k] = 2.0 * P.sj_radius_multiplier * min(radius_a, radius_b) * P.thickness
+    F[CF_SJ_FRICTION][k] = P.sj_friction
+    F[CF_SJ_TAN_DILATION][k] = P.sj_tan_dilation
+    F[CF_SJ_TENSILE][k] = P.sj_tensile
+    F[CF_SJ_COHESION][k] = P.sj_cohesion
+    F[CF_SJ_TAN_BOND_FRICTION][k] = P.sj_tan_bond_friction
+    I[CI_SJ_STATE][k] = 1 if P.sj_bonded else 0
+    F[CF_SJ_FN][k] = 0.0
+    F[CF_SJ_FS][k] = 0.0
+    F[CF_SJ_UN][k] = 0.0
+    F[CF_SJ_US][k] = 0.0
+    F[CF_FN][k] = 0.0
+    F[CF_FS][k] = 0.0
 
 
 @njit(cache=True, parallel=True, boundscheck=False)
-def contact_pass(B, W, C, WC, i_start, wc_start, P):
+def contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P):
     """Force-displacement update of every contact and wall contact; A-side gather.
 
     Uses positions x(t) and velocities v(t - dt/2) (the displacement increment
-    of the last step is ``v dt``). Writes ``C.force_x/force_y/moment_a/moment_b``,
+    of the last step is ``v dt``). Writes the contact ``force_x/force_y/moment_a/moment_b``,
     ``WC.force_x/force_y/point_x/point_y`` and, per ball, the sum of its A-side and
     wall actions into ``B.force``/``B.moment``.
     """
@@ -83,17 +84,21 @@ def contact_pass(B, W, C, WC, i_start, wc_start, P):
     b_radius = B.radius
     b_spin = B.spin
     b_velocity = B.velocity
-    c_active = C.active
-    c_fn = C.fn
-    c_force_x = C.force_x
-    c_force_y = C.force_y
-    c_fs = C.fs
-    c_j = C.j
-    c_kind = C.kind
-    c_moment_a = C.moment_a
-    c_moment_b = C.moment_b
-    c_un = C.un
-    c_us = C.us
+    c_active = I[CI_ACTIVE]
+    c_fn = F[CF_FN]
+    c_force_x = F[CF_FORCE_X]
+    c_force_y = F[CF_FORCE_Y]
+    c_fs = F[CF_FS]
+    c_j = contact_j
+    c_kind = I[CI_KIND]
+    c_moment_a = F[CF_MOMENT_A]
+    c_moment_b = F[CF_MOMENT_B]
+    c_un = F[CF_UN]
+    c_us = F[CF_US]
+    c_kn = F[CF_KN]
+    c_ks = F[CF_KS]
+    c_friction = F[CF_FRICTION]
+    c_slip_work = F[CF_SLIP_WORK]
     p_dt = P.dt
     p_joint_rule = P.joint_rule
     p_normal_mode = P.normal_mode
@@ -165,10 +170,10 @@ def contact_pass(B, W, C, WC, i_start, wc_start, P):
             touching = overlap > 0.0
             if joint_rule and kind == LINEAR and touching and c_active[k] == 0:
                 if b_block[a] != b_block[b]:
-                    form_joint_contact(k, C, ax, ay, nx, ny, arm_a, ra, rb, b_block[b], P)
+                    form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, ra, rb, b_block[b], P)
                     kind = SMOOTH_JOINT
             fx, fy, moment_a, moment_b = update_contact(
-                k, C, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness)
+                k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness, F, I)
             c_force_x[k] = fx
             c_force_y[k] = fy
             c_moment_a[k] = moment_a

@@ -26,6 +26,7 @@ from __future__ import annotations
 from numba import njit, prange
 
 from .forces import contact_pass, wall_pass
+from .state import CF_FORCE_X, CF_FORCE_Y, CF_MOMENT_B
 
 STATUS_DONE = 0
 STATUS_REBUILD = 1
@@ -42,7 +43,8 @@ def _sign(value):
 
 
 @njit(cache=True, parallel=True, boundscheck=False)
-def gather_and_integrate(B, C, j_start, j_list, reference_position, P):
+def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, j_start, j_list,
+                         reference_position, P):
     """Add the B-side contact actions (CSR order) to each ball and advance it one step.
 
     Returns ``(unstable_count, moved_count)``: balls whose step was not finite or
@@ -64,9 +66,9 @@ def gather_and_integrate(B, C, j_start, j_list, reference_position, P):
     b_rotation = B.rotation
     b_spin = B.spin
     b_velocity = B.velocity
-    c_force_x = C.force_x
-    c_force_y = C.force_y
-    c_moment_b = C.moment_b
+    c_force_x = contact_force_x
+    c_force_y = contact_force_y
+    c_moment_b = contact_moment_b
     p_damping = P.damping
     p_dt = P.dt
     p_gravity_x = P.gravity_x
@@ -169,7 +171,7 @@ def first_unstable_ball(B, P):
 
 
 @njit(cache=True)
-def advance(steps, B, W, C, WC, i_start, j_start, j_list, wc_start, reference_position, P, clock):
+def advance(steps, B, W, contact_j, F, I, WC, i_start, j_start, j_list, wc_start, reference_position, P, clock):
     """Run up to ``steps`` cycles without leaving compiled code.
 
     Cycle: contact forces from x(t), v(t - dt/2) -> wall reactions, wall motion ->
@@ -186,9 +188,10 @@ def advance(steps, B, W, C, WC, i_start, j_start, j_list, wc_start, reference_po
         First unstable ball (STATUS_UNSTABLE) else -1.
     """
     for s in range(steps):
-        contact_pass(B, W, C, WC, i_start, wc_start, P)
+        contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P)
         wall_moved2 = wall_pass(W, WC, P.dt)
-        unstable, moved = gather_and_integrate(B, C, j_start, j_list, reference_position, P)
+        unstable, moved = gather_and_integrate(B, F[CF_FORCE_X], F[CF_FORCE_Y], F[CF_MOMENT_B], j_start, j_list,
+                                               reference_position, P)
         clock[0] += P.dt
         if unstable > 0:
             return s + 1, STATUS_UNSTABLE, first_unstable_ball(B, P)

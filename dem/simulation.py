@@ -381,9 +381,11 @@ class Simulation:
         s = self.state
         while remaining > 0:
             nb = s.neighbours
-            done, status, ball = advance(remaining, s.balls.kernel_view(), s.walls.kernel_view(),
-                                         s.contacts.kernel_view(), s.wall_contacts.kernel_view(), nb.i_start,
-                                         nb.j_start, nb.j_list, nb.wc_start, nb.reference_position, P, clock)
+            c = s.contacts
+            done, status, ball = advance(remaining, s.balls.kernel_view(), s.walls.kernel_view(), c.j,
+                                         c.float_arrays(), c.int8_arrays(), s.wall_contacts.kernel_view(),
+                                         nb.i_start, nb.j_start, nb.j_list, nb.wc_start, nb.reference_position, P,
+                                         clock)
             s.step += int(done)
             s.time = float(clock[0])
             remaining -= int(done)

@@ -313,6 +313,15 @@ class Contacts(_ArrayBlock):
         "breakage_energy": (F8, (), 0.0),
     }
 
+    def float_arrays(self) -> tuple:
+        """The float64 per-contact arrays as a plain tuple, order ``CONTACT_FLOAT_FIELDS``
+        (kernels index it with the ``CF_*`` constants)."""
+        return tuple(getattr(self, name) for name in CONTACT_FLOAT_FIELDS)
+
+    def int8_arrays(self) -> tuple:
+        """The int8 per-contact arrays, order ``CONTACT_INT8_FIELDS`` (``CI_*`` constants)."""
+        return tuple(getattr(self, name) for name in CONTACT_INT8_FIELDS)
+
     def keys(self, n_balls: int) -> np.ndarray:
         """Pair keys ``i * n_balls + j`` (int64), increasing along the arrays."""
         return self.i.astype(np.int64) * n_balls + self.j.astype(np.int64)
@@ -356,6 +365,52 @@ class WallContacts(_ArrayBlock):
         "point_y": (F8, (), 0.0),
         "slip_work": (F8, (), 0.0),
     }
+
+
+# index of each per-contact array in the tuples of Contacts.float_arrays() / int8_arrays()
+CONTACT_FLOAT_FIELDS = ('kn', 'ks', 'friction', 'fn', 'fs', 'un', 'us', 'pb_kn', 'pb_ks', 'pb_radius', 'pb_tensile', 'pb_shear', 'pb_fn', 'pb_fs', 'pb_moment', 'sj_nx', 'sj_ny', 'sj_kn', 'sj_ks', 'sj_area', 'sj_friction', 'sj_tan_dilation', 'sj_tensile', 'sj_cohesion', 'sj_tan_bond_friction', 'sj_fn', 'sj_fs', 'sj_un', 'sj_us', 'force_x', 'force_y', 'moment_a', 'moment_b', 'slip_work', 'breakage_energy')
+CONTACT_INT8_FIELDS = ('kind', 'active', 'normal_mode', 'pb_state', 'sj_state', 'sj_upper_is_b')
+CF_KN = 0
+CF_KS = 1
+CF_FRICTION = 2
+CF_FN = 3
+CF_FS = 4
+CF_UN = 5
+CF_US = 6
+CF_PB_KN = 7
+CF_PB_KS = 8
+CF_PB_RADIUS = 9
+CF_PB_TENSILE = 10
+CF_PB_SHEAR = 11
+CF_PB_FN = 12
+CF_PB_FS = 13
+CF_PB_MOMENT = 14
+CF_SJ_NX = 15
+CF_SJ_NY = 16
+CF_SJ_KN = 17
+CF_SJ_KS = 18
+CF_SJ_AREA = 19
+CF_SJ_FRICTION = 20
+CF_SJ_TAN_DILATION = 21
+CF_SJ_TENSILE = 22
+CF_SJ_COHESION = 23
+CF_SJ_TAN_BOND_FRICTION = 24
+CF_SJ_FN = 25
+CF_SJ_FS = 26
+CF_SJ_UN = 27
+CF_SJ_US = 28
+CF_FORCE_X = 29
+CF_FORCE_Y = 30
+CF_MOMENT_A = 31
+CF_MOMENT_B = 32
+CF_SLIP_WORK = 33
+CF_BREAKAGE_ENERGY = 34
+CI_KIND = 0
+CI_ACTIVE = 1
+CI_NORMAL_MODE = 2
+CI_PB_STATE = 3
+CI_SJ_STATE = 4
+CI_SJ_UPPER_IS_B = 5
 
 
 BallsView = collections.namedtuple("BallsView", list(Balls.SPEC))

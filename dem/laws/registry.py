@@ -39,6 +39,7 @@ from numba import njit
 from .linear import linear_strain_energy, linear_update
 from .parallel_bond import parallel_bond_update
 from .smooth_joint import smooth_joint_update
+from ..state import (CF_BREAKAGE_ENERGY, CF_FN, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_PB_FN, CF_PB_FS, CF_PB_KN, CF_PB_KS, CF_PB_MOMENT, CF_PB_RADIUS, CF_PB_SHEAR, CF_PB_TENSILE, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CF_UN, CF_US, CI_ACTIVE, CI_KIND, CI_NORMAL_MODE, CI_PB_STATE, CI_SJ_STATE, CI_SJ_UPPER_IS_B)  # noqa: F401
 
 LINEAR = 0
 BONDED = 1
@@ -65,18 +66,16 @@ def bond_strain_energy(pb_kn, pb_ks, pb_radius, thickness, fn, fs, moment):
     return energy
 
 
-@njit(cache=True)
-def update_contact(k, C, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta,
-                   thickness):
-    """Update contact row ``k`` of the contact arrays ``C`` and return its action.
+@njit(cache=True, inline="always")
+def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness, F, I):
+    """Update contact row ``k`` of the contact arrays and return its action.
 
     Parameters
     ----------
     k : int
         Row index.
-    C : Contacts kernel view (named tuple of arrays)
     kind : int
-        ``C.kind[k]``.
+        ``I[CI_KIND][k]``.
     touching : bool
         Overlap > 0.
     nx, ny : float
@@ -91,6 +90,11 @@ def update_contact(k, C, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_
         the last step (physics.md §0.2).
     thickness : float
         Disk thickness t (m).
+    F, I : tuples of arrays
+        :meth:`dem.state.Contacts.float_arrays` and :meth:`~dem.state.Contacts.int8_arrays`,
+        indexed with the ``CF_*`` / ``CI_*`` constants of :mod:`dem.state` (plain tuples,
+        not the named view: Numba loses writes through named-tuple attributes inside
+        ``prange`` loops; the function is inlined into the parallel kernel).
 
     Returns
     -------
@@ -109,26 +113,26 @@ def update_contact(k, C, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_
     fy = 0.0
     contact_moment = 0.0
     if kind == SMOOTH_JOINT:
-        upper_is_b = C.sj_upper_is_b[k] == 1
+        upper_is_b = I[CI_SJ_UPPER_IS_B][k] == 1
         # displacement increment of the surface-2 ball wrt the surface-1 ball
         sign = 1.0 if upper_is_b else -1.0
         ddx = sign * (d_un * nx + d_us * tx)
         ddy = sign * (d_un * ny + d_us * ty)
-        jnx = C.sj_nx[k]
-        jny = C.sj_ny[k]
+        jnx = F[CF_SJ_NX][k]
+        jny = F[CF_SJ_NY][k]
         fn, fs, un, us, state, slip = smooth_joint_update(
-            jnx, jny, ddx, ddy, C.sj_fn[k], C.sj_fs[k], C.sj_un[k], C.sj_us[k], C.sj_kn[k],
-            C.sj_ks[k], C.sj_area[k], C.sj_friction[k], C.sj_tan_dilation[k], C.sj_state[k],
-            C.sj_tensile[k], C.sj_cohesion[k], C.sj_tan_bond_friction[k])
-        if C.sj_state[k] == 1 and state != 1:
-            C.breakage_energy[k] += 0.5 * C.sj_fn[k] ** 2 / (C.sj_kn[k] * C.sj_area[k]) + \
-                0.5 * C.sj_fs[k] ** 2 / (C.sj_ks[k] * C.sj_area[k])
-        C.sj_fn[k] = fn
-        C.sj_fs[k] = fs
-        C.sj_un[k] = un
-        C.sj_us[k] = us
-        C.sj_state[k] = state
-        C.slip_work[k] += slip
+            jnx, jny, ddx, ddy, F[CF_SJ_FN][k], F[CF_SJ_FS][k], F[CF_SJ_UN][k], F[CF_SJ_US][k], F[CF_SJ_KN][k],
+            F[CF_SJ_KS][k], F[CF_SJ_AREA][k], F[CF_SJ_FRICTION][k], F[CF_SJ_TAN_DILATION][k], I[CI_SJ_STATE][k],
+            F[CF_SJ_TENSILE][k], F[CF_SJ_COHESION][k], F[CF_SJ_TAN_BOND_FRICTION][k])
+        if I[CI_SJ_STATE][k] == 1 and state != 1:
+            F[CF_BREAKAGE_ENERGY][k] += 0.5 * F[CF_SJ_FN][k] ** 2 / (F[CF_SJ_KN][k] * F[CF_SJ_AREA][k]) + \
+                0.5 * F[CF_SJ_FS][k] ** 2 / (F[CF_SJ_KS][k] * F[CF_SJ_AREA][k])
+        F[CF_SJ_FN][k] = fn
+        F[CF_SJ_FS][k] = fs
+        F[CF_SJ_UN][k] = un
+        F[CF_SJ_US][k] = us
+        I[CI_SJ_STATE][k] = state
+        F[CF_SLIP_WORK][k] += slip
         # force on surface 2 = fn n_j + fs t_j with t_j = (n_y, -n_x)
         gx = fn * jnx + fs * jny
         gy = fn * jny - fs * jnx
@@ -137,38 +141,38 @@ def update_contact(k, C, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_
     else:
         # linear part (LINEAR and BONDED)
         if touching:
-            forming = C.active[k] == 0
-            fn, fs, slip = linear_update(C.kn[k], C.ks[k], C.friction[k], overlap, d_un, d_us,
-                                         C.fn[k], C.fs[k], C.normal_mode[k], forming)
-            C.fn[k] = fn
-            C.fs[k] = fs
-            C.active[k] = 1
-            C.un[k] += d_un
-            C.us[k] += d_us
+            forming = I[CI_ACTIVE][k] == 0
+            fn, fs, slip = linear_update(F[CF_KN][k], F[CF_KS][k], F[CF_FRICTION][k], overlap, d_un, d_us,
+                                         F[CF_FN][k], F[CF_FS][k], I[CI_NORMAL_MODE][k], forming)
+            F[CF_FN][k] = fn
+            F[CF_FS][k] = fs
+            I[CI_ACTIVE][k] = 1
+            F[CF_UN][k] += d_un
+            F[CF_US][k] += d_us
             if slip != 0.0:
-                C.slip_work[k] += slip
+                F[CF_SLIP_WORK][k] += slip
             fx = fn * nx + fs * tx
             fy = fn * ny + fs * ty
-        elif C.active[k] != 0:
-            C.fn[k] = 0.0
-            C.fs[k] = 0.0
-            C.active[k] = 0
-            C.un[k] = 0.0
-            C.us[k] = 0.0
+        elif I[CI_ACTIVE][k] != 0:
+            F[CF_FN][k] = 0.0
+            F[CF_FS][k] = 0.0
+            I[CI_ACTIVE][k] = 0
+            F[CF_UN][k] = 0.0
+            F[CF_US][k] = 0.0
         if kind == BONDED:
-            old_fn = C.pb_fn[k]
-            old_fs = C.pb_fs[k]
-            old_m = C.pb_moment[k]
+            old_fn = F[CF_PB_FN][k]
+            old_fs = F[CF_PB_FS][k]
+            old_m = F[CF_PB_MOMENT][k]
             bfn, bfs, bm, state, _energy = parallel_bond_update(
-                C.pb_kn[k], C.pb_ks[k], C.pb_radius[k], thickness, d_un, d_us, d_theta,
-                old_fn, old_fs, old_m, C.pb_tensile[k], C.pb_shear[k])
-            C.pb_fn[k] = bfn
-            C.pb_fs[k] = bfs
-            C.pb_moment[k] = bm
+                F[CF_PB_KN][k], F[CF_PB_KS][k], F[CF_PB_RADIUS][k], thickness, d_un, d_us, d_theta,
+                old_fn, old_fs, old_m, F[CF_PB_TENSILE][k], F[CF_PB_SHEAR][k])
+            F[CF_PB_FN][k] = bfn
+            F[CF_PB_FS][k] = bfs
+            F[CF_PB_MOMENT][k] = bm
             if state != 0:
-                C.pb_state[k] = state
-                C.kind[k] = LINEAR
-                C.breakage_energy[k] += bond_strain_energy(C.pb_kn[k], C.pb_ks[k], C.pb_radius[k],
+                I[CI_PB_STATE][k] = state
+                I[CI_KIND][k] = LINEAR
+                F[CF_BREAKAGE_ENERGY][k] += bond_strain_energy(F[CF_PB_KN][k], F[CF_PB_KS][k], F[CF_PB_RADIUS][k],
                                                            thickness, old_fn, old_fs, old_m)
             fx += bfn * nx + bfs * tx
             fy += bfn * ny + bfs * ty
@@ -178,23 +182,3 @@ def update_contact(k, C, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_
     moment_b = -arm_b * f_t + contact_moment
     moment_a = -arm_a * f_t - contact_moment
     return fx, fy, moment_a, moment_b
-
-
-@njit(cache=True)
-def contact_strain_energy(k, C, thickness):
-    """Elastic energy stored in contact row ``k`` (linear + bond + smooth joint), J."""
-    kind = C.kind[k]
-    if kind == SMOOTH_JOINT:
-        area = C.sj_area[k]
-        energy = 0.0
-        if C.sj_kn[k] > 0.0 and area > 0.0:
-            energy += 0.5 * C.sj_fn[k] ** 2 / (C.sj_kn[k] * area)
-        if C.sj_ks[k] > 0.0 and area > 0.0:
-            energy += 0.5 * C.sj_fs[k] ** 2 / (C.sj_ks[k] * area)
-        return energy
-    energy = linear_strain_energy(C.kn[k], C.ks[k], C.fn[k], C.fs[k])
-    if kind == BONDED:
-        energy += bond_strain_energy(C.pb_kn[k], C.pb_ks[k], C.pb_radius[k], thickness,
-                                     C.pb_fn[k], C.pb_fs[k], C.pb_moment[k])
-    return energy
-

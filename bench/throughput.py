@@ -1,0 +1,166 @@
+"""Throughput benchmark of the jointlab DEM engine on the peer workload.
+
+Workload (/work/shared/bench/README.md): 10,000 settled disks (packing_10k.txt.gz),
+sphere mass / inertia of density 2650 kg/m³, linear kn = 1e4 N/m, kt = 5e3 N/m,
+μ = 0.5, walls x = 0, x = 0.1 m, y = 0 with the same kn, gravity 9.81 m/s², dt = 1e-6 s;
+2,000 untimed then 20,000 timed steps. Bonded variant: the pairs of bonds_10k.txt.gz are
+unbreakable parallel bonds whose springs are kn = 1e4, ks = 5e3 N/m and
+kb = 2 ks R² (R = 0.4975 mm); all other pairs frictional.
+
+jointlab conventions used to reproduce those spring constants
+--------------------------------------------------------------
+* Contact stiffness is the series combination of ball springs (PFC2D 3.x), so the balls
+  get kn = 2e4, ks = 1e4 N/m and the walls the same (series -> 1e4 / 5e3 per contact).
+* A 2D parallel bond of radius R̄ and thickness t has normal spring k̄n·2R̄t, shear
+  k̄s·2R̄t and bending k̄n·(2/3)R̄³t. Bending/normal = R̄²/3 must equal
+  2·ks·R²/kn = R², hence R̄ = √3·R, k̄n = kn/(2R̄t), k̄s = ks/(2R̄t).
+  The linear part of bonded contacts has zero stiffness (peers: bond springs only).
+* Damping: jointlab's PFC local damping, α = 0.7 (README: engine's own damping).
+
+Metrics: particle-steps/s = N × steps / wall; contact-steps/s = contacts × steps / wall,
+contacts = touching ball pairs at the end (frictional) or number of bonds (bonded).
+
+Usage::
+
+    python bench/throughput.py                      # both variants, 1 and 2 threads
+    python bench/throughput.py --variant bonded --threads 1 --steps 5000
+    python bench/throughput.py --json
+    python bench/throughput.py --scaling            # 2k, 8k, 32k disks, frictional
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numba  # noqa: E402
+
+from dem.simulation import Simulation  # noqa: E402
+
+DATA = Path(os.environ.get("JOINTLAB_BENCH_DATA", "/work/shared/bench"))
+DENSITY = 2650.0
+KN = 1e4
+KT = 5e3
+FRICTION = 0.5
+DT = 1e-6
+BOND_R = 0.4975e-3
+BOX_WIDTH = 0.1
+
+
+def load_text(name: str) -> np.ndarray:
+    with gzip.open(DATA / name, "rt") as handle:
+        return np.loadtxt(handle, comments="#")
+
+
+def packing(target: int | None = None) -> np.ndarray:
+    """x y r of the 10k packing, or tiled/cropped horizontally to about ``target`` disks."""
+    base = load_text("packing_10k.txt.gz")
+    if target is None:
+        return base
+    width = BOX_WIDTH * target / len(base)
+    tiles = int(math.ceil(width / BOX_WIDTH))
+    parts = [base + np.array([k * BOX_WIDTH, 0.0, 0.0]) for k in range(tiles)]
+    tiled = np.concatenate(parts)
+    keep = tiled[:, 0] + tiled[:, 2] <= width + 1e-12
+    return tiled[keep]
+
+
+def build(xyr: np.ndarray, width: float, bonds: np.ndarray | None) -> Simulation:
+    radius = xyr[:, 2]
+    mass = 4.0 / 3.0 * np.pi * radius ** 3 * DENSITY
+    inertia = 0.4 * mass * radius ** 2
+    sim = Simulation.from_arrays(xyr[:, :2], radius, kn=2 * KN, ks=2 * KT, friction=FRICTION, mass=mass,
+                                 inertia=inertia, dt=DT, gravity=(0.0, -9.81), damping=0.7,
+                                 skin=0.1 * float(radius.min()))
+    height = 2.0 * float(xyr[:, 1].max()) + 0.01
+    for p0, p1 in (((0.0, 0.0), (0.0, height)), ((width, 0.0), (width, height)), ((0.0, 0.0), (width, 0.0))):
+        sim.add_wall(p0, p1, kn=2 * KN, ks=2 * KT, friction=FRICTION)
+    if bonds is not None:
+        radius_bar = math.sqrt(3.0) * BOND_R
+        area = 2.0 * radius_bar * sim.state.params.thickness
+        sim.install_bonds(bonds, kn_bar=KN / area, ks_bar=KT / area, radius_bar=radius_bar)
+        sim.set_linear_properties(bonds, kn=0.0, ks=0.0)
+    return sim
+
+
+def touching_pairs(sim: Simulation) -> int:
+    b = sim.state.balls
+    c = sim.state.contacts
+    d = np.hypot(*(b.position[c.j] - b.position[c.i]).T)
+    return int(np.count_nonzero(d < b.radius[c.i] + b.radius[c.j]))
+
+
+def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | None = None) -> dict:
+    numba.set_num_threads(threads)
+    xyr = packing(target)
+    width = BOX_WIDTH if target is None else BOX_WIDTH * target / 10000
+    bonds = None
+    if variant == "bonded":
+        bonds = load_text("bonds_10k.txt.gz").astype(np.int64)
+        if target is not None:
+            raise ValueError("scaling runs use the frictional variant")
+    sim = build(xyr, width, bonds)
+    sim.run(warmup)
+    rebuilds_before = sim.state.step
+    start = time.perf_counter()
+    sim.run(steps)
+    wall = time.perf_counter() - start
+    contacts = touching_pairs(sim) if bonds is None else len(bonds)
+    n = len(xyr)
+    _ = rebuilds_before
+    return {
+        "variant": variant,
+        "threads": threads,
+        "particles": n,
+        "contacts": contacts,
+        "steps": steps,
+        "wall_seconds": wall,
+        "particle_steps_per_s": n * steps / wall,
+        "contact_steps_per_s": contacts * steps / wall,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--variant", choices=["frictional", "bonded"])
+    parser.add_argument("--threads", type=int)
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--warmup", type=int, default=2000)
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--scaling", action="store_true", help="frictional runs at 2k, 8k and 32k disks")
+    args = parser.parse_args(argv)
+    threads = [args.threads] if args.threads else [1, 2]
+    results = []
+    if args.scaling:
+        for target in (2000, 8000, 32000):
+            for t in threads:
+                results.append(run_case("frictional", t, args.steps, args.warmup, target))
+    else:
+        variants = [args.variant] if args.variant else ["frictional", "bonded"]
+        for variant in variants:
+            for t in threads:
+                results.append(run_case(variant, t, args.steps, args.warmup))
+    if args.json:
+        print(json.dumps(results, indent=1))
+        return 0
+    print(f"{'variant':<11}{'thr':>4}{'particles':>10}{'contacts':>10}{'steps':>8}{'wall s':>9}"
+          f"{'particle-steps/s':>18}{'contact-steps/s':>17}{'ns/particle-step':>18}")
+    for r in results:
+        print(f"{r['variant']:<11}{r['threads']:>4}{r['particles']:>10}{r['contacts']:>10}{r['steps']:>8}"
+              f"{r['wall_seconds']:>9.2f}{r['particle_steps_per_s']:>18.3e}{r['contact_steps_per_s']:>17.3e}"
+              f"{1e9 / r['particle_steps_per_s']:>18.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
