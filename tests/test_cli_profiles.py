@@ -231,6 +231,62 @@ def test_coarse_grid_step_warns(scan, tmp_path):
     assert "warning: --grid-step 0.6 mm is more than half the smallest step 1 mm" in stderr
 
 
+def _roughness_rows(folder: Path) -> list[dict]:
+    with open(folder / "roughness.csv", newline="") as handle:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+
+
+def _assert_same_roughness(rows_a, rows_b, rtol):
+    assert len(rows_a) == len(rows_b)
+    for a, b in zip(rows_a, rows_b):
+        for key in ("profile", "step_mm", "n_segments", "z2", "rp", "imax_deg", "iavg_deg", "imax_reverse_deg"):
+            assert a[key] == pytest.approx(b[key], rel=rtol), key
+
+
+@pytest.fixture(scope="module")
+def reference_rows(scan, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "o"
+    status, _, stderr = _run(["profiles", scan, "--steps", "1", "3", "--n-profiles", 2, "--out", out,
+                              "--no-render", "--remove-plane"])
+    assert status == 0, stderr
+    return _roughness_rows(out)
+
+
+@pytest.mark.parametrize("orientation", [["--appendix-orientation"], ["--shear-angle", "-90"]])
+def test_orientation_options_undo_a_rotated_scan(scan, tmp_path, reference_rows, orientation):
+    # Appendix A maps scanner (x, y) to (-y, x), a +90 degree rotation (shear along -y of the scanner).
+    # A scan stored as (y, -x) is therefore mapped back onto the reference scan; the only change is the
+    # rounding of the rotation (cos 90 deg ~ 6e-17), hence rtol 1e-7 on the roughness.
+    points = np.loadtxt(scan)
+    rotated = tmp_path / "rotated.txt"
+    np.savetxt(rotated, np.column_stack([points[:, 1], -points[:, 0], points[:, 2]]), fmt="%.6f")
+    out = tmp_path / "o"
+    status, _, stderr = _run(["profiles", rotated, "--steps", "1", "3", "--n-profiles", 2, "--out", out,
+                              "--no-render", "--remove-plane", *orientation])
+    assert status == 0, stderr
+    _assert_same_roughness(_roughness_rows(out), reference_rows, rtol=1e-7)
+
+
+def test_remove_plane_undoes_a_tilt(scan, tmp_path, reference_rows):
+    # adding a plane changes only the least-squares plane that --remove-plane subtracts; heights are
+    # written with 1e-6 mm resolution, so the roughness agrees to about 1e-6 relative (rtol 1e-4 is safe)
+    points = np.loadtxt(scan)
+    tilted = tmp_path / "tilted.txt"
+    np.savetxt(tilted, np.column_stack([points[:, :2], points[:, 2] + 0.05 * points[:, 0] - 0.02 * points[:, 1]]),
+               fmt="%.6f")
+    out = tmp_path / "o"
+    status, _, stderr = _run(["profiles", tilted, "--steps", "1", "3", "--n-profiles", 2, "--out", out,
+                              "--no-render", "--remove-plane"])
+    assert status == 0, stderr
+    rows = _roughness_rows(out)
+    _assert_same_roughness(rows, reference_rows, rtol=1e-4)
+    # without plane removal the tilt of 0.05 (2.9 degrees) shows in the inclinations
+    status, _, _ = _run(["profiles", tilted, "--steps", "1", "3", "--n-profiles", 2, "--out", tmp_path / "raw",
+                         "--no-render"])
+    raw = _roughness_rows(tmp_path / "raw")
+    assert all(r["iavg_deg"] > ref["iavg_deg"] + 0.5 for r, ref in zip(raw, reference_rows))
+
+
 # ----------------------------------------------------------------------------- jointlab roughness
 
 ANGLE_DEG = 20.0
