@@ -212,3 +212,67 @@ def test_wall_contacts_listed_with_wall_kind():
     assert ds.sizes["contact"] == 2
     assert int(ds.kind[1]) == WALL_CONTACT_KIND and bool(ds.is_wall[1])
     assert float(ds.normal_y[1]) == pytest.approx(-1.0) and float(ds.normal_force[1]) == pytest.approx(3.0)
+
+
+# ---- engine-level: square lattice compressed between four walls ----
+
+def test_engine_lattice_average_stress_equals_wall_stress():
+    """6 x 6 square lattice of touching disks between four walls, walls moved in by
+    different amounts (biaxial), then held until static. In static equilibrium the
+    average stress over the wall-bounded box equals the wall tractions,
+    sigma_xx = -F_x,wall / (H t), sigma_yy = -F_y,wall / (W t), except that a wall contact
+    point lies in the middle of the wall overlap delta_w, i.e. delta_w/2 outside the wall
+    line on each side, so the lever arms span W + delta_w: the exact static value is
+    sigma_xx = -F_x,wall (1 + delta_w/W) / (H t) (here delta_w/W = 2.4e-5), checked at
+    rtol 1e-6 (equilibrium reached to an unbalanced-force ratio < 1e-10)."""
+    pytest.importorskip("dem.simulation")
+    import numba
+
+    from dem.simulation import Simulation
+
+    old_threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        n, radius, k_ball = 6, 1e-3, 2e9
+        cols, rows = np.meshgrid(np.arange(n), np.arange(n))
+        position = np.column_stack([cols.ravel(), rows.ravel()]).astype(float) * 2 * radius
+        sim = Simulation.from_arrays(position, np.full(n * n, radius), kn=k_ball, ks=k_ball, friction=0.5,
+                                     density=2630.0, damping=0.7, thickness=T)
+        lo, hi = -radius, (2 * n - 1) * radius
+        span = (lo - 2 * radius, hi + 2 * radius)
+        walls = [sim.add_wall((lo, span[0]), (lo, span[1]), kn=k_ball),     # left
+                 sim.add_wall((hi, span[0]), (hi, span[1]), kn=k_ball),     # right
+                 sim.add_wall((span[0], lo), (span[1], lo), kn=k_ball),     # bottom
+                 sim.add_wall((span[0], hi), (span[1], hi), kn=k_ball)]     # top
+        # the critical-step estimate before compression sees no touching contact; with
+        # four contacts per ball the stable step is ~sqrt(2) smaller, hence safety 0.4
+        dt = sim.set_timestep(safety=0.4)
+        steps_in = 2000
+        vx, vy = 1e-6 / (steps_in * dt), 0.4e-6 / (steps_in * dt)        # 1 um and 0.4 um per side
+        for wall, velocity in zip(walls, [(vx, 0), (-vx, 0), (0, vy), (0, -vy)]):
+            sim.set_wall_velocity(wall, velocity)
+        sim.run(steps_in)
+        for wall in walls:
+            sim.set_wall_velocity(wall, (0.0, 0.0))
+        assert sim.cycle_until(1e-10, max_steps=60000, check_every=500)
+
+        w = sim.state.walls
+        x_left, x_right = w.p0[walls[0], 0], w.p0[walls[1], 0]
+        y_bottom, y_top = w.p0[walls[2], 1], w.p0[walls[3], 1]
+        width, height = x_right - x_left, y_top - y_bottom
+        force = sim.wall_forces()
+        wall_sigma_xx = -0.5 * (force[walls[1], 0] - force[walls[0], 0]) / (height * T)
+        wall_sigma_yy = -0.5 * (force[walls[3], 1] - force[walls[2], 1]) / (width * T)
+        assert wall_sigma_xx < 0 and wall_sigma_yy < 0 and abs(wall_sigma_xx) > 2 * abs(wall_sigma_yy)
+
+        # wall overlaps: n balls per wall share its force; contact stiffness = series(k, k) = k/2
+        overlap_x = abs(force[walls[1], 0]) / n / (k_ball / 2)
+        overlap_y = abs(force[walls[3], 1]) / n / (k_ball / 2)
+        stress = average_stress(sim, box=(x_left, x_right, y_bottom, y_top))
+        assert stress[0, 0] == pytest.approx(wall_sigma_xx * (1 + overlap_x / width), rel=1e-6)
+        assert stress[1, 1] == pytest.approx(wall_sigma_yy * (1 + overlap_y / height), rel=1e-6)
+        assert stress[0, 0] == pytest.approx(wall_sigma_xx, rel=1e-4)
+        assert abs(stress[0, 1]) < 1e-8 * abs(wall_sigma_xx) and abs(stress[1, 0]) < 1e-8 * abs(wall_sigma_xx)
+        assert unbalanced_force_ratio(sim) < 1e-9
+    finally:
+        numba.set_num_threads(old_threads)
