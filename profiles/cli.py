@@ -129,17 +129,19 @@ def _validated_steps(steps_mm) -> list[float]:
     return [float(s) for s in steps_mm]
 
 
-def _validated_grid_step(grid_step_mm, steps_mm) -> float:
+def _validated_grid_step(grid_step_mm, steps_mm) -> tuple[float, str | None]:
+    """Grid step in mm and a warning to print (None if none) once the scan has been read."""
     smallest = min(steps_mm)
     if grid_step_mm is None:
-        return min(0.5, smallest / 2.0)
+        return min(0.5, smallest / 2.0), None
     if not math.isfinite(grid_step_mm) or grid_step_mm <= 0:
         raise ProfileInputError(f"--grid-step: must be a positive length in mm, got {grid_step_mm:g}")
+    warning = None
     if grid_step_mm > smallest / 2.0:
-        _note("profiles", f"warning: --grid-step {grid_step_mm:g} mm is more than half the smallest step "
-                          f"{smallest:g} mm; profiles at that step follow the grid interpolation, not the scan "
-                          "(physics.md 9.0: grid well below the smallest step)")
-    return float(grid_step_mm)
+        warning = (f"warning: --grid-step {grid_step_mm:g} mm is more than half the smallest step {smallest:g} mm; "
+                   "profiles at that step follow the grid interpolation, not the scan "
+                   "(physics.md 9.0: grid well below the smallest step)")
+    return float(grid_step_mm), warning
 
 
 def _note(command: str, message: str) -> None:
@@ -281,12 +283,14 @@ def _run_profiles(args) -> int:
     steps_mm = _validated_steps(args.steps)
     if args.n_profiles < 1:
         raise ProfileInputError(f"--n-profiles: must be at least 1, got {args.n_profiles}")
-    grid_step_mm = _validated_grid_step(args.grid_step, steps_mm)
+    grid_step_mm, grid_warning = _validated_grid_step(args.grid_step, steps_mm)
     out = Path(args.out)
     if out.exists() and not args.overwrite:  # checked again when staging; fail before the slow part
         raise ProfileInputError(f"--out: {out} already exists; choose a new folder or pass --overwrite")
 
     points = read_scan(args.scan, units=args.units, columns=tuple(args.columns), delimiter=args.delimiter)
+    if grid_warning:  # after reading, so that a bad scan still gives a one-line error only
+        _note("profiles", grid_warning)
     points = orient_points(points, shear_angle_deg=0.0 if args.appendix_orientation else args.shear_angle,
                            convention="appendix" if args.appendix_orientation else None,
                            remove_plane=args.remove_plane)

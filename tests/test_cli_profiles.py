@@ -229,6 +229,10 @@ def test_coarse_grid_step_warns(scan, tmp_path):
                               "--out", tmp_path / "o", "--no-render"])
     assert status == 0
     assert "warning: --grid-step 0.6 mm is more than half the smallest step 1 mm" in stderr
+    # with a scan that cannot be read, the error is the only line
+    status, _, stderr = _run(["profiles", tmp_path / "absent.txt", "--steps", "1", "--grid-step", "0.6",
+                              "--out", tmp_path / "o2"])
+    assert status == 2 and stderr.count("\n") == 1 and "absent.txt" in stderr
 
 
 def _roughness_rows(folder: Path) -> list[dict]:
