@@ -162,3 +162,52 @@ def test_bonded_joint_breaks_in_tension_at_sigma_c():
     assert sigma_c * AREA * (1 - 1.5e-3) <= last < sigma_c * AREA
     assert opening_at_failure <= c.sj_un[0] < opening_at_failure + 1.5 * step_opening
     assert c.sj_fn[0] == 0.0 and c.sj_fs[0] == 0.0
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_patton_bonded_block_on_inclined_plane(direction):
+    """A block of four bonded balls on four fixed balls across one planar smooth joint
+    rising at i, pushed horizontally at its left ball only (x prescribed, y and spin free),
+    every block ball loaded by W. For the block as a whole: sum of horizontal forces
+    T = sum N (sin i + mu cos i) and sum W = sum N (cos i - mu sin i) once every joint
+    contact slips, so T / sum W = tan(phi_b + i) (up-slope) whatever the force
+    distribution through the bonds; and the push work equals lift plus joint friction
+    work, T dx = (sum W) dy + d(slip work). Tolerance 1 % (second half of the run)."""
+    i_deg, phi_deg, weight, g, n_block, steps = 15.0, 30.0, 2000.0, 10.0, 4, 8000
+    i, mu = math.radians(i_deg), math.tan(math.radians(phi_deg))
+    joint_normal = np.array([-math.sin(i), math.cos(i)])
+    joint_tangent = np.array([joint_normal[1], -joint_normal[0]])
+    lower = np.array([k * 2 * RADIUS * joint_tangent for k in range(n_block)])
+    upper = lower + 2 * RADIUS * joint_normal
+    mass = np.r_[np.ones(n_block), np.full(n_block, weight / g)]
+    sim = Simulation.from_arrays(np.vstack([lower, upper]), np.full(2 * n_block, RADIUS), kn=1e9, friction=0.5,
+                                 mass=mass, gravity=(0.0, -g), damping=0.7)
+    sim.install_smooth_joints([[k, n_block + k] for k in range(n_block)], [joint_normal] * n_block,
+                              [n_block + k for k in range(n_block)], kn=KN, ks=KS, friction=mu)
+    kn_bar = 62e9 / (2 * RADIUS)
+    sim.install_bonds([[n_block + k, n_block + k + 1] for k in range(n_block - 1)], kn_bar=kn_bar,
+                      ks_bar=kn_bar / 2.5)
+    sim.fix(list(range(n_block)), velocity=np.zeros((n_block, 2)), spin=np.zeros(n_block))
+    pushed = n_block
+    sim.fix([pushed], x=True, y=False, rotation=False, velocity=[[direction * 2.5e-5, 0.0]])
+    sim.set_timestep()
+    history = []
+
+    def record(s):
+        b = s.state.balls
+        history.append((b.position[pushed, 0], b.position[n_block:, 1].mean(), -b.force[pushed, 0],
+                        s.state.contacts.slip_work.sum()))
+
+    sim.run(steps, callback=record, every=100)
+    x, y, push, slip_work = np.array(history).T
+    half = len(history) // 2
+    total_weight = n_block * weight
+    expected = math.tan(math.radians(phi_deg + i_deg)) if direction > 0 else \
+        -math.tan(math.radians(phi_deg - i_deg))
+    assert (push[half:] / total_weight).mean() == pytest.approx(expected, rel=1e-2)
+    c = sim.state.contacts
+    joints = c.kind == 2
+    np.testing.assert_allclose(np.abs(c.sj_fs[joints]), mu * c.sj_fn[joints], rtol=1e-6)   # all slipping
+    push_work = np.sum(0.5 * (push[half + 1:] + push[half:-1]) * np.diff(x[half:]))
+    lift = total_weight * (y[-1] - y[half])
+    assert push_work == pytest.approx(lift + (slip_work[-1] - slip_work[half]), rel=1e-2)
