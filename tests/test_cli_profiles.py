@@ -332,6 +332,19 @@ def test_roughness_resamples_at_step(tmp_path):
     assert result["imax_deg"] == pytest.approx(ANGLE_DEG, rel=1e-9)
 
 
+def test_roughness_detrend_removes_an_added_slope(tmp_path):
+    # the isosceles saw-tooth is mirror-symmetric about its centre, so its own least-squares slope is 0;
+    # --detrend therefore removes exactly the added 0.1 slope (up to rounding, ~1e-15) and Z2 = tan(i) again
+    x, z = sawtooth(ANGLE_DEG, tooth_length=0.01, n_teeth=6, kind="isosceles", step=0.5e-3)
+    path = write_profile_csv(tmp_path / "tilted.csv", x, z + 0.1 * x)
+    status, stdout, _ = _run(["roughness", path, "--json"])
+    assert status == 0
+    assert json.loads(stdout)["z2"] > math.tan(math.radians(ANGLE_DEG)) * 1.01
+    status, stdout, stderr = _run(["roughness", path, "--detrend", "--json"])
+    assert status == 0, stderr
+    assert json.loads(stdout)["z2"] == pytest.approx(math.tan(math.radians(ANGLE_DEG)), rel=1e-9)
+
+
 def test_roughness_human_output(sawtooth_csv):
     status, stdout, _ = _run(["roughness", sawtooth_csv])
     assert status == 0
