@@ -163,6 +163,52 @@ def test_bonded_joint_breaks_in_tension_at_sigma_c():
     assert opening_at_failure <= c.sj_un[0] < opening_at_failure + 1.5 * step_opening
     assert c.sj_fn[0] == 0.0 and c.sj_fs[0] == 0.0
 
+    # re-closure (absolute normal law): push back along -n_j. No force while the broken
+    # joint is still open; compression k_n A |u_n| once past the original closed position.
+    # An incremental law clipped at zero would push back from the first reversed step.
+    sim.fix([1], velocity=[-joint_normal * step_opening / dt], spin=[0.0])
+    opening = sim.state.contacts.sj_un[0]
+    steps_open = int(opening / step_opening) - 2
+    sim.run(steps_open)
+    c = sim.state.contacts
+    assert c.sj_un[0] > 0 and c.sj_fn[0] == 0.0
+    sim.run(300)
+    c = sim.state.contacts
+    assert c.sj_un[0] < 0
+    assert c.sj_fn[0] == pytest.approx(-KN * AREA * c.sj_un[0], rel=1e-12)
+    assert c.sj_fn[0] > 0.2 * sigma_c * AREA
+
+
+def test_smooth_joint_transmits_no_contact_moment():
+    """Free ball (spin free) resting on an inclined joint with its centre line off the
+    joint normal: the joint force acts at the contact point, so each ball gets only the
+    moment of that force about its centre, (x_c - x) x F, and no contact couple."""
+    theta = math.radians(20.0)
+    joint_normal = np.array([-math.sin(theta), math.cos(theta)])
+    position = np.array([[0.0, 0.0], 2 * RADIUS * _rotate(joint_normal, math.radians(40.0))])
+    sim = Simulation.from_arrays(position, np.full(2, RADIUS), kn=1e9, friction=0.5, density=2630.0,
+                                 damping=0.0, gravity=(0.0, -10.0), dt=1e-7)
+    sim.install_smooth_joints([[0, 1]], [joint_normal], [1], kn=KN, ks=KS, friction=0.3)
+    sim.fix([0], velocity=[[0.0, 0.0]], spin=[0.0])
+    sim.run(500)
+    b, c = sim.state.balls, sim.state.contacts
+    force_b = np.array([c.force_x[0], c.force_y[0]])
+    assert np.hypot(*force_b) > 0
+    d = b.position[1] - b.position[0]
+    distance = np.hypot(*d)
+    n = d / distance
+    overlap = 2 * RADIUS - distance
+    contact_point = b.position[0] + (RADIUS - overlap / 2) * n
+
+    def cross(r, f):
+        return r[0] * f[1] - r[1] * f[0]
+
+    scale = RADIUS * np.hypot(*force_b)
+    # forces are from the start of the last step, positions from its end: allow that motion
+    assert c.moment_b[0] == pytest.approx(cross(contact_point - b.position[1], force_b), abs=1e-6 * scale)
+    assert c.moment_a[0] == pytest.approx(cross(contact_point - b.position[0], -force_b), abs=1e-6 * scale)
+    assert abs(b.spin[1]) > 0                 # the off-centre joint force does spin the ball
+
 
 @pytest.mark.parametrize("direction", [1.0, -1.0])
 def test_patton_bonded_block_on_inclined_plane(direction):
