@@ -214,7 +214,10 @@ def average_stress_from_contacts(ball_position, contact_point, force_on_b, ball_
         ``σ_ij = (1/V) Σ_{p in region} Σ_{c of p} F_i^{c→p} (x^c − x^p)_j``
         with ``V = area(region) · t``; **tension positive**. For a contact
         whose two balls are both in the region the two terms combine to
-        ``−F_B ⊗ (x_B − x_A)``, the branch-vector form. The tensor is
+        ``−F_B ⊗ (x_B − x_A)``: the branch-vector form
+        ``σ_ij = (1/V) Σ_c f_i^c l_j^c`` with ``l^c = x_B − x_A`` and
+        ``f^c = −F_B`` the force on A (a compressive contact gives a negative
+        contribution). The tensor is
         returned as computed (not symmetrised): its antisymmetric part
         measures the unbalanced moment (and contact couples) in the region.
 

@@ -18,7 +18,7 @@ so exactly
 For a tip load F with kn_bar = E/(2R), k_b = E R^2 t / 3 and s = 2R this is
 F L^3/(3 E I) (1 - 1/(4 M^2)) + M F kappa/(E t)  with L = M s, I = t (2R)^3/12,
 i.e. Euler-Bernoulli plus a 1/M^2 discretisation term and a shear term
-(+0.33 % in total for M = 10, kappa = 2.5), and the tip rotation is exactly
+(+0.33 % in total for M = 10, +0.09 % for M = 20, kappa = 2.5), and the tip rotation is exactly
 F L^2/(2 E I). Tolerances: engine vs exact chain 1e-4 (equilibrium reached
 to an unbalanced-force ratio < 1e-9); vs Euler-Bernoulli 1 % (deflection)
 and 1e-3 (rotation).
@@ -58,8 +58,9 @@ def chain_oracle(x, loads, x_contact, k_bend, k_shear):
     return deflection, rotation
 
 
-def test_bonded_chain_cantilever_matches_beam_theory():
-    radius, thickness, n_bonds = 1e-3, 1.0, 10
+@pytest.mark.parametrize("n_bonds", [10, 20])
+def test_bonded_chain_cantilever_matches_beam_theory(n_bonds):
+    radius, thickness = 1e-3, 1.0
     n = n_bonds + 1
     spacing = 2 * radius * (1 + 1e-3)            # small gap: no linear contact forms
     x = np.arange(n) * spacing
@@ -74,7 +75,7 @@ def test_bonded_chain_cantilever_matches_beam_theory():
     sim.install_bonds(np.column_stack([np.arange(n_bonds), np.arange(1, n)]), kn_bar=kn_bar, ks_bar=ks_bar)
     sim.fix([0], velocity=[[0.0, 0.0]], spin=[0.0])
     sim.scale_density(1e-7)                       # quasi-static: density scaling (physics.md 4.4)
-    assert sim.cycle_until(1e-9, max_steps=40000, check_every=1000)
+    assert sim.cycle_until(1e-9, max_steps=40000 * (n_bonds // 10) ** 2, check_every=1000)
 
     k_bend = kn_bar * 2 * radius ** 3 * thickness / 3
     k_shear = ks_bar * 2 * radius * thickness
