@@ -9,7 +9,9 @@ Balance (checked by the tests)::
   inertial masses.
 * strain: elastic energy in linear contacts, wall contacts, parallel bonds and
   smooth joints (``F²/(2K)`` per spring).
-* gravity_potential: ``-Σ m g·x`` (physical masses).
+* gravity_potential: ``-Σ m g·(x - v dt/2)`` (physical masses), i.e. at the
+  half-step positions that go with the leapfrog velocities v(t - dt/2); with
+  this pairing the kinetic + gravity exchange closes exactly.
 * friction: cumulative Coulomb slip dissipation (contacts, wall contacts,
   smooth joints), including contacts since deleted.
 * damping: cumulative work removed by local damping (>= 0).
@@ -92,7 +94,7 @@ def energy_ledger(state: State, include_balance: bool = True) -> dict:
         "strain_wall": float(wall),
         "strain_bond": float(bond),
         "strain_smooth_joint": float(joint),
-        "gravity_potential": float(-np.sum(b.mass * (b.position @ g))),
+        "gravity_potential": float(-np.sum(b.mass * ((b.position - 0.5 * state.params.dt * b.velocity) @ g))),
         "friction": float(np.sum(state.contacts.slip_work) + np.sum(state.wall_contacts.slip_work)
                           + state.ledger[0]),
         "damping": float(-np.sum(b.damping_work)),
