@@ -23,7 +23,6 @@ F L^2/(2 E I). Tolerances: engine vs exact chain 1e-4 (equilibrium reached
 to an unbalanced-force ratio < 1e-9); vs Euler-Bernoulli 1 % (deflection)
 and 1e-3 (rotation).
 """
-import math
 
 import numpy as np
 import pytest
