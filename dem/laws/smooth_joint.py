@@ -59,7 +59,11 @@ Other decisions at [VERIFY] tags
   requirement; a tensile ``F_n`` lowers it, and a negative ``τ_c`` breaks
   the bond in shear at once). Tension is checked first.
 * State codes: 0 unbonded, 1 bonded, 2 broken in tension, 3 broken in
-  shear (broken joints behave as unbonded).
+  shear (broken joints behave as unbonded). These are the project's codes
+  (dem.state); PFC2D 4.0's bond mode ``M`` (as quoted in the thesis in
+  shared/seed, section 3.2.1) numbers them differently: 0 never bonded,
+  1 failed in tension, 2 failed in shear, 3 bonded. Convert at the boundary
+  when comparing with PFC output.
 * ``slip_work`` is ``|F_s| Δs_p`` with the capped shear force, i.e. the work
   dissipated by friction on the plastic slip of this step (≥ 0). Elastic
   energy released when a joint opens is not counted.
