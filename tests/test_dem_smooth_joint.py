@@ -74,16 +74,18 @@ def test_ball_slides_along_inclined_joint_not_along_centre_line(centre_line_deg)
     assert sim.state.contacts.sj_fs[0] == pytest.approx(mu * sim.state.contacts.sj_fn[0], rel=1e-9)
 
 
-def _push(i_deg, friction_deg, dilation_deg, velocity_x, steps=8000, weight=2000.0, g=10.0):
+def _push(i_deg, friction_deg, dilation_deg, velocity_x, steps=8000, weight=2000.0, g=10.0,
+          centre_line_deg=0.0):
     """Upper ball pushed horizontally at constant velocity under a constant vertical load
     (gravity on a W/g mass), over a fixed ball across a joint rising at ``i_deg``.
 
-    Returns the histories of (x, y) of the upper ball and T/W, with T the horizontal force
-    the push must supply (= minus the horizontal contact force on the ball).
+    The centre line of the pair is ``centre_line_deg`` off the vertical. Returns the
+    histories of (x, y) of the upper ball and T/W, with T the horizontal force the push
+    must supply (= minus the horizontal contact force on the ball).
     """
     i = math.radians(i_deg)
     joint_normal = [-math.sin(i), math.cos(i)]
-    position = np.array([[0.0, 0.0], [0.0, 2 * RADIUS]])
+    position = np.array([[0.0, 0.0], 2 * RADIUS * _rotate([0.0, 1.0], math.radians(centre_line_deg))])
     sim = Simulation.from_arrays(position, np.full(2, RADIUS), kn=1e9, friction=0.5,
                                  mass=[1.0, weight / g], gravity=(0.0, -g), damping=0.7)
     sim.install_smooth_joints([[0, 1]], [joint_normal], [1], kn=KN, ks=KS,
@@ -130,9 +132,13 @@ def test_dilation_opens_at_tan_psi_per_unit_slip():
     assert ratio[half:].mean() == pytest.approx(mu, rel=1e-2)
 
 
-def test_no_dilation_no_opening():
-    positions, ratio = _push(0.0, 30.0, 0.0, 2.5e-5, steps=4000)
+@pytest.mark.parametrize("centre_line_deg", [0.0, 30.0, 60.0])
+def test_horizontal_joint_slides_at_mu_whatever_the_centre_line(centre_line_deg):
+    # physics.md 10.2 with real balls: slip force mu N for pairs inclined 30 and 60 deg,
+    # and without dilation the ball does not ride up (no opening).
+    positions, ratio = _push(0.0, 30.0, 0.0, 2.5e-5, steps=6000, centre_line_deg=centre_line_deg)
     half = len(ratio) // 2
+    assert ratio[half:].mean() == pytest.approx(math.tan(math.radians(30.0)), rel=1e-2)
     assert abs(positions[-1, 1] - positions[half, 1]) < 1e-3 * abs(positions[-1, 0] - positions[half, 0])
 
 
