@@ -247,3 +247,34 @@ def test_gaussian_strengths_requires_generator():
 
     with pytest.raises(DEMInputError, match="Generator"):
         gaussian_strengths(1.0, 1.0, 3, 42)
+
+
+# ---- invariants under random loading paths (property-based) ----
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(path=st.lists(st.tuples(st.floats(-8e-7, 8e-7), st.floats(-2e-6, 2e-6), st.floats(-2e-3, 2e-3)),
+                     min_size=1, max_size=40))
+def test_bond_is_linear_elastic_until_it_breaks(path):
+    """Intact bond forces are the stiffness times the accumulated displacements (path
+    independent); the bond breaks exactly when the PC2004 stresses reach the strengths."""
+    kn, ks, rb, area, inertia = _bond()
+    fn = fs = m = 0.0
+    un = us = th = 0.0
+    for dun, dus, dth in path:
+        un, us, th = un + dun, us + dus, th + dth
+        fn, fs, m, state, energy = parallel_bond_update(kn, ks, rb, T, dun, dus, dth, fn, fs, m, SIGMA_C, TAU_C)
+        trial = (-kn * area * un, -ks * area * us, -kn * inertia * th)
+        sigma, tau = bond_stresses(*trial, rb, T)
+        if state == BOND_INTACT:
+            assert (fn, fs, m) == pytest.approx(trial, rel=1e-9, abs=1e-6)
+            assert sigma < SIGMA_C * (1 + 1e-9) and tau < TAU_C * (1 + 1e-9)
+            assert energy >= 0.0
+        else:
+            expected = BOND_BROKEN_TENSION if sigma >= SIGMA_C * (1 - 1e-9) else BOND_BROKEN_SHEAR
+            assert state == expected
+            assert (fn, fs, m, energy) == (0.0, 0.0, 0.0, 0.0)
+            break

@@ -253,3 +253,41 @@ def test_segment_under_point_and_height():
     assert profile_height_at(px, pz, 1.75) == pytest.approx(0.5, rel=1e-14)
     np.testing.assert_allclose([profile_height_at(px, pz, x) for x in xs[(xs >= 0) & (xs <= 7)]],
                                np.interp(xs[(xs >= 0) & (xs <= 7)], px, pz), rtol=0, atol=1e-14)
+
+
+# ---- invariants under random loading paths (property-based) ----
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_increment = st.tuples(st.floats(-1e-7, 1e-7), st.floats(-2e-7, 2e-7))
+
+
+@settings(max_examples=60, deadline=None)
+@given(path=st.lists(_increment, min_size=1, max_size=60),
+       angle=st.floats(-80.0, 80.0), tan_psi=st.floats(0.0, 0.5), bonded=st.booleans())
+def test_invariants_along_random_paths(path, angle, tan_psi, bonded):
+    """Whatever the path: an unbonded/broken joint never carries tension and never exceeds
+    its Coulomb limit (dilation only raises F_n after the cap is applied), slip work is never
+    negative, a bonded joint never slips, states only move bonded -> broken, and
+    F_n = -k_n A u_n (absolute law) in every closed or bonded state."""
+    j = Joint(angle_deg=angle, tan_dilation=tan_psi, state=SJ_BONDED if bonded else SJ_UNBONDED,
+              tensile_strength=SIGMA_C, cohesion=COHESION, tan_bond_friction=0.3)
+    j.move(d_normal=-2e-9)
+    for dn, ds in path:
+        before = j.state
+        fs_old = j.fs
+        _, _, _, _, _, work = j.move(d_normal=dn, d_shear=ds)
+        assert work >= 0.0
+        if before == SJ_BONDED:
+            assert j.state in (SJ_BONDED, SJ_BROKEN_TENSION, SJ_BROKEN_SHEAR)
+            if j.state == SJ_BONDED:
+                assert work == 0.0
+                assert j.fs == pytest.approx(fs_old - KS * AREA * ds, rel=1e-12, abs=1e-9)
+        else:
+            assert j.state == before
+        if j.state != SJ_BONDED:
+            assert j.fn >= 0.0
+            assert abs(j.fs) <= MU * j.fn * (1 + 1e-12) + 1e-9
+        if j.state == SJ_BONDED or j.fn > 0:
+            assert j.fn == pytest.approx(-KN * AREA * j.un, rel=1e-12, abs=1e-9)
