@@ -255,7 +255,7 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
 @given(path=st.lists(st.tuples(st.floats(-8e-7, 8e-7), st.floats(-2e-6, 2e-6), st.floats(-2e-3, 2e-3)),
                      min_size=1, max_size=40))
 def test_bond_is_linear_elastic_until_it_breaks(path):

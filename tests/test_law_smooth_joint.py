@@ -263,7 +263,7 @@ from hypothesis import strategies as st  # noqa: E402
 _increment = st.tuples(st.floats(-1e-7, 1e-7), st.floats(-2e-7, 2e-7))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
 @given(path=st.lists(_increment, min_size=1, max_size=60),
        angle=st.floats(-80.0, 80.0), tan_psi=st.floats(0.0, 0.5), bonded=st.booleans())
 def test_invariants_along_random_paths(path, angle, tan_psi, bonded):
