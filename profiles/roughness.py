@@ -94,7 +94,9 @@ def _validate_profile(x, z, *, increasing: bool = True) -> tuple[np.ndarray, np.
         else:
             slopes = np.zeros(1)
         lengths = np.hypot(dx, dz)
-    if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dz))):
+    with np.errstate(over="ignore", invalid="ignore"):
+        spans_finite = math.isfinite(float(np.ptp(x))) and math.isfinite(float(np.ptp(z)))
+    if not (spans_finite and np.all(np.isfinite(dx)) and np.all(np.isfinite(dz))):
         raise ProfileInputError("x, z: coordinate differences overflow float64; expected values in metres")
     if not np.all(np.isfinite(slopes)):
         i = int(np.flatnonzero(~np.isfinite(slopes))[0])
@@ -412,7 +414,7 @@ def nearest_regression(family: str, step: float) -> str:
         raise ProfileInputError(
             f"regression: unknown name {family!r}; expected one of {sorted(JRC_REGRESSIONS) + sorted(_FAMILIES)}"
         )
-    return min(_FAMILIES[family], key=lambda name: abs(math.log(dx / JRC_REGRESSIONS[name].step_m)))
+    return min(_FAMILIES[family], key=lambda name: abs(math.log(dx) - math.log(JRC_REGRESSIONS[name].step_m)))
 
 
 def jrc_from_z2(z2_value, regression: str = "tse_cruden", step: float | None = None, *, hurst: float | None = None):
@@ -478,7 +480,7 @@ def jrc_from_z2(z2_value, regression: str = "tse_cruden", step: float | None = N
             h = float(hurst)
             if not (math.isfinite(h) and 0 < h <= 1):
                 raise ProfileInputError(f"hurst: expected 0 < hurst <= 1, got {hurst!r}")
-            value = value * (entry.step_m / dx) ** (h - 1.0)
+            value = value * np.exp((h - 1.0) * (math.log(entry.step_m) - math.log(dx)))
         elif abs(dx - entry.step_m) > 0.1 * entry.step_m:
             warnings.warn(
                 f"JRC regression {regression!r} ({entry.source}) was fitted at Δx = {entry.step_m * 1e3:g} mm; "
@@ -566,10 +568,17 @@ def theta_max_c1(x, z, direction: int = +1, *, n_thresholds: int = 100) -> dict[
     y = np.where(index < survival.size, survival[np.minimum(index, survival.size - 1)], 0.0)
     base = 1.0 - thresholds / theta_max
 
+    log_base = np.log(base)  # base >= 1/n_thresholds > 0
+
     def misfit(params):
         return base ** params[0] - y
 
-    fit = least_squares(misfit, x0=[1.0], bounds=([0.0], [np.inf]), method="trf", xtol=1e-12, ftol=1e-12)
+    def jacobian(params):
+        return (base ** params[0] * log_base)[:, None]
+
+    fit = least_squares(
+        misfit, x0=[1.0], jac=jacobian, bounds=([0.0], [np.inf]), method="trf", xtol=1e-12, ftol=1e-12
+    )
     c = float(fit.x[0])
     residual = float(np.sqrt(np.mean(misfit(fit.x) ** 2)))
     return {
@@ -582,13 +591,18 @@ def theta_max_c1(x, z, direction: int = +1, *, n_thresholds: int = 100) -> dict[
 
 
 # =========================================================================== fractal measures
+#: Most ruler steps one divider walk may take (total length / ruler); keeps walks bounded.
+MAX_DIVIDER_STEPS = 2_000_000
+
+
 @njit(cache=True)
-def _divider_walk(px, pz, ruler):
+def _divider_walk(px, pz, ruler, max_steps):
     """Divider (compass) length of a polyline for one ruler length.
 
     Steps from the current point to the first point further along the
     polyline at Euclidean distance ``ruler`` (exit of the circle), counts the
-    steps and adds the final partial chord. Returns the measured length.
+    steps and adds the final partial chord. Returns the measured length, or
+    nan if more than ``max_steps`` steps would be needed.
     """
     n = px.size
     cx = px[0]
@@ -630,6 +644,8 @@ def _divider_walk(px, pz, ruler):
                 seg = k
                 t_now = t
                 steps += 1
+                if steps > max_steps:
+                    return math.nan
                 found = True
                 break
             k += 1
@@ -663,7 +679,8 @@ def fractal_dimension_divider(x, z, *, divider_lengths=None) -> dict:
         Vertices in m.
     divider_lengths : array_like, optional
         Ruler lengths in m (>= 2 distinct values, each between 1e-6 and 1
-        times the end-to-end distance). Default: 12 values on a geometric
+        times the end-to-end distance, and at least 5e-7 times the polyline
+        length so that a walk takes at most 2e6 steps). Default: 12 values on a geometric
         sequence from twice the median segment length to one fifth of the
         end-to-end distance (fewer than ~5 chords is meaningless).
 
@@ -692,8 +709,9 @@ def fractal_dimension_divider(x, z, *, divider_lengths=None) -> dict:
        profiles. Int. J. Rock Mech. Min. Sci. 27:453-464.
     """
     x, z = _validate_profile(x, z, increasing=False)
-    chord = float(math.hypot(x[-1] - x[0], z[-1] - z[0]))
-    segments = np.hypot(np.diff(x), np.diff(z))
+    # Walk a copy scaled to unit size (the method is scale-free), so that squared distances
+    # neither overflow nor underflow whatever the units of the input.
+    scale = max(float(np.ptp(x)), float(np.ptp(z)))
     nan_result = {
         "dimension": math.nan,
         "fit_range_m": (math.nan, math.nan),
@@ -701,31 +719,54 @@ def fractal_dimension_divider(x, z, *, divider_lengths=None) -> dict:
         "divider_lengths": np.empty(0),
         "lengths": np.empty(0),
     }
-    if chord <= 0.0:
+    if scale == 0.0:
         if divider_lengths is not None:
             raise ProfileInputError("x, z: the divider method needs distinct end points")
         return nan_result
+    ux = (x - x[0]) / scale
+    uz = (z - z[0]) / scale
+    chord = float(math.hypot(ux[-1], uz[-1]))
+    if chord <= 0.0 or not math.isfinite(chord):
+        if divider_lengths is not None:
+            raise ProfileInputError("x, z: the divider method needs distinct end points")
+        return nan_result
+    segments = np.hypot(np.diff(ux), np.diff(uz))
+    # Each step covers at least one ruler of arc, so a walk takes at most total/r steps.
+    total = float(np.sum(segments))
+    shortest = total / MAX_DIVIDER_STEPS
     if divider_lengths is None:
-        r_min = 2.0 * float(np.median(segments))
+        r_min = max(2.0 * float(np.median(segments)), shortest)
         r_max = chord / 5.0
         if not r_max > r_min * 1.01:
             return nan_result
-        rulers = np.geomspace(r_min, r_max, 12)
+        unit_rulers = np.geomspace(r_min, r_max, 12)
+        rulers = unit_rulers * scale
     else:
         rulers = np.unique(_as_array("divider_lengths", divider_lengths))
         if rulers.size < 2 or not np.all(np.isfinite(rulers)):
             raise ProfileInputError(f"divider_lengths: expected >= 2 distinct finite values, got {divider_lengths!r}")
-        if rulers[0] < 1e-6 * chord or rulers[-1] > chord:
+        unit_rulers = rulers / scale
+        low = max(1e-6 * chord, shortest)
+        if unit_rulers[0] < low or unit_rulers[-1] > chord:
             raise ProfileInputError(
-                f"divider_lengths: expected values between {1e-6 * chord!r} and {chord!r} m "
-                f"(1e-6 to 1 times the end-to-end distance), got {rulers[0]!r} to {rulers[-1]!r}"
+                f"divider_lengths: expected values between {low * scale!r} and {chord * scale!r} m "
+                f"(at least 1e-6 times the end-to-end distance and 5e-7 times the polyline length, at most "
+                f"the end-to-end distance), got {rulers[0]!r} to {rulers[-1]!r}"
             )
-    px = np.ascontiguousarray(x)
-    pz = np.ascontiguousarray(z)
-    rx = np.ascontiguousarray(x[::-1])
-    rz = np.ascontiguousarray(z[::-1])
-    lengths = np.array([0.5 * (_divider_walk(px, pz, r) + _divider_walk(rx, rz, r)) for r in rulers])
-    slope, residual = _loglog_fit(rulers, lengths)
+    px = np.ascontiguousarray(ux)
+    pz = np.ascontiguousarray(uz)
+    rx = np.ascontiguousarray(ux[::-1])
+    rz = np.ascontiguousarray(uz[::-1])
+    unit_lengths = np.array(
+        [
+            0.5 * (_divider_walk(px, pz, r, MAX_DIVIDER_STEPS) + _divider_walk(rx, rz, r, MAX_DIVIDER_STEPS))
+            for r in unit_rulers
+        ]
+    )
+    if not np.all(np.isfinite(unit_lengths)):  # pragma: no cover - excluded by the ruler bounds above
+        return nan_result
+    lengths = unit_lengths * scale
+    slope, residual = _loglog_fit(unit_rulers, unit_lengths)
     return {
         "dimension": 1.0 - slope,
         "fit_range_m": (float(rulers[0]), float(rulers[-1])),
@@ -787,10 +828,15 @@ def hurst_variogram(x, z, *, lags=None) -> dict:
         samples = np.unique(np.rint(np.geomspace(1, max(max_lag, 1), 20)).astype(np.int64))
     else:
         samples = _sample_lags("lags", lags, step, intervals - 1 if intervals > 1 else 1)
+    # H does not depend on the height unit: work on heights scaled to O(1) so the squares
+    # can neither overflow nor underflow, and report γ in m² afterwards.
+    height_scale = float(np.max(np.abs(z - z[0])))
+    unit_z = (z - z[0]) / height_scale if height_scale > 0 else z - z[0]
+    unit_gamma = np.array([0.5 * np.mean((unit_z[h:] - unit_z[:-h]) ** 2) for h in samples])
     with np.errstate(over="ignore"):
-        gamma = np.array([0.5 * np.mean((z[h:] - z[:-h]) ** 2) for h in samples])
+        gamma = unit_gamma * np.float64(height_scale) ** 2
     lags_m = samples * step
-    keep = (gamma > 0) & np.isfinite(gamma)
+    keep = unit_gamma > 0
     result = {
         "hurst": math.nan,
         "dimension": math.nan,
@@ -801,7 +847,7 @@ def hurst_variogram(x, z, *, lags=None) -> dict:
     }
     if np.count_nonzero(keep) < 2:
         return result
-    slope, residual = _loglog_fit(lags_m[keep], gamma[keep])
+    slope, residual = _loglog_fit(lags_m[keep], unit_gamma[keep])
     result.update(hurst=0.5 * slope, dimension=2.0 - 0.5 * slope, residual=residual)
     return result
 
@@ -849,27 +895,30 @@ def hurst_roughness_length(x, z, *, windows=None) -> dict:
         if spans[0] < 2:
             raise ProfileInputError(f"windows: expected spans of at least 2 steps ({2 * step!r} m), got {windows!r}")
     s = np.empty(spans.size)
+    height_scale = float(np.max(np.abs(z)))
+    unit_z = z / height_scale if height_scale > 0 else z
     with np.errstate(over="ignore", invalid="ignore"):
         for j, span in enumerate(spans):
             nodes = int(span) + 1
-            count = z.size // nodes
-            block = z[: count * nodes].reshape(count, nodes)
+            count = unit_z.size // nodes
+            block = unit_z[: count * nodes].reshape(count, nodes)
             t = np.arange(nodes, dtype=np.float64) - 0.5 * (nodes - 1)
             centred = block - block.mean(axis=1, keepdims=True)
             slope = centred @ t / np.dot(t, t)
             residual = centred - slope[:, None] * t[None, :]
             s[j] = np.mean(np.sqrt(np.mean(residual**2, axis=1)))
     spans_m = spans * step
-    # Rounding leaves residuals ~1e-16 |z| on flat or straight profiles; treat them as zero.
-    scale = max(float(np.max(np.abs(z))), np.finfo(float).tiny)
-    keep = np.isfinite(s) & (s > 1e-12 * scale)
+    with np.errstate(over="ignore"):
+        rms_residual = s * height_scale
+    # Rounding leaves residuals ~1e-16 max|z| on flat or straight profiles; treat them as zero.
+    keep = np.isfinite(s) & (s > 1e-12)
     result = {
         "hurst": math.nan,
         "dimension": math.nan,
         "fit_range_m": (float(spans_m[0]), float(spans_m[-1])),
         "residual": math.nan,
         "windows_m": spans_m,
-        "rms_residual": s,
+        "rms_residual": rms_residual,
     }
     if np.count_nonzero(keep) < 2:
         return result
