@@ -328,7 +328,16 @@ def inclination_stats(x, z, direction: int = +1) -> dict[str, float]:
 
 # =========================================================================== JRC regressions
 class RegressionStepWarning(UserWarning):
-    """A JRC regression is applied at a step Δx far from the one it was fitted at."""
+    """A JRC regression is applied at a step Δx far from the one it was fitted at.
+
+    Z2 decreases as Δx grows, so a regression is valid only at its own step
+    (physics.md 9.2).
+
+    References
+    ----------
+    .. [1] Yu, X. & Vayssade, B. (1991). Joint profiles and their roughness
+       parameters. Int. J. Rock Mech. Min. Sci. 28(4):333-336.
+    """
 
 
 @dataclass(frozen=True)
@@ -336,7 +345,19 @@ class JRCRegression:
     """One published JRC(Z2) regression, valid at its own sampling step.
 
     ``form`` is ``"log10"``: ``JRC = a + b log10(Z2)``; ``"linear"``:
-    ``JRC = a + b Z2``; ``"power"``: ``JRC = a + b Z2**c``.
+    ``JRC = a + b Z2``; ``"power"``: ``JRC = a + b Z2**c``. ``step_m`` is the
+    sampling step of the fit (m), ``source`` the paper, ``status`` how far the
+    coefficients were confirmed (physics.md tags).
+
+    References
+    ----------
+    .. [1] Tse, R. & Cruden, D.M. (1979). Estimating joint roughness
+       coefficients. Int. J. Rock Mech. Min. Sci. Geomech. Abstr. 16:303-307.
+    .. [2] Yu, X. & Vayssade, B. (1991). Joint profiles and their roughness
+       parameters. Int. J. Rock Mech. Min. Sci. 28(4):333-336.
+    .. [3] Tatone, B.S.A. & Grasselli, G. (2010). A new 2D discontinuity
+       roughness parameter and its correlation with JRC. Int. J. Rock Mech.
+       Min. Sci. 47:1391-1400.
     """
 
     form: str
@@ -348,6 +369,7 @@ class JRCRegression:
     status: str
 
     def evaluate(self, z2_value):
+        """Raw JRC for Z2 (scalar or array); nan for Z2 = 0 in the log form."""
         value = np.asarray(z2_value, dtype=np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
             if self.form == "log10":
@@ -681,8 +703,9 @@ def fractal_dimension_divider(x, z, *, divider_lengths=None) -> dict:
         Ruler lengths in m (>= 2 distinct values, each between 1e-6 and 1
         times the end-to-end distance, and at least 5e-7 times the polyline
         length so that a walk takes at most 2e6 steps). Default: 12 values on a geometric
-        sequence from twice the median segment length to one fifth of the
-        end-to-end distance (fewer than ~5 chords is meaningless).
+        sequence from twice the median segment length (or the 5e-7 floor, if
+        larger) to one fifth of the end-to-end distance (fewer than ~5 chords
+        is meaningless).
 
     Returns
     -------
@@ -944,10 +967,10 @@ ROUGHNESS_ATTRS: dict[str, tuple[str, str]] = {
     "n_segments": ("1", "number of profile segments M"),
     "step_mm": ("mm", "sampling step dx"),
     "length_mm": ("mm", "projected profile length L"),
-    "imax_deg": ("degree", "maximum inclination facing the shear direction (+x)"),
-    "iavg_deg": ("degree", "mean inclination facing +x, weighted by projected length"),
-    "imax_reverse_deg": ("degree", "maximum inclination facing the reverse direction (-x)"),
-    "iavg_reverse_deg": ("degree", "mean inclination facing -x, weighted by projected length"),
+    "imax_deg": ("degree", "maximum inclination facing the shear direction"),
+    "iavg_deg": ("degree", "mean inclination facing the shear direction, weighted by projected length"),
+    "imax_reverse_deg": ("degree", "maximum inclination facing the reverse direction"),
+    "iavg_reverse_deg": ("degree", "mean inclination facing the reverse direction, weighted by projected length"),
     "imax_both_deg": ("degree", "maximum absolute inclination"),
     "iavg_both_deg": ("degree", "mean absolute inclination, weighted by projected length"),
     "sigma_i_deg": ("degree", "standard deviation of segment inclination"),
@@ -956,12 +979,12 @@ ROUGHNESS_ATTRS: dict[str, tuple[str, str]] = {
     "jrc_tse_cruden": ("1", "JRC from Z2, Tse & Cruden (1979), fitted at dx = 1.27 mm"),
     "jrc_yu_vayssade": ("1", "JRC from Z2, Yu & Vayssade (1991), relation nearest to dx"),
     "jrc_tatone_grasselli": ("1", "JRC from Z2, Tatone & Grasselli (2010), fitted at dx = 0.5 mm"),
-    "theta_max_deg": ("degree", "maximum apparent inclination facing +x, theta*max"),
-    "c_param": ("1", "fitting parameter C of the Grasselli model, +x"),
-    "l0": ("1", "fraction of true length facing +x, L0"),
-    "theta_max_c1_deg": ("degree", "Grasselli-type roughness theta*max/(C+1), +x"),
-    "theta_max_c1_reverse_deg": ("degree", "Grasselli-type roughness theta*max/(C+1), -x"),
-    "theta_fit_residual": ("1", "rms residual of the L_theta* power-law fit, +x"),
+    "theta_max_deg": ("degree", "maximum apparent inclination facing the shear direction, theta*max"),
+    "c_param": ("1", "fitting parameter C of the Grasselli model, shear direction"),
+    "l0": ("1", "fraction of true length facing the shear direction, L0"),
+    "theta_max_c1_deg": ("degree", "Grasselli-type roughness theta*max/(C+1), shear direction"),
+    "theta_max_c1_reverse_deg": ("degree", "Grasselli-type roughness theta*max/(C+1), reverse direction"),
+    "theta_fit_residual": ("1", "rms residual of the L_theta* power-law fit, shear direction"),
     "fractal_dimension": ("1", "divider (ruler) fractal dimension D"),
     "fractal_fit_min_mm": ("mm", "smallest ruler of the divider fit"),
     "fractal_fit_max_mm": ("mm", "largest ruler of the divider fit"),

@@ -13,7 +13,10 @@ from profiles import roughness as rough
 from profiles.errors import ProfileInputError
 
 # More examples for a deeper one-off search: JOINTLAB_HYPOTHESIS_EXAMPLES=1000 pytest ...
-SETTINGS = settings(max_examples=int(os.environ.get("JOINTLAB_HYPOTHESIS_EXAMPLES", "60")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=int(os.environ.get("JOINTLAB_HYPOTHESIS_EXAMPLES", "60")),
+    derandomize=True,  # reproducible CI, like the rest of the suite
+    deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 ALL_FUNCTIONS = [
     rough.z2,
