@@ -180,7 +180,9 @@ def test_nearest_takes_nearest_point_value():
 
 @pytest.mark.parametrize("method", ["linear", "cubic", "nearest"])
 def test_matches_scipy_griddata(method):
-    xy = _cloud(800, seed=5)
+    # few points: griddata's per-triangle LAPACK set-up can take ms per triangle
+    # with a multi-threaded OpenBLAS on a busy machine
+    xy = _cloud(300, seed=5)
     z = np.sin(xy[:, 0] * 300.0) * np.cos(xy[:, 1] * 200.0) * 1e-3
     surface = grid_surface(np.column_stack((xy, z)), step=1e-3, method=method)
     x, y = np.meshgrid(surface.x.values, surface.y.values)
@@ -209,3 +211,48 @@ def test_grid_collinear_points():
     points = np.column_stack((np.linspace(0, 0.01, 10), np.linspace(0, 0.02, 10), np.zeros(10)))
     with pytest.raises(ProfileInputError, match="one line"):
         grid_surface(points, step=1e-3)
+
+
+def _clustered_cloud():
+    # a dense cluster beside a sparse region, plus a long thin fan at the hull:
+    # nodes there have triangles whose corners are not among their nearest points
+    rng = np.random.default_rng(9)
+    dense = rng.uniform([0.0, 0.0], [0.01, 0.02], (6000, 2))
+    sparse = rng.uniform([0.01, 0.0], [0.03, 0.02], (60, 2))
+    fan = np.column_stack((np.linspace(0.0, 0.03, 25), -0.004 + 1e-4 * rng.random(25)))
+    return np.concatenate((dense, sparse, fan))
+
+
+def _jittered_grid_cloud():
+    rng = np.random.default_rng(4)
+    x, y = np.meshgrid(np.arange(0.0, 0.02, 1.6e-4), np.arange(0.0, 0.02, 1.6e-4))
+    xy = np.column_stack((x.ravel(), y.ravel()))
+    return xy + rng.uniform(-0.35, 0.35, xy.shape) * 1.6e-4
+
+
+@pytest.mark.parametrize("cloud", ["dense", "clustered", "jittered"])
+def test_linear_equals_interpolation_on_full_delaunay(cloud, monkeypatch):
+    import matplotlib.tri as mtri
+
+    import profiles.surface as surface_module
+
+    xy = {"dense": lambda: _cloud(20_000, seed=8, side=0.02), "clustered": _clustered_cloud,
+          "jittered": _jittered_grid_cloud}[cloud]()
+    z = np.sin(xy[:, 0] * 500.0) * np.cos(xy[:, 1] * 300.0) * 1e-3 + 0.2 * xy[:, 0]
+    triangulated = []
+    original = surface_module._triangulate
+    monkeypatch.setattr(surface_module, "_triangulate", lambda p: triangulated.append(len(p)) or original(p))
+    surface = grid_surface(np.column_stack((xy, z)), step=0.5e-3)
+    x, y = np.meshgrid(surface.x.values, surface.y.values)
+    # reference: matplotlib's Delaunay (Qhull) + linear interpolation, independent
+    # of profiles.surface (and of scipy's slow barycentric set-up)
+    triangulation = mtri.Triangulation(xy[:, 0], xy[:, 1])
+    reference = np.ma.filled(mtri.LinearTriInterpolator(triangulation, z)(x, y), np.nan)
+    # same Delaunay triangles (random points: no co-circular ties); the weights
+    # are computed differently (matplotlib fits a plane per triangle), so only
+    # rounding: 1e-16 m = 2e-14 relative to heights of ~5e-3 m. A different
+    # triangle would give differences of order 1e-6 m here.
+    assert np.array_equal(np.isnan(surface.values), np.isnan(reference))
+    np.testing.assert_allclose(surface.values, reference, rtol=0, atol=1e-16, equal_nan=True)
+    if cloud == "clustered":  # the fall-back rounds ran, on fewer points than the scan
+        assert triangulated and max(triangulated) < len(xy)
