@@ -58,8 +58,12 @@ UNIFORM_RTOL = 1e-6
 # =========================================================================== validation
 def _as_array(name: str, values) -> np.ndarray:
     try:
+        if np.iscomplexobj(values):
+            raise ProfileInputError(f"{name}: expected real numbers, got complex values")
         array = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError) as exc:
+        if isinstance(exc, ProfileInputError):
+            raise
         raise ProfileInputError(f"{name}: expected a 1-D array of numbers ({exc})") from None
     if array.ndim != 1:
         raise ProfileInputError(f"{name}: expected a 1-D array, got shape {array.shape}")
@@ -67,7 +71,7 @@ def _as_array(name: str, values) -> np.ndarray:
 
 
 def _validate_profile(x, z, *, increasing: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Return float64 copies of a valid profile (or polyline), else raise."""
+    """Return a valid profile (or polyline) as float64 arrays (never modified), else raise."""
     x = _as_array("x", x)
     z = _as_array("z", z)
     if x.size != z.size:

@@ -407,10 +407,16 @@ def test_profile_roughness_direction_and_step_checks():
         ([0.0, 1.0, 1.0], [0.0, 1.0, 2.0], "strictly increasing"),
         ([[0.0, 1.0, 2.0]], [[0.0, 1.0, 2.0]], "1-D"),
         (["a", "b", "c"], [0.0, 1.0, 2.0], "x"),
+        ([0.0, 1.0, 2.0], [0j, 1j, 2.0], "complex"),
+        ([[0.0], [1.0, 2.0], [3.0]], [0.0, 1.0, 2.0], "x"),
+        (None, [0.0, 1.0, 2.0], "x"),
     ],
 )
 def test_profile_validation(x, z, match):
-    for func in (z2, rp, ra, rq, peak_to_valley, inclination_stats, theta_max_c1, profile_roughness):
+    for func in (z2, rp, ra, rq, peak_to_valley, inclination_stats, theta_max_c1, profile_roughness,
+                 structure_function, hurst_variogram, hurst_roughness_length, fractal_dimension_divider):
+        if func is fractal_dimension_divider and "increasing" in match:
+            continue  # the divider walks any polyline
         with pytest.raises(ProfileInputError, match=match):
             func(x, z)
 
