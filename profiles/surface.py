@@ -374,6 +374,7 @@ def _linear_on_nodes(xy: np.ndarray, z: np.ndarray, query: np.ndarray) -> np.nda
         radius *= 2.0
         if subset.size < 3:
             continue
+        subset = subset[_spatial_order(xy[subset])]
         points = xy[subset]
         try:
             triangulation = _triangulate(points)
@@ -437,10 +438,10 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
     ----------
     .. [1] Barber, C.B., Dobkin, D.P. & Huhdanpaa, H. (1996). The Quickhull
        algorithm for convex hulls. ACM Trans. Math. Softw. 22, 469–483.
-    .. [3] Delaunay, B. (1934). Sur la sphère vide. Bull. Acad. Sci. URSS,
-       Classe Sci. Math. Nat. 6, 793–800 (the empty-circle property).
     .. [2] Alfeld, P. (1984). A trivariate Clough–Tocher scheme for tetrahedral
        data. Comput. Aided Geom. Des. 1, 169–181 (the "cubic" scheme).
+    .. [3] Delaunay, B. (1934). Sur la sphère vide. Bull. Acad. Sci. URSS,
+       Classe Sci. Math. Nat. 6, 793–800 (the empty-circle property).
     """
     array = _as_points(points)
     if method not in GRID_METHODS:
@@ -468,14 +469,14 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
             f"step: found {step!r} m, giving a {y_nodes.size} x {x_nodes.size} grid; expected at "
             f"most {MAX_GRID_NODES} nodes (use a larger step)"
         )
-    order = _spatial_order(xy)
-    xy = xy[order]
-    z = array[order, 2]
     grid_x, grid_y = np.meshgrid(x_nodes, y_nodes)
     query = np.column_stack((grid_x.ravel(), grid_y.ravel()))
     if method == "linear":
-        heights = _linear_on_nodes(xy, z, query)
+        heights = _linear_on_nodes(xy, array[:, 2], query)
     else:
+        order = _spatial_order(xy)
+        xy = xy[order]
+        z = array[order, 2]
         triangulation = _triangulate(xy)
         # Mask the hull first and interpolate only inside it: scipy's interpolators
         # fall back to a brute-force simplex search for every query outside the
