@@ -43,7 +43,10 @@ with both zero, as PFC does, or with ``un = −fn0/(k_n A)`` to take over a
 compressive force ``fn0``). While the joint stays closed this is identical
 to the incremental law, including the dilation increment
 ``ΔF_n = (|F_s*| − μF_n)(k_n/k_s) tan ψ`` of §3.4. ``us`` accumulates the
-total shear displacement ``Σ dd_s`` (elastic plus plastic).
+total shear displacement ``Σ dd_s`` (elastic plus plastic). Note that ``un``
+is *not* PFC's accumulated ``sj_un = Σ dd_n``: the two differ by the
+accumulated dilation ``tan ψ Σ Δs_p`` (equal when ``ψ = 0``); measure
+dilation from ball or block displacements.
 
 Other decisions at [VERIFY] tags
 --------------------------------
