@@ -250,7 +250,7 @@ def _read_text(path: Path, columns: tuple[int, int, int], delimiter: str | None)
         if data.shape[1] != ncols:
             raise ValueError("column count")
     except (ValueError, UserWarning):
-        lines = text.splitlines()
+        lines = text.split("\n")
         problem = _locate_problem(lines, first, delimiter, ncols, needed, path)
         if problem is not None:
             raise problem from None
@@ -263,7 +263,7 @@ def _read_text(path: Path, columns: tuple[int, int, int], delimiter: str | None)
     finite = np.isfinite(points)
     if not finite.all():
         bad_row = int(np.flatnonzero(~finite.all(axis=1))[0])
-        line_no = _data_line_number(text.splitlines(), first, bad_row)
+        line_no = _data_line_number(text.split("\n"), first, bad_row)
         raise ProfileInputError(
             f"{path}, line {line_no}: found a non-finite value ({points[bad_row].tolist()}); "
             "expected finite numbers (NaN/inf are not scan points)"

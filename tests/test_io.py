@@ -302,3 +302,8 @@ def test_large_file_parses_exactly(tmp_path):
     np.savetxt(path, table, fmt="%.4f", header="x y z", comments="")
     points = read_scan(path, units="m")
     np.testing.assert_array_equal(points, np.round(table, 4))
+
+
+def test_error_line_numbers_with_windows_line_endings(tmp_path):
+    text = "x y z\r\n1 2 3\r\n4 five 6\r\n7 8 9\r\n"
+    _assert_error(_write(tmp_path, "crlf.txt", text.encode(), "wb"), r"'five'", line=3)
