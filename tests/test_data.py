@@ -198,3 +198,21 @@ def test_table_6_2_patton_values_follow_tan_phi_plus_i(lab):
             # the angles to 0.1 deg (d tau ~ sigma_n sec^2 * 0.05 deg <= 0.006 MPa)
             assert abs(printed - sigma_n * math.tan(math.radians(phi + i))) <= 0.005e6 + 0.006e6
     assert [round(s / d) for s, d in zip([0.06] * 5, table["step_m"])] == table["segments"]
+
+
+def test_package_pipeline_on_the_scan_equals_independent_interpolation(scan_mm):
+    from profiles.extract import profiles_from_scan
+
+    surface, profiles = profiles_from_scan(SCAN, grid_step=0.5e-3, n_profiles=3, to_origin=False)
+    assert len(profiles) == 3
+    rows = [int(round(len(surface.y) * f)) for f in (0.2, 0.5, 0.8)]
+    y_rows = surface.y.values[rows]
+    _, on_rows = profiles_from_scan(SCAN, grid_step=0.5e-3, y_positions=y_rows, to_origin=False)
+    for y, profile in zip(y_rows, on_rows):
+        x_mm = profile.x.values * 1e3
+        near = np.abs(scan_mm[:, 1] - y * 1e3) < 0.4
+        triangulation = mtri.Triangulation(scan_mm[near, 0], scan_mm[near, 1])
+        expected = mtri.LinearTriInterpolator(triangulation, scan_mm[near, 2])(x_mm, np.full_like(x_mm, y * 1e3))
+        assert profile.x.values[-1] - profile.x.values[0] > 0.058  # nearly the full 60 mm
+        # same triangles, different arithmetic and mm -> m scaling: rounding only
+        np.testing.assert_allclose(profile.values * 1e3, np.ma.filled(expected, np.nan), rtol=0, atol=1e-11)
