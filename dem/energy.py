@@ -2,13 +2,17 @@
 
 Balance (checked by the tests)::
 
-    kinetic + strain + gravity_potential + friction + damping + breakage
-        = energy_reference + boundary_work
+    mechanical + friction + damping + breakage = energy_reference + boundary_work
+    mechanical = kinetic + strain + strain_half_step_shift + gravity_potential
 
 * kinetic: ½ m* v² + ½ I* ω² with the leapfrog velocities v(t - dt/2) and the
   inertial masses.
 * strain: elastic energy in linear contacts, wall contacts, parallel bonds and
-  smooth joints (``F²/(2K)`` per spring).
+  smooth joints (``F²/(2K)`` per spring), from the forces of the last force
+  evaluation, i.e. at x(t). The balance uses it moved to the half step,
+  ``strain - dt/2 (Σ_balls F·v + M ω + Σ_walls F_wall·v_wall)`` (first-order
+  Taylor shift, reported as ``strain_half_step_shift``), so that every term is
+  taken at t + dt/2 with the leapfrog velocities.
 * gravity_potential: ``-Σ m g·(x - v dt/2)`` (physical masses), i.e. at the
   half-step positions that go with the leapfrog velocities v(t - dt/2); with
   this pairing the kinetic + gravity exchange closes exactly.
@@ -76,9 +80,8 @@ def kinetic_energy(state: State) -> float:
 
 
 def mechanical_energy(state: State) -> float:
-    """kinetic + strain + gravity potential (J)."""
-    ledger = energy_ledger(state, include_balance=False)
-    return ledger["kinetic"] + ledger["strain"] + ledger["gravity_potential"]
+    """kinetic + strain + gravity potential at the half step t + dt/2 (J)."""
+    return energy_ledger(state, include_balance=False)["mechanical"]
 
 
 def energy_ledger(state: State, include_balance: bool = True) -> dict:
@@ -102,9 +105,12 @@ def energy_ledger(state: State, include_balance: bool = True) -> dict:
         "boundary_work": float(np.sum(state.walls.work) + np.sum(b.boundary_work)),
     }
     out["strain"] = out["strain_linear"] + out["strain_wall"] + out["strain_bond"] + out["strain_smooth_joint"]
+    w = state.walls
+    power = (np.sum(b.force * b.velocity) + np.sum(b.moment * b.spin) + np.sum(w.force * w.velocity))
+    out["strain_half_step_shift"] = float(-0.5 * state.params.dt * power)
+    out["mechanical"] = out["kinetic"] + out["strain"] + out["strain_half_step_shift"] + out["gravity_potential"]
     if include_balance:
         out["energy_reference"] = float(state.energy_reference)
-        left = (out["kinetic"] + out["strain"] + out["gravity_potential"] + out["friction"] + out["damping"]
-                + out["breakage"])
+        left = out["mechanical"] + out["friction"] + out["damping"] + out["breakage"]
         out["balance_error"] = left - state.energy_reference - out["boundary_work"]
     return out

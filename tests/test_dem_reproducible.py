@@ -1,0 +1,58 @@
+"""Bit-identical results with one or two threads, and run-to-run."""
+
+import numba
+import numpy as np
+import pytest
+
+from dem.simulation import Simulation
+
+
+def settling(threads_note=""):
+    rng = np.random.default_rng(3)
+    n = 400
+    gx, gy = np.meshgrid(np.arange(25), np.arange(16))
+    position = np.stack([gx.ravel(), gy.ravel()], 1)[:n] * 2.1e-3 + 1.5e-3 + rng.uniform(-2e-4, 2e-4, (n, 2))
+    radius = rng.uniform(0.8e-3, 1.0e-3, n)
+    sim = Simulation.from_arrays(position, radius, kn=2e6, ks=1e6, friction=0.5, density=2650.0, damping=0.7,
+                                 gravity=(0.0, -9.81), dt=2e-6, velocity=rng.normal(0, 0.1, (n, 2)),
+                                 block=(position[:, 1] > 0.018).astype(int), joint_rule=True,
+                                 joint_profile=np.array([[0.0, 0.017], [0.06, 0.019]]), sj_kn=1e9, sj_ks=5e8,
+                                 sj_friction=0.3)
+    sim.add_wall((0, 0), (0.06, 0), kn=2e6, friction=0.5)
+    sim.add_wall((0, 0), (0, 0.05), kn=2e6, friction=0.5)
+    sim.add_wall((0.055, 0), (0.055, 0.05), kn=2e6, friction=0.5)
+    sim.run(1)
+    sim.install_bonds(sim.touching_pairs(0.0)[::3], kn_bar=1e9, ks_bar=4e8, tensile_strength=1e5,
+                      shear_strength=1e5)
+    return sim
+
+
+def run_with(threads, steps=4000):
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        sim = settling()
+        sim.run(steps)
+    finally:
+        numba.set_num_threads(previous)
+    return sim
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two Numba threads")
+def test_one_and_two_threads_bit_identical():
+    one = run_with(1)
+    two = run_with(2)
+    c = one.state.contacts
+    assert (c.kind == 2).any() and (c.kind == 1).any() and (c.slip_work > 0).any()  # all laws exercised
+    for block in ("balls", "contacts", "wall_contacts", "walls"):
+        x, y = getattr(one.state, block), getattr(two.state, block)
+        for name in x.SPEC:
+            np.testing.assert_array_equal(getattr(x, name), getattr(y, name), err_msg=f"{block}.{name}")
+    assert one.energy() == two.energy()
+
+
+def test_same_input_same_output():
+    a = run_with(1, steps=1500)
+    b = run_with(1, steps=1500)
+    np.testing.assert_array_equal(a.state.balls.position, b.state.balls.position)
+    np.testing.assert_array_equal(a.state.contacts.fs, b.state.contacts.fs)
