@@ -2,20 +2,17 @@
 
 physics.md §9.0 steps 1–2: rotate the scan so the shear direction is +x,
 optionally remove the mean plane, then grid the heights with
-:func:`scipy.interpolate.griddata`-type interpolation on the Delaunay
-triangulation of the points, NaN outside their convex hull. The linear
-scheme locates each node's Delaunay triangle locally (a Numba kernel on the
-node's nearest points, verified by the empty-circle property against all
-points), so a 1 M-point scan is gridded without triangulating all of it.
+:func:`scipy.interpolate.griddata` (Delaunay triangulation of the points),
+NaN outside their convex hull.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from numba import njit
-from scipy.interpolate import CloughTocher2DInterpolator, LinearNDInterpolator, NearestNDInterpolator
-from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
+from scipy.interpolate import griddata
+from scipy.spatial import ConvexHull, QhullError
+from threadpoolctl import threadpool_limits
 
 from profiles.errors import ProfileInputError
 
@@ -155,28 +152,6 @@ def _grid_axis(lower: float, upper: float, step: float) -> np.ndarray:
     return lower + step * np.arange(count)
 
 
-def _barycentric_transforms(triangulation: Delaunay) -> np.ndarray:
-    """Closed-form 2-D barycentric transforms, laid out as ``Delaunay.transform``.
-
-    ``transform[s, :2, :]`` is the inverse of ``[r0 - r2, r1 - r2]`` (columns)
-    and ``transform[s, 2, :]`` is ``r2``; degenerate triangles get NaN, as in
-    scipy.
-    """
-    vertices = triangulation.points[triangulation.simplices]
-    origin = vertices[:, 2, :]
-    a = vertices[:, 0, 0] - origin[:, 0]
-    b = vertices[:, 1, 0] - origin[:, 0]
-    c = vertices[:, 0, 1] - origin[:, 1]
-    d = vertices[:, 1, 1] - origin[:, 1]
-    determinant = a * d - b * c
-    scale = np.maximum(np.abs(a * d), np.abs(b * c))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inverse = np.stack((np.stack((d, -b), axis=-1), np.stack((-c, a), axis=-1)), axis=1)
-        inverse /= determinant[:, None, None]
-    inverse[np.abs(determinant) <= 1e3 * np.finfo(float).eps * scale] = np.nan
-    return np.ascontiguousarray(np.concatenate((inverse, origin[:, None, :]), axis=1))
-
-
 def _spread_bits(values: np.ndarray) -> np.ndarray:
     """Insert a zero bit between the 16 low bits of each value (Morton code helper)."""
     v = values.astype(np.uint64)
@@ -204,195 +179,16 @@ def _spatial_order(xy: np.ndarray) -> np.ndarray:
     return np.argsort(keys, kind="stable")
 
 
-def _triangulate(xy: np.ndarray) -> Delaunay:
-    """Delaunay triangulation with its barycentric transforms precomputed.
-
-    scipy computes ``Delaunay.transform`` lazily with one small LAPACK call
-    per triangle; with a multi-threaded OpenBLAS on a busy machine that took
-    2–7 s for 40 000 triangles (measured), against milliseconds for the
-    vectorised closed form. The closed form is installed in the cache slot
-    scipy reads (``_transform``); if a scipy version lacks it, scipy's own
-    (slow but correct) computation is used.
-    """
+def _inside_hull(xy: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Mask of the query points inside (or on, to rounding) the convex hull of ``xy``."""
     try:
-        triangulation = Delaunay(xy)
+        hull = ConvexHull(xy)
     except QhullError as exc:
         raise ProfileInputError(
             f"points: triangulation failed ({exc}); expected a 2-D spread of (x, y)"
         ) from None
-    if getattr(triangulation, "_transform", "missing") is None:
-        triangulation._transform = _barycentric_transforms(triangulation)
-    return triangulation
-
-
-def _circumcircles(points: np.ndarray, simplices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (M, 2) and radii (M,) of the circumcircles of triangles ``simplices``."""
-    a = points[simplices[:, 0]]
-    b = points[simplices[:, 1]] - a
-    c = points[simplices[:, 2]] - a
-    b2 = np.einsum("ij,ij->i", b, b)
-    c2 = np.einsum("ij,ij->i", c, c)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = 2.0 * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0])
-        ux = (c[:, 1] * b2 - b[:, 1] * c2) / d
-        uy = (b[:, 0] * c2 - c[:, 0] * b2) / d
-    return a + np.column_stack((ux, uy)), np.hypot(ux, uy)
-
-
-@njit(cache=True)
-def _node_triangles_kernel(node_x, node_y, point_x, point_y, neighbours):
-    """For each node, a triangle of its k nearest points that contains it and
-    whose circumcircle holds none of those k points (a Delaunay triangle of the
-    neighbourhood). Returns vertex indices (-1: none found), barycentric
-    weights, circumcentres and circumradii.
-    """
-    n_nodes, k = neighbours.shape
-    vertices = np.full((n_nodes, 3), -1, dtype=np.int64)
-    weights = np.zeros((n_nodes, 3))
-    centre_x = np.zeros(n_nodes)
-    centre_y = np.zeros(n_nodes)
-    radius = np.zeros(n_nodes)
-    for m in range(n_nodes):
-        qx = node_x[m]
-        qy = node_y[m]
-        found = False
-        for a in range(k - 2):
-            ia = neighbours[m, a]
-            xa = point_x[ia]
-            ya = point_y[ia]
-            for b in range(a + 1, k - 1):
-                ib = neighbours[m, b]
-                xb = point_x[ib]
-                yb = point_y[ib]
-                for c in range(b + 1, k):
-                    ic = neighbours[m, c]
-                    xc = point_x[ic]
-                    yc = point_y[ic]
-                    area2 = (xb - xa) * (yc - ya) - (yb - ya) * (xc - xa)
-                    if area2 == 0.0:
-                        continue
-                    wa = ((xb - qx) * (yc - qy) - (yb - qy) * (xc - qx)) / area2
-                    wb = ((xc - qx) * (ya - qy) - (yc - qy) * (xa - qx)) / area2
-                    wc = 1.0 - wa - wb
-                    if wa < -1e-12 or wb < -1e-12 or wc < -1e-12:
-                        continue
-                    # circumcircle, relative to vertex a
-                    bx = xb - xa
-                    by = yb - ya
-                    cx = xc - xa
-                    cy = yc - ya
-                    d = 2.0 * (bx * cy - by * cx)
-                    b2 = bx * bx + by * by
-                    c2 = cx * cx + cy * cy
-                    ux = (cy * b2 - by * c2) / d
-                    uy = (bx * c2 - cx * b2) / d
-                    r2 = ux * ux + uy * uy
-                    ox = xa + ux
-                    oy = ya + uy
-                    empty = True
-                    for j in range(k):
-                        if j == a or j == b or j == c:
-                            continue
-                        dx = point_x[neighbours[m, j]] - ox
-                        dy = point_y[neighbours[m, j]] - oy
-                        if dx * dx + dy * dy < r2 * (1.0 - 1e-10):
-                            empty = False
-                            break
-                    if empty:
-                        vertices[m, 0] = ia
-                        vertices[m, 1] = ib
-                        vertices[m, 2] = ic
-                        weights[m, 0] = wa
-                        weights[m, 1] = wb
-                        weights[m, 2] = wc
-                        centre_x[m] = ox
-                        centre_y[m] = oy
-                        radius[m] = np.sqrt(r2)
-                        found = True
-                        break
-                if found:
-                    break
-            if found:
-                break
-    return vertices, weights, centre_x, centre_y, radius
-
-
-#: Nearest points searched per grid node for its Delaunay triangle (then verified globally).
-NODE_NEIGHBOURS = 12
-
-
-def _linear_on_nodes(xy: np.ndarray, z: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """Linear interpolation on the Delaunay triangulation of all points, at grid nodes.
-
-    Equal (up to ties between co-circular points, where any Delaunay
-    triangulation is as valid, and rounding of the barycentric weights) to
-    ``LinearNDInterpolator(Delaunay(xy), z)(query)`` with NaN outside the
-    convex hull, without triangulating the whole scan. A triangle with
-    vertices in the scan that contains the node and whose circumcircle holds
-    no point of the whole scan is a Delaunay triangle of the scan (the
-    empty-circle property), so the node's height from it is exact. Candidate
-    triangles come from the node's nearest points (Numba kernel) and are
-    checked against all points with a k-d tree; nodes left over (long
-    triangles at the hull edge) get the triangle of the Delaunay triangulation
-    of the points near them, checked the same way, with a radius doubling each
-    round; the last resort is the triangulation of all points.
-    """
-    heights = np.full(query.shape[0], np.nan)
     scale = float(np.ptp(xy, axis=0).max())
-    hull = ConvexHull(xy)
-    # nodes outside the convex hull of the points stay NaN (as griddata)
-    in_hull = np.all(query @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-12 * scale, axis=1)
-    pending = np.flatnonzero(in_hull)
-    if pending.size == 0:
-        return heights
-    tree = cKDTree(xy)
-
-    # Round 0: each node's triangle among its nearest points (Numba), accepted
-    # only if its circumcircle is empty of *all* points (k-d tree count).
-    k = min(NODE_NEIGHBOURS, xy.shape[0])
-    _, neighbours = tree.query(query[pending], k=k)
-    vertices, weights, centre_x, centre_y, circumradius = _node_triangles_kernel(
-        query[pending, 0].copy(), query[pending, 1].copy(), xy[:, 0].copy(), xy[:, 1].copy(),
-        np.ascontiguousarray(neighbours, dtype=np.int64))
-    found = vertices[:, 0] >= 0
-    inside_count = tree.query_ball_point(np.column_stack((centre_x[found], centre_y[found])),
-                                         circumradius[found] * (1.0 - 1e-10), return_length=True)
-    found[found] = inside_count == 0
-    heights[pending[found]] = np.einsum("ij,ij->i", weights[found], z[vertices[found]])
-    pending = pending[~found]
-
-    # Further rounds for the rest (e.g. long triangles at the hull): triangulate
-    # the points near the pending nodes, with a radius doubling each round.
-    spacing = np.sqrt(hull.volume / xy.shape[0])  # hull.volume is the area in 2-D
-    radius = 3.0 * spacing
-    while pending.size:
-        near_pending = cKDTree(query[pending])
-        distance, _ = near_pending.query(xy, distance_upper_bound=radius)
-        chosen = np.flatnonzero(np.isfinite(distance))
-        full = chosen.size > 0.6 * xy.shape[0] or radius > scale
-        subset = np.arange(xy.shape[0]) if full else chosen
-        radius *= 2.0
-        if subset.size < 3:
-            continue
-        subset = subset[_spatial_order(xy[subset])]
-        points = xy[subset]
-        try:
-            triangulation = _triangulate(points)
-        except ProfileInputError:  # a subset on one line: try a wider one
-            continue
-        simplex = triangulation.find_simplex(query[pending])
-        found = simplex >= 0
-        if not full:
-            centre, circumradius = _circumcircles(points, triangulation.simplices[simplex[found]])
-            inside_count = tree.query_ball_point(centre, circumradius * (1.0 - 1e-10), return_length=True)
-            found[found] = inside_count == 0
-        nodes = pending[found]
-        if nodes.size:
-            heights[nodes] = LinearNDInterpolator(triangulation, z[subset])(query[nodes])
-        pending = pending[~found]
-        if full:
-            break
-    return heights
+    return np.all(query @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-12 * scale, axis=1)
 
 
 def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.DataArray:
@@ -421,18 +217,14 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
 
     Notes
     -----
-    All methods interpolate on the Delaunay triangulation of the points, as
-    :func:`scipy.interpolate.griddata`. "linear" finds, for each node, the
-    Delaunay triangle containing it without triangulating the whole scan
-    (nearest points + empty-circumcircle check against all points; see
-    ``_linear_on_nodes``); the heights equal griddata's to rounding, except
-    where co-circular points make the Delaunay triangulation non-unique (any
-    choice is valid; griddata's is arbitrary too). Nodes outside the convex
-    hull are NaN; nodes on the hull boundary within rounding count as inside
-    for "linear" and may be NaN for "cubic"/"nearest". "cubic" and "nearest"
-    triangulate all points, with the barycentric transforms computed in
-    closed form (``_triangulate``). A plane is reproduced exactly (to
-    rounding) by "linear" and to the gradient-solve tolerance by "cubic".
+    The heights are those of :func:`scipy.interpolate.griddata` with the
+    same method, evaluated only at nodes inside the convex hull of the points
+    (the others are NaN, for "nearest" too; nodes on the hull within rounding
+    count as inside). The points are passed in Z (Morton) order, which makes
+    Qhull's triangulation of a 1 M-point scan about 1.5x faster and changes
+    nothing but ties between co-circular points (where any Delaunay
+    triangulation is as valid). A plane is reproduced exactly (to rounding)
+    by "linear" and to the gradient-solve tolerance by "cubic".
 
     References
     ----------
@@ -440,8 +232,6 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
        algorithm for convex hulls. ACM Trans. Math. Softw. 22, 469–483.
     .. [2] Alfeld, P. (1984). A trivariate Clough–Tocher scheme for tetrahedral
        data. Comput. Aided Geom. Des. 1, 169–181 (the "cubic" scheme).
-    .. [3] Delaunay, B. (1934). Sur la sphère vide. Bull. Acad. Sci. URSS,
-       Classe Sci. Math. Nat. 6, 793–800 (the empty-circle property).
     """
     array = _as_points(points)
     if method not in GRID_METHODS:
@@ -471,23 +261,15 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
         )
     grid_x, grid_y = np.meshgrid(x_nodes, y_nodes)
     query = np.column_stack((grid_x.ravel(), grid_y.ravel()))
-    if method == "linear":
-        heights = _linear_on_nodes(xy, array[:, 2], query)
-    else:
-        order = _spatial_order(xy)
-        xy = xy[order]
-        z = array[order, 2]
-        triangulation = _triangulate(xy)
-        # Mask the hull first and interpolate only inside it: scipy's interpolators
-        # fall back to a brute-force simplex search for every query outside the
-        # hull, which costs seconds for a grid with a wide NaN margin.
-        inside = triangulation.find_simplex(query) >= 0
-        heights = np.full(query.shape[0], np.nan)
-        if method == "cubic":
-            interpolator = CloughTocher2DInterpolator(triangulation, z)
-        else:
-            interpolator = NearestNDInterpolator(xy, z)
-        heights[inside] = interpolator(query[inside])
+    # griddata itself falls back to a brute-force simplex search for every node
+    # outside the hull, so mask the hull first and interpolate only inside it.
+    inside = _inside_hull(xy, query)
+    order = _spatial_order(xy)
+    heights = np.full(query.shape[0], np.nan)
+    # scipy sets up one small LAPACK solve per triangle; a multi-threaded BLAS
+    # only adds overhead there (measured 2-5x slower on the 2-core machine).
+    with threadpool_limits(limits=1):
+        heights[inside] = griddata(xy[order], array[order, 2], query[inside], method=method)
     heights = heights.reshape(grid_x.shape)
     return xr.DataArray(
         heights,

@@ -231,17 +231,12 @@ def _jittered_grid_cloud():
 
 
 @pytest.mark.parametrize("cloud", ["dense", "clustered", "jittered"])
-def test_linear_equals_interpolation_on_full_delaunay(cloud, monkeypatch):
+def test_linear_equals_interpolation_on_full_delaunay(cloud):
     import matplotlib.tri as mtri
-
-    import profiles.surface as surface_module
 
     xy = {"dense": lambda: _cloud(20_000, seed=8, side=0.02), "clustered": _clustered_cloud,
           "jittered": _jittered_grid_cloud}[cloud]()
     z = np.sin(xy[:, 0] * 500.0) * np.cos(xy[:, 1] * 300.0) * 1e-3 + 0.2 * xy[:, 0]
-    triangulated = []
-    original = surface_module._triangulate
-    monkeypatch.setattr(surface_module, "_triangulate", lambda p: triangulated.append(len(p)) or original(p))
     surface = grid_surface(np.column_stack((xy, z)), step=0.5e-3)
     x, y = np.meshgrid(surface.x.values, surface.y.values)
     # reference: matplotlib's Delaunay (Qhull) + linear interpolation, independent
@@ -254,5 +249,3 @@ def test_linear_equals_interpolation_on_full_delaunay(cloud, monkeypatch):
     # triangle would give differences of order 1e-6 m here.
     assert np.array_equal(np.isnan(surface.values), np.isnan(reference))
     np.testing.assert_allclose(surface.values, reference, rtol=0, atol=1e-16, equal_nan=True)
-    if cloud == "clustered":  # the fall-back rounds ran, on fewer points than the scan
-        assert triangulated and max(triangulated) < len(xy)
