@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import sys
 
 #: Modules that contribute sub-commands (each has ``register(subparsers)``).
-COMMAND_MODULES = ("profiles.cli",)
+COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli")
 
 EXIT_BAD_INPUT = 2
 
@@ -35,6 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jointlab", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
+        package = name.rpartition(".")[0]
+        if importlib.util.find_spec(package) is None or importlib.util.find_spec(name) is None:
+            continue  # a capability not present in this tree
         importlib.import_module(name).register(subparsers)
     return parser
 
