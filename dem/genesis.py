@@ -93,7 +93,7 @@ from .simulation import Simulation
 _log = logging.getLogger(__name__)
 
 __all__ = ["rectangle_vessel", "profile_vessel", "validate_polygon", "polygon_area", "points_in_polygon",
-           "distance_to_polygon", "draw_radii", "fix_floaters", "place_disks", "generate", "contact_numbers",
+           "distance_to_polygon", "draw_radii", "radius_factor_for_stress", "fix_floaters", "place_disks", "generate", "contact_numbers",
            "assembly_stress", "save_assembly", "load_assembly"]
 
 
@@ -448,6 +448,32 @@ def _overlap_terms(sim, vertices):
             np.concatenate(lever))
 
 
+def radius_factor_for_stress(sim, vertices, target_compression) -> float:
+    """ε such that scaling every radius by (1 + ε) at fixed centres gives the compressive mean
+    stress ``target_compression`` [Pa]: the root, by bisection, of the monotone piecewise-linear
+    ``Σ_c K_c max(δ_c + ε g_c, 0) d_c / (2 A t)`` (contacts opening or closing counted exactly).
+
+    References
+    ----------
+    .. [1] Potyondy & Cundall (2004), section 3.1, step 2; physics.md §5.1.
+    """
+    stiffness, overlap, growth, lever = _overlap_terms(sim, vertices)
+
+    def compression(eps):
+        return float(np.sum(stiffness * np.maximum(overlap + eps * growth, 0.0) * lever))
+
+    lo, hi = -0.5, 0.5
+    if compression(hi) < target_compression:
+        return hi
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if compression(mid) < target_compression:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
 # ---------------------------------------------------------------------------- floaters
 def _tangent_circle(centres, radii, x0, r0, iterations=40):
     """Newton solution (x, y, r) of |x - c_k| = R_k + r for three circles (Apollonius, external
@@ -559,6 +585,7 @@ class _Genesis:
         self.steps = 0
 
     def build(self, position, radius, velocity=None, *, friction=0.0, walls=True):
+        """A fresh simulation of the given balls, density-scaled to ``self.dt``."""
         sim = Simulation.from_arrays(position, radius, kn=self.kn, ks=self.ks, friction=friction,
                                      density=self.m.density, velocity=velocity, thickness=self.t,
                                      damping=self.damping, dt=self.dt or 1e-6, normal_mode=0,
@@ -572,16 +599,18 @@ class _Genesis:
         sim.scale_density(self.dt, self.safety)
         return sim
 
-    def cycle(self, sim, ratio, max_steps, *, min_steps=0):
-        """Cycle with density re-scaling every ``rescale_every`` steps until the unbalanced-force
-        ratio is below ``ratio`` (after ``min_steps``); returns whether it was reached."""
+    def cycle(self, sim, ratio, max_steps, *, min_steps=0, rescale=True):
+        """Cycle until the unbalanced-force ratio is below ``ratio`` (checked every
+        ``rescale_every`` steps, after ``min_steps``), re-applying the engine's density scaling at
+        each check (contacts change) when ``rescale``. Returns whether the ratio was reached."""
         done = 0
         while done < max_steps:
             chunk = min(self.rescale_every, max_steps - done)
             sim.run(chunk)
             done += chunk
             self.steps += chunk
-            sim.scale_density(self.dt, self.safety)
+            if rescale:
+                sim.scale_density(self.dt, self.safety)
             if sim.contact_count() == 0:
                 return True  # nothing touches: nothing to equilibrate
             if done >= min_steps and sim.unbalanced_force_ratio() < ratio:
@@ -593,7 +622,7 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
              radius_min=None, keep_vessel=False, keep_locked_in_force=True, stress_tolerance=0.02,
              equilibrium_ratio=1e-3, stage_ratio=1e-2, damping=0.7, safety=0.8, wall_stiffness_factor=2.0,
              expansion_stages=8, max_servo_updates=600, servo_every=50, servo_gain=0.5, servo_integral=0.1,
-             servo_settle=5, floater_rounds=5, stage_steps=4000, relax_steps=40_000, rescale_every=50):
+             servo_settle=5, servo_slowdown=1, floater_rounds=10, stage_steps=4000, relax_steps=40_000, rescale_every=50):
     """Five-step PC2004 genesis of a parallel-bonded disk assembly in a vessel.
 
     Parameters
@@ -637,7 +666,12 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
     servo_gain, servo_integral : float
         Proportional and integral factors of the radius servo.
     servo_settle : int
-        Consecutive updates within ``stress_tolerance`` that end step 2.
+        Consecutive updates within ``stress_tolerance`` that end step 2 (counted after the first
+        time on target, from which the update interval is ``servo_slowdown × servo_every``).
+    servo_slowdown : int
+        If > 1, the update interval becomes ``servo_slowdown × servo_every`` after the first
+        update on target (better equilibrated end state, but the servo is then less robust:
+        the creep per interval grows; default 1).
     floater_rounds : int
         Fix-or-delete rounds of step 3.
     stage_steps, relax_steps : int
@@ -718,10 +752,13 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
     integral = 0.0
     good = 0
     grow = 1e-6
+    interval = servo_every
     for _update in range(max_servo_updates):
         q = -_mean_stress(assembly_stress(sim, vertices))
         good = good + 1 if abs(q - q_target) <= stress_tolerance * q_target else 0
-        if good >= servo_settle:
+        ratio = sim.unbalanced_force_ratio() if sim.contact_count() else np.inf
+        _log.debug("step 2: q %.4e Pa, ratio %.2e, on target %d", q, ratio, good)
+        if good >= servo_settle and (servo_slowdown == 1 or interval > servo_every):
             break
         error = q_target - q
         stiffness, overlap, growth, lever = _overlap_terms(sim, vertices)
@@ -739,12 +776,18 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
         common_scale *= 1.0 + epsilon
         # velocities reset at every update (kinetic damping): free-flying balls feel no local damping
         sim = g.build(sim.state.balls.position.copy(), radius)
-        g.cycle(sim, 0.0, servo_every)
+        g.cycle(sim, 0.0, interval)
+        if good and interval == servo_every and servo_slowdown > 1:
+            # first time on target: lengthen the interval between updates and velocity resets so
+            # that the slow modes of the packing equilibrate too; the integral term (a per-update
+            # creep compensation) grows by the same factor
+            interval = servo_every * servo_slowdown
+            integral *= servo_slowdown
     else:
         raise RuntimeError(f"genesis step 2: isotropic stress {sigma0:.4g} Pa not installed within "
                            f"{max_servo_updates} servo updates (last {-q:.4g} Pa)")
-    _log.debug("step 2: %.4e Pa after %d steps, ratio %.2e", q, g.steps, sim.unbalanced_force_ratio())
-    servo_ratio = float(sim.unbalanced_force_ratio())
+    _log.debug("step 2: %.4e Pa after %d steps, ratio %.2e", q, g.steps, ratio)
+    servo_end_ratio = float(ratio)
 
     # ---- step 3: floaters (< n_f contacts): relocate onto three neighbours, else delete
     position = sim.state.balls.position.copy()
@@ -766,9 +809,24 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
             keep[floaters[~fixed]] = False
             floaters_removed += int(np.count_nonzero(~fixed))
     position, radius = position[keep], radius[keep]
-    sim = g.build(position, radius)
-    sim.fix(np.arange(len(radius)), velocity=(0.0, 0.0), spin=0.0)
-    sim.run(1)  # one force evaluation with every ball held, so nothing moves before bonding
+
+    def held(radius):
+        sim = g.build(position, radius)
+        sim.fix(np.arange(len(radius)), velocity=(0.0, 0.0), spin=0.0)
+        sim.run(1)  # one force evaluation with every ball held, so nothing moves before bonding
+        return sim
+
+    sim = held(radius)
+    # deleted or relocated floaters carried some force: trim the radii (all by one factor, at fixed
+    # centres) back to σ0. Only growth is applied: shrinking would open the relocated floaters' contacts.
+    for _trim in range(3):
+        q = -_mean_stress(assembly_stress(sim, vertices))
+        if q >= (1.0 - 0.5 * stress_tolerance) * q_target:
+            break
+        epsilon = max(radius_factor_for_stress(sim, vertices, q_target), 0.0)
+        radius = radius * (1.0 + epsilon)
+        common_scale *= 1.0 + epsilon
+        sim = held(radius)
     counts = contact_numbers(sim)
     floaters_left = int(np.count_nonzero(counts < material.floater_contacts))
     stress_before = assembly_stress(sim, vertices)
@@ -777,7 +835,7 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
     # ---- steps 4 and 5: bonds and friction, vessel removal, relaxation
     bonded = g.build(position, radius, friction=material.ball_friction, walls=keep_vessel)
     bond_count = _install_bonds(bonded, material, strength_rng, keep_locked_in_force)
-    bonded.scale_density(g.dt, safety)
+    bonded.scale_density(g.dt, safety)  # bonds add stiffness
     relaxed = g.cycle(bonded, equilibrium_ratio, relax_steps, min_steps=rescale_every)
     residual = assembly_stress(bonded, vertices)
     final_ratio = float(bonded.unbalanced_force_ratio())
@@ -801,7 +859,7 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
         "achieved_stress": stress_before.tolist(),
         "achieved_mean_stress": _mean_stress(stress_before),
         "wall_stress": None if wall_stress is None else [float(wall_stress[0]), float(wall_stress[1])],
-        "servo_unbalanced_ratio": servo_ratio,
+        "servo_unbalanced_ratio": servo_end_ratio,
         "residual_stress": residual.tolist(),
         "residual_mean_stress": _mean_stress(residual),
         "relaxed": bool(relaxed),
