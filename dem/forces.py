@@ -28,7 +28,7 @@ from .laws.wall import closest_point_on_segment, wall_update
 from .state import (CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_MOMENT_A, CF_MOMENT_B, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CF_UN, CF_US, CI_ACTIVE, CI_KIND, CI_SJ_STATE, CI_SJ_UPPER_IS_B)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, radius_a, radius_b, block_b, P):
     """Turn row ``k`` into a smooth joint (joint rule), frame from the profile segment
     under the contact point ``x_c = x_A + arm_a n``.
@@ -68,7 +68,7 @@ def form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, radius_a, radius_b, block
     F[CF_FS][k] = 0.0
 
 
-@njit(cache=True, parallel=True, boundscheck=False)
+@njit(cache=True, parallel=True, boundscheck=False, error_model="numpy")
 def contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P):
     """Force-displacement update of every contact and wall contact; A-side gather.
 
@@ -226,7 +226,7 @@ def contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P):
         b_moment[a] = sum_m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wall_pass(W, WC, dt):
     """Sum wall-contact reactions onto the walls in row order, add their boundary work
     and move the walls by ``velocity * dt``. Returns the largest squared wall

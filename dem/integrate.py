@@ -33,7 +33,7 @@ STATUS_REBUILD = 1
 STATUS_UNSTABLE = 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _sign(value):
     if value > 0.0:
         return 1.0
@@ -42,7 +42,7 @@ def _sign(value):
     return 0.0
 
 
-@njit(cache=True, parallel=True, boundscheck=False)
+@njit(cache=True, parallel=True, boundscheck=False, error_model="numpy")
 def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, j_start, j_list,
                          reference_position, P):
     """Add the B-side contact actions (CSR order) to each ball and advance it one step.
@@ -156,7 +156,7 @@ def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, 
     return unstable, moved
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def first_unstable_ball(B, P):
     """Index of the first ball whose last step failed the guard of
     :func:`gather_and_integrate` (-1 if none)."""
@@ -170,7 +170,7 @@ def first_unstable_ball(B, P):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(steps, B, W, contact_j, F, I, WC, i_start, j_start, j_list, wc_start, reference_position, P, clock):
     """Run up to ``steps`` cycles without leaving compiled code.
 

@@ -16,7 +16,7 @@ ABSOLUTE = 0
 INCREMENTAL = 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def series_stiffness(k_a, k_b):
     """Series combination ``k_a k_b / (k_a + k_b)`` (0 when either is 0).
 
@@ -30,7 +30,7 @@ def series_stiffness(k_a, k_b):
     return k_a * k_b / (k_a + k_b)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def linear_update(kn, ks, friction, overlap, d_un, d_us, fn, fs, normal_mode, forming):
     """One force-displacement update of a touching linear contact.
 
@@ -88,7 +88,7 @@ def linear_update(kn, ks, friction, overlap, d_un, d_us, fn, fs, normal_mode, fo
     return fn, fs_trial, 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def linear_strain_energy(kn, ks, fn, fs):
     """Elastic energy ``fn²/(2 kn) + fs²/(2 ks)`` stored in a linear contact (J)."""
     energy = 0.0

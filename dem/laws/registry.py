@@ -66,7 +66,7 @@ def bond_strain_energy(pb_kn, pb_ks, pb_radius, thickness, fn, fs, moment):
     return energy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness, F, I):
     """Update contact row ``k`` of the contact arrays and return its action.
 

@@ -16,7 +16,7 @@ from numba import njit
 from .linear import linear_update
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def closest_point_on_segment(px, py, ax, ay, bx, by):
     """Closest point of segment a-b to point p; returns (cx, cy)."""
     ex = bx - ax
@@ -32,7 +32,7 @@ def closest_point_on_segment(px, py, ax, ay, bx, by):
     return ax + s * ex, ay + s * ey
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def wall_update(kn, ks, friction, overlap, d_un, d_us, fn, fs, normal_mode, forming):
     """Force update of a touching ball–wall contact; same arguments and returns as
     :func:`dem.laws.linear.linear_update` (B = ball, A = wall).
@@ -44,7 +44,7 @@ def wall_update(kn, ks, friction, overlap, d_un, d_us, fn, fs, normal_mode, form
     return linear_update(kn, ks, friction, overlap, d_un, d_us, fn, fs, normal_mode, forming)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def wall_distance(px, py, ax, ay, bx, by):
     cx, cy = closest_point_on_segment(px, py, ax, ay, bx, by)
     return math.hypot(px - cx, py - cy)
