@@ -171,9 +171,6 @@ def validate_polygon(vertices) -> np.ndarray:
     edge = np.roll(v, -1, axis=0) - v
     if np.any(np.hypot(edge[:, 0], edge[:, 1]) == 0):
         raise DEMInputError("vessel: repeated consecutive vertices (zero-length edge)")
-    area = polygon_area(v)
-    if area == 0:
-        raise DEMInputError("vessel: polygon has zero area")
     m = len(v)
     a, b = v, np.roll(v, -1, axis=0)
     i, j = np.triu_indices(m, k=2)
@@ -183,6 +180,9 @@ def validate_polygon(vertices) -> np.ndarray:
     if np.any(cross):
         k = int(np.argmax(cross))
         raise DEMInputError(f"vessel: edges {int(i[k])} and {int(j[k])} cross; expected a simple polygon")
+    area = polygon_area(v)
+    if area == 0:
+        raise DEMInputError("vessel: polygon has zero area")
     return v if area > 0 else v[::-1].copy()
 
 

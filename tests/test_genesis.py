@@ -1,0 +1,246 @@
+"""Material genesis (PC2004 five steps): stress, floaters, bonds, reproducibility, polygon vessels.
+
+Default tests use a 20 x 20 mm vessel (~450 disks, Rmin 0.375 mm) or smaller; a 70 x 70 mm
+genesis is marked slow.
+"""
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem import genesis as G
+from dem import observables
+from dem.errors import DEMInputError
+from dem.laws.registry import BONDED
+from dem.material import load_material
+
+MATERIAL = load_material(Path(__file__).resolve().parents[1] / "data" / "materials" / "granite_thesis.json")
+SIGMA0 = -0.1e6
+WIDTH = 20e-3
+
+
+def _contacts_per_ball(sim, wall_gap=1e-4):
+    """Independent count: intact bonds + overlapping linear pairs + walls within ``wall_gap`` x R.
+    Floaters are judged before bonding (step 3, walls counted); walls carry no bonds, so during
+    the bonded relaxation a wall contact may open by a hair (3e-6 R seen at a vessel corner)."""
+    s = sim.state
+    b, c, w = s.balls, s.contacts, s.walls
+    n = len(b.radius)
+    gap = np.hypot(*(b.position[c.j] - b.position[c.i]).T) - b.radius[c.i] - b.radius[c.j]
+    live = ((c.kind == BONDED) & (c.pb_state == 0)) | (gap < 0)
+    count = np.bincount(c.i[live], minlength=n) + np.bincount(c.j[live], minlength=n)
+    for p0, p1 in zip(w.p0, w.p1):
+        e = p1 - p0
+        t = np.clip((b.position - p0) @ e / (e @ e), 0, 1)
+        count += np.hypot(*(b.position - p0 - t[:, None] * e).T) < b.radius * (1 + wall_gap)
+    return count
+
+
+@pytest.fixture(scope="module")
+def boxed():
+    """Genesis in a 20 x 20 mm box, vessel kept (so the walls can be read after bonding)."""
+    return G.generate(MATERIAL, G.rectangle_vessel(WIDTH, WIDTH), seed=1, keep_vessel=True)
+
+
+@pytest.fixture(scope="module")
+def released():
+    """A smaller specimen released from its vessel (step 5 as in PC2004)."""
+    return G.generate(MATERIAL, G.rectangle_vessel(12e-3, 12e-3), seed=11)
+
+
+def test_isotropic_stress_reached(boxed):
+    sim, report = boxed
+    # servo target 2 % on the mean stress; the brief asks 5 %
+    assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
+    # wall stress of the same (pre-bond) state: mean of sigma_xx and sigma_yy within 5 %.
+    # The pre-bond frictionless packing is not in static equilibrium (unbalanced ratio ~5e-2),
+    # so the wall and the volume averages differ: over seeds 0-7 the wall mean ranged
+    # 0.954-1.054 sigma0 and single components 0.88-1.16 sigma0.
+    sxx, syy = report["wall_stress"]
+    assert 0.5 * (sxx + syy) == pytest.approx(SIGMA0, rel=0.05)
+    assert sxx == pytest.approx(SIGMA0, rel=0.2) and syy == pytest.approx(SIGMA0, rel=0.2)
+    # compression negative, both components
+    assert sxx < 0 and syy < 0
+
+
+def test_locked_in_stress_after_bonding_inside_vessel(boxed):
+    # measured here, independently of the report, on the bonded equilibrium (ratio < 1e-3):
+    # the wall stress equals the volume-average stress over the vessel (equilibrium identity,
+    # within 3 %: balls straddle no boundary, the walls are the boundary)
+    sim, report = boxed
+    assert report["relaxed"] and report["final_unbalanced_ratio"] < 1e-3
+    f = sim.wall_forces()
+    wall_mean = -0.25 * (f[2, 1] - f[0, 1] + f[1, 0] - f[3, 0]) / WIDTH
+    stress = observables.average_stress(sim, box=(0.0, WIDTH, 0.0, WIDTH))
+    mean = 0.5 * (stress[0, 0] + stress[1, 1])
+    assert wall_mean == pytest.approx(mean, rel=0.03)
+    # the locked-in stress survives bonding (keep_locked_in_force): still compressive, same order
+    assert -1.5e5 < mean < -0.3e5
+
+
+def test_no_floaters_and_counts_consistent(boxed):
+    sim, report = boxed
+    count = _contacts_per_ball(sim)
+    assert count.min() >= 3
+    assert report["floaters_left"] == 0
+    c = sim.state.contacts
+    bonds = int(np.count_nonzero((c.kind == BONDED) & (c.pb_state == 0)))
+    assert report["bonds"] == bonds == report["bonds_installed"]
+    assert report["particles"] == len(sim.state.balls.radius)
+    strict = _contacts_per_ball(sim, wall_gap=0.0)  # the report counts touching walls only
+    assert report["contacts"] == int(strict.sum())
+    assert report["coordination_number"] == pytest.approx(strict.mean(), rel=1e-12)
+    assert report["bond_coordination_number"] == pytest.approx(2 * bonds / report["particles"], rel=1e-12)
+    # a dense 2D packing: every contact bonded, coordination between 3 and 6
+    assert 3.0 < report["bond_coordination_number"] < 6.0
+    assert 0.1 < report["porosity"] < 0.3
+
+
+def test_bond_properties_from_material(boxed):
+    sim, _ = boxed
+    b, c = sim.state.balls, sim.state.contacts
+    bonded = (c.kind == BONDED) & (c.pb_state == 0)
+    ra, rb = b.radius[c.i[bonded]], b.radius[c.j[bonded]]
+    np.testing.assert_allclose(c.pb_kn[bonded], 63e9 / (ra + rb), rtol=1e-12)
+    np.testing.assert_allclose(c.pb_kn[bonded] / c.pb_ks[bonded], 2.2, rtol=1e-12)
+    np.testing.assert_allclose(c.pb_radius[bonded], np.minimum(ra, rb), rtol=1e-12)
+    # Gaussian strengths 160 +- 32 MPa: sample mean within 4 standard errors
+    n = np.count_nonzero(bonded)
+    for strength in (c.pb_tensile[bonded], c.pb_shear[bonded]):
+        assert abs(strength.mean() - 160e6) < 4 * 32e6 / np.sqrt(n)
+        assert strength.std() == pytest.approx(32e6, rel=0.15)
+    # ball friction set at bonding, series ball stiffness 2 t Ec
+    assert np.all(b.friction == 2.5)
+    assert np.all(b.kn == 2 * 63e9)
+    # true masses restored at the end (density scaling only during genesis)
+    np.testing.assert_allclose(b.inertial_mass, 2660 * np.pi * b.radius ** 2, rtol=1e-12)
+
+
+def test_balls_inside_box(boxed):
+    sim, _ = boxed
+    b = sim.state.balls
+    vessel = G.rectangle_vessel(WIDTH, WIDTH)
+    assert G.points_in_polygon(b.position, vessel).all()
+    # wall overlaps are elastic and tiny at 0.1 MPa (F/K ~ 1e-6 R)
+    assert np.min((G.distance_to_polygon(b.position, vessel) - b.radius) / b.radius) > -1e-3
+
+
+def test_released_specimen_relaxes(released):
+    sim, report = released
+    assert len(sim.state.walls) == 0 and not report["vessel_kept"]
+    assert report["relaxed"]
+    # floaters are judged inside the vessel (walls count as contacts, PC2004 step 3); once the
+    # vessel is gone only balls on the specimen surface may have fewer than three contacts
+    b = sim.state.balls
+    interior = G.distance_to_polygon(b.position, G.rectangle_vessel(12e-3, 12e-3)) > 2.5 * b.radius.max()
+    assert interior.sum() > 50
+    assert _contacts_per_ball(sim)[interior].min() >= 3
+    # released: the locked-in stress relaxes towards zero but stays compressive
+    assert SIGMA0 < report["residual_mean_stress"] < 0
+
+
+def test_reproducible_and_seed_dependent(released):
+    sim, report = released
+    again, report_again = G.generate(MATERIAL, G.rectangle_vessel(12e-3, 12e-3), seed=11)
+    a, b = sim.state, again.state
+    assert np.array_equal(a.balls.position, b.balls.position)
+    assert np.array_equal(a.balls.radius, b.balls.radius)
+    assert np.array_equal(a.contacts.i, b.contacts.i) and np.array_equal(a.contacts.j, b.contacts.j)
+    assert np.array_equal(a.contacts.kind, b.contacts.kind)
+    assert np.array_equal(a.contacts.pb_tensile, b.contacts.pb_tensile)
+    assert np.array_equal(a.contacts.pb_shear, b.contacts.pb_shear)
+    assert {k: v for k, v in report.items() if k != "wall_seconds"} == \
+        {k: v for k, v in report_again.items() if k != "wall_seconds"}
+    other, _ = G.generate(MATERIAL, G.rectangle_vessel(12e-3, 12e-3), seed=12)
+    assert other.state.balls.radius.shape != a.balls.radius.shape or \
+        not np.array_equal(other.state.balls.position, a.balls.position)
+
+
+def test_save_and_reload(released, tmp_path):
+    sim, report = released
+    path = tmp_path / "assembly.npz"
+    G.save_assembly(sim, report, path)
+    loaded, loaded_report = G.load_assembly(path)
+    assert loaded_report == report
+    assert np.array_equal(loaded.state.balls.position, sim.state.balls.position)
+    assert np.array_equal(loaded.state.contacts.pb_tensile, sim.state.contacts.pb_tensile)
+    # the engine continues bit-identically from the file
+    copy, _ = G.load_assembly(path)
+    loaded.run(20)
+    copy.run(20)
+    assert np.array_equal(loaded.state.balls.position, copy.state.balls.position)
+
+
+def test_sawtooth_polygon_vessel():
+    # lower block of a shear box whose top follows a saw-tooth joint profile (2 mm teeth)
+    x = np.linspace(0.0, WIDTH, 9)
+    z = 12e-3 + 2e-3 * (np.arange(9) % 2)
+    vessel = G.profile_vessel(x, z, side="below", level=0.0)
+    sim, report = G.generate(MATERIAL, vessel, seed=5, keep_vessel=True)
+    b = sim.state.balls
+    assert G.points_in_polygon(b.position, vessel).all()
+    assert np.min((G.distance_to_polygon(b.position, vessel) - b.radius) / b.radius) > -1e-3
+    assert report["wall_stress"] is None
+    assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
+    assert report["floaters_left"] == 0 and _contacts_per_ball(sim).min() >= 3
+    # balls fill the teeth: some centre lies above the valley level
+    assert b.position[:, 1].max() > 12.5e-3
+
+
+def test_draw_radii_and_placement():
+    rng = np.random.default_rng(0)
+    area = 1e-4
+    radii = G.draw_radii(area, 0.08, 0.4e-3, 1.66, rng)
+    assert radii.min() >= 0.4e-3 and radii.max() <= 1.66 * 0.4e-3
+    covered = np.cumsum(np.pi * radii ** 2)
+    assert covered[-1] >= 0.92 * area > covered[-2]
+    vessel = G.rectangle_vessel(10e-3, 10e-3)
+    pos = G.place_disks(vessel, 0.5 * radii, rng, wall_margin=radii)
+    d = np.hypot(*(pos[:, None] - pos[None]).transpose(2, 0, 1))
+    iu = np.triu_indices(len(radii), 1)
+    assert np.all(d[iu] >= (0.5 * radii[:, None] + 0.5 * radii[None])[iu])
+    assert np.all(G.distance_to_polygon(pos, vessel) >= radii)
+    with pytest.raises(DEMInputError, match="place_disks"):
+        G.place_disks(vessel, np.full(200, 1e-3), rng, max_tries=200)
+
+
+def test_tangent_circle_oracle():
+    # three mutually touching equal circles of radius R: the inscribed tangent circle has
+    # radius R (2/sqrt(3) - 1) at the centroid (exact)
+    R = 1e-3
+    centres = np.array([[0.0, 0.0], [2 * R, 0.0], [R, np.sqrt(3) * R]])
+    position = np.vstack([centres, [[R + 1e-5, 0.5 * R]]])
+    radius = np.array([R, R, R, 0.1 * R])
+    vessel = G.rectangle_vessel(10 * R, 10 * R, (-5 * R, -5 * R))
+    new_pos, new_r, fixed = G.fix_floaters(position, radius, np.array([3]), vessel,
+                                           radius_bounds=(0.01 * R, 2 * R), overlap=0.0)
+    assert fixed.all()
+    assert new_r[3] == pytest.approx(R * (2 / np.sqrt(3) - 1), rel=1e-10)
+    np.testing.assert_allclose(new_pos[3], centres.mean(axis=0), atol=1e-12)
+
+
+def test_vessel_validation():
+    with pytest.raises(DEMInputError, match="cross"):
+        G.validate_polygon([[0, 0], [1, 1], [1, 0], [0, 1]])
+    with pytest.raises(DEMInputError, match="m >= 3"):
+        G.validate_polygon([[0, 0], [1, 0]])
+    with pytest.raises(DEMInputError, match="below the profile"):
+        G.profile_vessel([0, 1], [0, 0.1], side="below", level=0.05)
+    clockwise = G.validate_polygon([[0, 0], [0, 1], [1, 1], [1, 0]])
+    assert G.polygon_area(clockwise) == pytest.approx(1.0)
+    with pytest.raises(DEMInputError, match="isotropic_stress"):
+        G.generate(MATERIAL, G.rectangle_vessel(5e-3, 5e-3), seed=0, isotropic_stress=1e5)
+    with pytest.raises(DEMInputError, match="material"):
+        G.generate({"density": 1}, G.rectangle_vessel(5e-3, 5e-3), seed=0)
+
+
+@pytest.mark.slow
+def test_thesis_size_specimen():
+    # 70 x 70 mm at Rmin 0.375 mm (~5000 disks)
+    sim, report = G.generate(MATERIAL, G.rectangle_vessel(70e-3, 70e-3), seed=2)
+    assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
+    sxx, syy = report["wall_stress"]
+    assert 0.5 * (sxx + syy) == pytest.approx(SIGMA0, rel=0.05)
+    assert report["floaters_left"] == 0 and _contacts_per_ball(sim).min() >= 3
+    assert report["particles"] > 4000
