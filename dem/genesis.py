@@ -621,7 +621,7 @@ class _Genesis:
 def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stress=None, porosity=None,
              radius_min=None, keep_vessel=False, keep_locked_in_force=True, stress_tolerance=0.02,
              equilibrium_ratio=1e-3, stage_ratio=1e-2, damping=0.7, safety=0.8, wall_stiffness_factor=2.0,
-             expansion_stages=8, max_servo_updates=600, servo_every=50, servo_gain=0.5, servo_integral=0.1,
+             expansion_stages=8, max_servo_updates=600, servo_every=None, servo_gain=0.5, servo_integral=0.1,
              servo_settle=5, servo_slowdown=1, floater_rounds=10, stage_steps=4000, relax_steps=40_000, rescale_every=50):
     """Five-step PC2004 genesis of a parallel-bonded disk assembly in a vessel.
 
@@ -662,7 +662,10 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
     expansion_stages : int
         Stages of the radius expansion from half to full size.
     max_servo_updates, servo_every : int
-        Radius-servo updates (step 2) and steps between them.
+        Radius-servo updates (step 2) and steps between them. Default ``servo_every``:
+        4 × the vessel span in mean ball diameters, within [50, 400] — a disturbance must be
+        able to cross the specimen between two velocity resets, or the boundary stays more
+        compressed than the interior.
     servo_gain, servo_integral : float
         Proportional and integral factors of the radius servo.
     servo_settle : int
@@ -748,6 +751,9 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
     radius = nominal.copy()
 
     # ---- step 2: isotropic stress by a radius servo (PI) with kinetic damping
+    if servo_every is None:
+        span = float(np.max(vertices.max(axis=0) - vertices.min(axis=0)))
+        servo_every = int(np.clip(4.0 * span / (2.0 * float(np.mean(radius))), 50, 400))
     common_scale = 1.0
     integral = 0.0
     good = 0
