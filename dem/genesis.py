@@ -93,7 +93,8 @@ from .simulation import Simulation
 _log = logging.getLogger(__name__)
 
 __all__ = ["rectangle_vessel", "profile_vessel", "validate_polygon", "polygon_area", "points_in_polygon",
-           "distance_to_polygon", "draw_radii", "radius_factor_for_stress", "fix_floaters", "place_disks", "generate", "contact_numbers",
+           "distance_to_polygon", "draw_radii", "radius_factor_for_stress", "fix_floaters", "place_disks",
+           "generate", "contact_numbers",
            "assembly_stress", "save_assembly", "load_assembly"]
 
 
@@ -371,7 +372,8 @@ def place_disks(vertices, radii, rng, *, wall_margin=None, max_tries=20_000) -> 
         start = 0
         while placed < len(radii) and start < batch:
             before = placed
-            placed, start = _place(sorted_radii, sorted_margin, candidates, start, vx, vy, cell, float(lo[0]), float(lo[1]),
+            placed, start = _place(sorted_radii, sorted_margin, candidates, start, vx, vy, cell,
+                                   float(lo[0]), float(lo[1]),
                                    nx, ny, head, nxt, position, placed, max_tries)
             if placed < len(radii) and start < batch and placed == before:
                 raise DEMInputError(f"place_disks: could not place disk {placed} of {len(radii)} "
@@ -622,7 +624,8 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
              radius_min=None, keep_vessel=False, keep_locked_in_force=True, stress_tolerance=0.02,
              equilibrium_ratio=1e-3, stage_ratio=1e-2, damping=0.7, safety=0.8, wall_stiffness_factor=2.0,
              expansion_stages=8, max_servo_updates=600, servo_every=None, servo_gain=0.5, servo_integral=0.1,
-             servo_settle=5, servo_slowdown=1, floater_rounds=10, stage_steps=4000, relax_steps=40_000, rescale_every=50):
+             servo_settle=5, servo_slowdown=1, floater_rounds=10, stage_steps=4000, relax_steps=40_000,
+             rescale_every=50):
     """Five-step PC2004 genesis of a parallel-bonded disk assembly in a vessel.
 
     Parameters

@@ -54,12 +54,12 @@ def test_isotropic_stress_reached(boxed):
     # servo target 2 % on the mean stress; the brief asks 5 %
     assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
     # wall stress of the same (pre-bond) state: mean of sigma_xx and sigma_yy within 5 %.
-    # The pre-bond frictionless packing is not in static equilibrium (unbalanced ratio ~5e-2),
-    # so the wall and the volume averages differ: over seeds 0-7 the wall mean ranged
-    # 0.954-1.054 sigma0 and single components 0.88-1.16 sigma0.
+    # The pre-bond frictionless packing is not fully in static equilibrium (unbalanced ratio
+    # 2e-2..4e-2 at 20 mm, 8e-3 at 70 mm), so the wall and the volume averages differ a little:
+    # over seeds 0-5 (20 mm) the wall mean was 0.979-1.012 sigma0, single components 0.905-1.063.
     sxx, syy = report["wall_stress"]
     assert 0.5 * (sxx + syy) == pytest.approx(SIGMA0, rel=0.05)
-    assert sxx == pytest.approx(SIGMA0, rel=0.2) and syy == pytest.approx(SIGMA0, rel=0.2)
+    assert sxx == pytest.approx(SIGMA0, rel=0.15) and syy == pytest.approx(SIGMA0, rel=0.15)
     # compression negative, both components
     assert sxx < 0 and syy < 0
 
@@ -242,5 +242,9 @@ def test_thesis_size_specimen():
     assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
     sxx, syy = report["wall_stress"]
     assert 0.5 * (sxx + syy) == pytest.approx(SIGMA0, rel=0.05)
-    assert report["floaters_left"] == 0 and _contacts_per_ball(sim).min() >= 3
+    assert report["floaters_left"] == 0
+    b = sim.state.balls  # released specimen: judge floaters away from its surface
+    interior = G.distance_to_polygon(b.position, G.rectangle_vessel(70e-3, 70e-3)) > 2.5 * b.radius.max()
+    assert _contacts_per_ball(sim)[interior].min() >= 3
     assert report["particles"] > 4000
+    assert 0.12 < report["porosity"] < 0.2
