@@ -1,0 +1,517 @@
+"""Shear-box sample: a bonded lower and upper block meeting along a joint profile.
+
+Geometry (physics.md §7.1): the joint profile ``z(x)`` (any polyline with
+strictly increasing x, shifted so that it starts at x = 0 and is centred
+between its lowest and highest point at z = 0) crosses a sample of height
+``height`` (default 30 mm, the thesis box) and length ``L`` = profile span
+(the thesis: 60 mm), thickness ``t`` (1 m, the PFC2D convention). The lower
+block fills ``-height/2 <= y <= z(x)``, the upper block ``z(x) <= y <=
+height/2``. Block ids: :data:`LOWER_BLOCK` = 0, :data:`UPPER_BLOCK` = 1.
+
+Two joint-genesis approaches (physics.md §3.5, §8.3):
+
+``"two-block"`` (Bahaaddini et al. 2013)
+    Each block is generated and bonded on its own (:func:`dem.genesis.generate`)
+    in a vessel one side of which is the profile itself
+    (:func:`dem.genesis.profile_vessel`), with different seeds. The blocks are
+    merged into one simulation keeping their bonds (and the locked-in force of
+    the bonded contacts); every touching inter-block contact becomes a smooth
+    joint oriented by the profile segment under its contact point, and the
+    engine's joint rule (``Parameters.joint_rule``) does the same for every
+    inter-block contact that forms later, during seating and shearing. Block
+    membership is per ball, fixed: no ball can change side.
+``"inserted"`` (the thesis / PFC standard)
+    One bonded assembly in the rectangular box. Contacts (bonded or touching)
+    whose ball centres lie on opposite sides of the profile become smooth
+    joints, oriented by the profile segment that their centre line crosses (the
+    crossing nearest the contact point); their parallel bonds are removed. New
+    contacts formed later get the default linear model (as in PFC) — the cause of
+    the interlocking that Bahaaddini et al. (2013) found. Block ids are given by
+    the side of the centre at insertion (for the measurements only).
+
+Smooth-joint properties: :class:`JointProperties`; :func:`thesis_joint_properties`
+takes the laboratory joint stiffnesses and friction of the thesis
+(data/thesis_lab_data.json) and divides the stiffnesses by a length ratio
+(thesis eq. 4.1, table 4.2: ``sj_kn = K_n / L_rat``, ``sj_ks = K_s / L_rat``).
+The joint-calibration API of :mod:`dem.calibration` is not available yet; once
+it is, its result can be passed as a :class:`JointProperties`.
+
+References
+----------
+.. [1] Bahaaddini, M., Sharrock, G. & Hebblewhite, B.K. (2013). Numerical direct
+   shear tests to model the shear behaviour of rock joints. Computers and
+   Geotechnics 51:101-115.
+.. [2] Potyondy, D.O. & Cundall, P.A. (2004). A bonded-particle model for rock.
+   Int. J. Rock Mech. Min. Sci. 41:1329-1364.
+.. [3] Mas Ivars, D. et al. (2011). The synthetic rock mass approach for jointed
+   rock mass modelling. Int. J. Rock Mech. Min. Sci. 48(2):219-244.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from profiles.atomic import atomic_path
+
+from ..errors import DEMInputError
+from ..genesis import generate, profile_vessel, rectangle_vessel
+from ..laws.registry import BONDED, SMOOTH_JOINT
+from ..laws.smooth_joint import profile_height_at, segment_under_point
+from ..material import Material, load_material
+from ..simulation import Simulation
+
+__all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
+           "thesis_joint_properties", "place_profile", "sawtooth_profile", "particles_per_segment",
+           "ShearSample", "build_sample", "load_sample", "default_material", "DATA_FOLDER"]
+
+LOWER_BLOCK = 0
+UPPER_BLOCK = 1
+GENESIS_APPROACHES = ("two-block", "inserted")
+#: data/ folder of the repository (materials, thesis laboratory data)
+DATA_FOLDER = Path(__file__).resolve().parents[2] / "data"
+#: fewer particles than this along a joint segment triggers :class:`ShearBoxWarning`
+MIN_PARTICLES_PER_SEGMENT = 3.0
+
+
+class ShearBoxWarning(UserWarning):
+    """A sample that can be built but is likely to misrepresent the joint (e.g. too few
+    particles per joint segment)."""
+
+
+# ---------------------------------------------------------------------------- joint properties
+@dataclasses.dataclass(frozen=True)
+class JointProperties:
+    """Smooth-joint micro-properties (physics.md §3.3), SI.
+
+    Parameters
+    ----------
+    normal_stiffness, shear_stiffness : float
+        ``sj_kn``, ``sj_ks`` per unit area [Pa/m].
+    friction : float
+        ``sj_fric`` μ = tan φ_b.
+    tan_dilation : float
+        tan ψ of the micro slip surfaces (0: no micro dilation).
+    length_ratio : float
+        L_rat used to derive the stiffnesses from the laboratory ones (1 if none).
+    source : str
+        Where the values come from.
+    """
+
+    normal_stiffness: float
+    shear_stiffness: float
+    friction: float
+    tan_dilation: float = 0.0
+    length_ratio: float = 1.0
+    source: str = ""
+
+    def __post_init__(self):
+        for name in ("normal_stiffness", "shear_stiffness", "length_ratio"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise DEMInputError(f"JointProperties: {name}: expected a finite value > 0, found {value!r}")
+        for name in ("friction", "tan_dilation"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise DEMInputError(f"JointProperties: {name}: expected a finite value >= 0, found {value!r}")
+
+    @property
+    def basic_friction_deg(self) -> float:
+        """φ_b = atan μ [deg]."""
+        return math.degrees(math.atan(self.friction))
+
+    def replace(self, **changes) -> "JointProperties":
+        return dataclasses.replace(self, **changes)
+
+
+def thesis_joint_properties(path=None, *, length_ratio=None, friction=None) -> JointProperties:
+    """Smooth-joint properties from the thesis' planar-joint laboratory tests.
+
+    ``sj_kn = K_n / L_rat`` and ``sj_ks = K_s / L_rat`` with the average laboratory
+    stiffnesses of table 4.3 (K_n = 30 GPa/m, K_s = 11 GPa/m) and the thesis'
+    length ratio L_rat = 1.59 (resolution 15) unless ``length_ratio`` is given;
+    μ = 0.61 (the thesis' sj_fric) unless ``friction`` is given.
+
+    Parameters
+    ----------
+    path : path-like, optional
+        The laboratory-data JSON (default data/thesis_lab_data.json).
+    length_ratio : float, optional
+        L_rat (> 0).
+    friction : float, optional
+        μ (>= 0).
+
+    References
+    ----------
+    .. [1] Thesis (shared/seed), chapter 4.4, eq. 4.1 and table 4.2; table 4.3.
+    """
+    path = DATA_FOLDER / "thesis_lab_data.json" if path is None else Path(path)
+    with open(path, encoding="utf-8") as handle:
+        data = json.load(handle)
+    try:
+        average = data["planar_joint_tests"]["average"]
+        calibration = data["smooth_joint_calibration"]
+        kn = float(average["normal_stiffness_Pa_per_m"])
+        ks = float(average["shear_stiffness_Pa_per_m"])
+        ratio = float(calibration["length_ratio"]) if length_ratio is None else float(length_ratio)
+        mu = float(calibration["sj_friction_coefficient"]) if friction is None else float(friction)
+        tan_psi = math.tan(math.radians(float(calibration.get("sj_dilation_angle_deg", 0.0))))
+    except (KeyError, TypeError, ValueError) as error:
+        raise DEMInputError(f"{path}: expected planar_joint_tests.average and smooth_joint_calibration "
+                            f"entries with numbers, found an error: {error}") from None
+    if not (np.isfinite(ratio) and ratio > 0):
+        raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
+    return JointProperties(normal_stiffness=kn / ratio, shear_stiffness=ks / ratio, friction=mu,
+                           tan_dilation=tan_psi, length_ratio=ratio,
+                           source=f"{path.name}: lab K_n = {kn:.4g} Pa/m, K_s = {ks:.4g} Pa/m divided by "
+                                  f"L_rat = {ratio:.4g}; friction {mu:.4g}")
+
+
+def default_material(radius_min=None) -> Material:
+    """The thesis granite (data/materials/granite_thesis.json), optionally with another R_min [m]."""
+    material = load_material(DATA_FOLDER / "materials" / "granite_thesis.json")
+    if radius_min is not None:
+        if not (np.isfinite(radius_min) and radius_min > 0):
+            raise DEMInputError(f"radius_min: expected a finite radius > 0 m, found {radius_min!r}")
+        material = material.replace(radius_min=float(radius_min))
+    return material
+
+
+# ---------------------------------------------------------------------------- profiles
+def place_profile(profile_x, profile_z):
+    """Shift a profile to start at x = 0 and centre it between its extremes at z = 0.
+
+    Parameters
+    ----------
+    profile_x, profile_z : (m,) array_like
+        Polyline [m], strictly increasing x, m >= 2.
+
+    Returns
+    -------
+    x, z : (m,) ndarray
+    """
+    x = np.asarray(profile_x, dtype=float)
+    z = np.asarray(profile_z, dtype=float)
+    if x.ndim != 1 or z.shape != x.shape or x.size < 2:
+        raise DEMInputError(f"profile: expected 1-D x and z of equal length >= 2, found shapes "
+                            f"{x.shape} and {z.shape}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(z))):
+        raise DEMInputError("profile: expected finite x and z, found NaN or inf")
+    steps = np.diff(x)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0])
+        raise DEMInputError(f"profile: expected strictly increasing x, found x[{k + 1}] = {x[k + 1]!r} <= "
+                            f"x[{k}] = {x[k]!r}")
+    return x - x[0], z - 0.5 * (z.min() + z.max())
+
+
+def sawtooth_profile(kind, angle_deg, *, n_teeth=3, length=0.060, drop_width=None):
+    """Regular saw-tooth joint of total ``length`` with ``n_teeth`` teeth (thesis fig. 3.5: 3 teeth
+    over 60 mm) from :func:`profiles.synthetic.sawtooth`.
+
+    ``kind`` "isosceles" or "right" (the facets rising in +x face the shear). For the right
+    kind the vertical drop is a steep segment of width ``drop_width`` (default 1e-6 × tooth
+    length, as profiles.synthetic); :func:`build_sample` callers typically pass R_min so that
+    contacts on the drop face find that segment under them.
+    """
+    from profiles.synthetic import sawtooth
+
+    if kind not in ("isosceles", "right"):
+        raise DEMInputError(f"sawtooth kind: expected 'isosceles' or 'right', found {kind!r}")
+    if not (isinstance(n_teeth, (int, np.integer)) and n_teeth >= 1):
+        raise DEMInputError(f"n_teeth: expected an integer >= 1, found {n_teeth!r}")
+    if not (np.isfinite(length) and length > 0):
+        raise DEMInputError(f"length: expected a finite length > 0 m, found {length!r}")
+    if not (np.isfinite(angle_deg) and 0 <= angle_deg < 90):
+        raise DEMInputError(f"angle: expected 0 <= angle < 90 deg, found {angle_deg!r}")
+    try:
+        return sawtooth(float(angle_deg), tooth_length=length / n_teeth, n_teeth=int(n_teeth), kind=kind,
+                        drop_width=drop_width)
+    except ValueError as error:  # ProfileInputError
+        raise DEMInputError(f"sawtooth: {error}") from None
+
+
+def particles_per_segment(profile_x, profile_z, radius_min, radius_ratio):
+    """Particles along each joint segment: segment length / mean particle diameter
+    ``R_min (1 + R_rat)`` (thesis table 6.2 column "n° particles/seg")."""
+    length = np.hypot(np.diff(profile_x), np.diff(profile_z))
+    return length / (radius_min * (1.0 + radius_ratio))
+
+
+# ---------------------------------------------------------------------------- sample
+@dataclasses.dataclass
+class ShearSample:
+    """A shear-box sample ready for :func:`dem.shearbox.test.run_shear_test`.
+
+    Attributes
+    ----------
+    sim : Simulation
+        Bonded blocks (``balls.block`` 0 lower / 1 upper), smooth joints installed,
+        no walls yet.
+    profile_x, profile_z : ndarray
+        Joint profile as placed [m].
+    height : float
+        Sample height [m] (the blocks span ``-height/2 .. height/2``).
+    genesis : str
+        "two-block" or "inserted".
+    joint : JointProperties
+    material : Material
+    report : dict
+        particles (per block), bonds, smooth joints, measured length ratio, particles per
+        segment, genesis reports, seconds.
+    """
+
+    sim: Simulation
+    profile_x: np.ndarray
+    profile_z: np.ndarray
+    height: float
+    genesis: str
+    joint: JointProperties
+    material: Material
+    report: dict
+
+    @property
+    def length(self) -> float:
+        """Joint (box) length L [m]."""
+        return float(self.profile_x[-1] - self.profile_x[0])
+
+    @property
+    def thickness(self) -> float:
+        return float(self.sim.state.params.thickness)
+
+    def save(self, path) -> None:
+        """Write the simulation (``path``, npz) and ``path.sample.json`` (atomic)."""
+        self.sim.save(path)
+        meta = {"profile_x": self.profile_x.tolist(), "profile_z": self.profile_z.tolist(),
+                "height": self.height, "genesis": self.genesis, "joint": dataclasses.asdict(self.joint),
+                "material": self.material.to_json_dict(), "report": self.report}
+        with atomic_path(f"{path}.sample.json") as tmp:
+            with open(tmp, "w", encoding="utf-8") as handle:
+                json.dump(meta, handle, indent=1, default=float)
+
+
+def load_sample(path) -> ShearSample:
+    """Read a sample written by :meth:`ShearSample.save`."""
+    with open(f"{path}.sample.json", encoding="utf-8") as handle:
+        meta = json.load(handle)
+    material_values = dict(meta["material"])
+    for key in ("format", "version"):
+        material_values.pop(key, None)
+    material = Material(**material_values)
+    return ShearSample(sim=Simulation.load(path), profile_x=np.asarray(meta["profile_x"], float),
+                       profile_z=np.asarray(meta["profile_z"], float), height=float(meta["height"]),
+                       genesis=meta["genesis"], joint=JointProperties(**meta["joint"]), material=material,
+                       report=meta["report"])
+
+
+def _merge(sources, blocks, material, *, strong_bonds, params):
+    """One Simulation holding the balls of ``sources`` (bonded genesis results), block id per
+    source (scalar) or per ball (array), bonds and locked-in contact forces copied."""
+    position = np.concatenate([s.state.balls.position for s in sources])
+    radius = np.concatenate([s.state.balls.radius for s in sources])
+    block = np.concatenate([np.broadcast_to(np.asarray(b, dtype=np.int32), (len(s.state.balls),))
+                            for s, b in zip(sources, blocks)])
+    field = lambda name: np.concatenate([getattr(s.state.balls, name) for s in sources])  # noqa: E731
+    sim = Simulation.from_arrays(position, radius, kn=field("kn"), ks=field("ks"), friction=field("friction"),
+                                 mass=field("mass"), inertia=field("inertia"), block=block, params=params)
+    offset = 0
+    copied = ("fn", "fs", "normal_mode", "pb_fn", "pb_fs", "pb_moment")
+    for s in sources:
+        c = s.state.contacts
+        n_total = len(sim.state.balls)
+        bonded = np.flatnonzero((c.kind == BONDED) & (c.pb_state == 0))
+        if bonded.size:
+            pairs = np.column_stack([c.i[bonded], c.j[bonded]]).astype(np.int64) + offset
+            strength = (np.inf, np.inf) if strong_bonds else (c.pb_tensile[bonded], c.pb_shear[bonded])
+            sim.install_bonds(pairs, kn_bar=c.pb_kn[bonded], ks_bar=c.pb_ks[bonded], radius_bar=c.pb_radius[bonded],
+                              tensile_strength=strength[0], shear_strength=strength[1])
+            target = sim.state.contacts
+            rows = np.searchsorted(target.keys(n_total), pairs[:, 0] * n_total + pairs[:, 1])
+            for name in copied:  # keep the locked-in state of the bonded contacts (genesis step 4)
+                getattr(target, name)[rows] = getattr(c, name)[bonded]
+            target.active[rows] = c.active[bonded]
+        offset += len(s.state.balls)
+    return sim
+
+
+def _crossing_segments(profile_x, profile_z, pa, pb, contact_x):
+    """Index of the profile segment that each centre line ``pa -> pb`` crosses (the crossing
+    nearest the contact point when there are several; the segment under the contact
+    point when no proper crossing is found)."""
+    px0, pz0 = profile_x[:-1], profile_z[:-1]
+    ex, ez = np.diff(profile_x), np.diff(profile_z)
+    out = np.empty(len(pa), dtype=np.int64)
+    for k in range(len(pa)):
+        dx, dz = pb[k] - pa[k]
+        denom = dx * ez - dz * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # pa + s d = p0 + r e  ->  s, r in [0, 1]
+            wx, wz = px0 - pa[k, 0], pz0 - pa[k, 1]
+            s = (wx * ez - wz * ex) / denom
+            r = (wx * dz - wz * dx) / denom
+        hit = np.flatnonzero((denom != 0) & (s >= 0) & (s <= 1) & (r >= 0) & (r <= 1))
+        if hit.size == 0:
+            out[k] = segment_under_point(profile_x, profile_z, contact_x[k])
+        else:
+            cross_x = pa[k, 0] + s[hit] * dx
+            out[k] = hit[np.argmin(np.abs(cross_x - contact_x[k]))]
+    return out
+
+
+def _joint_normals(profile_x, profile_z, segment):
+    dx = profile_x[segment + 1] - profile_x[segment]
+    dz = profile_z[segment + 1] - profile_z[segment]
+    length = np.hypot(dx, dz)
+    return np.column_stack([-dz / length, dx / length])
+
+
+def _joint_report(sim, length):
+    c = sim.state.contacts
+    b = sim.state.balls
+    joint = c.kind == SMOOTH_JOINT
+    intact = (c.kind == BONDED) & (c.pb_state == 0)
+    contact_length = float(np.sum(c.sj_area[joint])) / sim.state.params.thickness
+    return {"particles": int(len(b)),
+            "particles_lower": int(np.count_nonzero(b.block == LOWER_BLOCK)),
+            "particles_upper": int(np.count_nonzero(b.block == UPPER_BLOCK)),
+            "bonds": int(np.count_nonzero(intact)),
+            "smooth_joints": int(np.count_nonzero(joint)),
+            "measured_length_ratio": contact_length / length}
+
+
+def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, material=None, joint=None,
+                 radius_min=None, seed=0, strong_bonds=False, thickness=1.0, genesis_options=None) -> ShearSample:
+    """Build a shear-box sample for a joint profile.
+
+    Parameters
+    ----------
+    profile_x, profile_z : (m,) array_like
+        Joint profile [m] (placed with :func:`place_profile`; L = its span).
+    genesis : {"two-block", "inserted"}
+        Joint-genesis approach (module docstring).
+    height : float
+        Sample height [m] (default 30 mm).
+    material : Material, optional
+        Intact-rock micro-parameters (default :func:`default_material`).
+    joint : JointProperties, optional
+        Smooth-joint properties (default :func:`thesis_joint_properties`).
+    radius_min : float, optional
+        R_min [m] (default: the material's, 0.375 mm for the thesis granite).
+    seed : int
+        Seed; the two blocks of "two-block" get independent child seeds.
+    strong_bonds : bool
+        Unbreakable parallel bonds (infinite strengths), for the Patton checks.
+    thickness : float
+        Disk thickness t [m].
+    genesis_options : dict, optional
+        Extra keyword arguments of :func:`dem.genesis.generate`.
+
+    Returns
+    -------
+    ShearSample
+
+    Warns
+    -----
+    ShearBoxWarning
+        When a joint segment holds fewer than 3 particles (segment length / mean diameter).
+
+    Raises
+    ------
+    DEMInputError
+        Bad profile or parameters, or a profile whose amplitude leaves a block thinner than
+        three maximum particle diameters.
+
+    References
+    ----------
+    .. [1] Bahaaddini, Sharrock & Hebblewhite (2013); physics.md §3.5, §8.3.
+    """
+    clock, cpu = time.perf_counter(), time.process_time()
+    if genesis not in GENESIS_APPROACHES:
+        raise DEMInputError(f"genesis: expected one of {GENESIS_APPROACHES}, found {genesis!r}")
+    x, z = place_profile(profile_x, profile_z)
+    material = default_material(radius_min) if material is None else (
+        material if radius_min is None else material.replace(radius_min=float(radius_min)))
+    joint = thesis_joint_properties() if joint is None else joint
+    if not isinstance(joint, JointProperties):
+        raise DEMInputError(f"joint: expected JointProperties, found {type(joint).__name__}")
+    if not (np.isfinite(height) and height > 0):
+        raise DEMInputError(f"height: expected a finite height > 0 m, found {height!r}")
+    half = 0.5 * height
+    r_max = material.radius_min * material.radius_ratio
+    if half - z.max() < 6 * r_max:
+        raise DEMInputError(f"profile: amplitude {z.max():.4g} m leaves blocks thinner than three particle "
+                            f"diameters in a sample of height {height!r} m (R_max {r_max:.4g} m); expected "
+                            f"amplitude <= {half - 6 * r_max:.4g} m")
+    counts = particles_per_segment(x, z, material.radius_min, material.radius_ratio)
+    few = np.flatnonzero(counts < MIN_PARTICLES_PER_SEGMENT)
+    if few.size:
+        warnings.warn(f"{few.size} of {counts.size} joint segments hold fewer than {MIN_PARTICLES_PER_SEGMENT:g} "
+                      f"particles (minimum {counts.min():.2f}, R_min {material.radius_min:.4g} m): the disks "
+                      f"cannot follow the profile there; use a smaller R_min or a coarser profile step",
+                      ShearBoxWarning, stacklevel=2)
+    options = dict(genesis_options or {})
+    options.setdefault("thickness", thickness)
+    profile = np.column_stack([x, z])
+    params = dict(thickness=thickness, damping=0.7, normal_mode=0, skin=0.1 * material.radius_min,
+                  sj_kn=joint.normal_stiffness, sj_ks=joint.shear_stiffness, sj_friction=joint.friction,
+                  sj_tan_dilation=joint.tan_dilation, joint_profile=profile, upper_block=UPPER_BLOCK)
+    reports = {}
+    if genesis == "two-block":
+        child = np.random.SeedSequence(int(seed)).generate_state(2)
+        lower, reports["lower"] = generate(material, profile_vessel(x, z, side="below", level=-half),
+                                           seed=int(child[0]), **options)
+        upper, reports["upper"] = generate(material, profile_vessel(x, z, side="above", level=half),
+                                           seed=int(child[1]), **options)
+        params["dt"] = min(lower.state.params.dt, upper.state.params.dt)
+        from ..state import Parameters
+        sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
+                     params=Parameters(joint_rule=True, **params))
+        sim.apply_joint_rule()
+    else:
+        whole, reports["assembly"] = generate(material, rectangle_vessel(x[-1], height, origin=(0.0, -half)),
+                                              seed=int(seed), **options)
+        b = whole.state.balls
+        side = b.position[:, 1] - np.array([profile_height_at(x, z, float(px)) for px in b.position[:, 0]])
+        block = np.where(side > 0, UPPER_BLOCK, LOWER_BLOCK).astype(np.int32)
+        params["dt"] = whole.state.params.dt
+        from ..state import Parameters
+        sim = _merge([whole], [block], material, strong_bonds=strong_bonds,
+                     params=Parameters(joint_rule=False, **params))
+        _insert_joint(sim, x, z, joint)
+    report = _joint_report(sim, float(x[-1]))
+    report.update({"genesis": genesis, "seed": int(seed), "strong_bonds": bool(strong_bonds),
+                   "radius_min": float(material.radius_min), "radius_ratio": float(material.radius_ratio),
+                   "segments": int(counts.size), "min_particles_per_segment": float(counts.min()),
+                   "joint_length_ratio_used": float(joint.length_ratio), "genesis_reports": reports,
+                   "wall_seconds": float(time.perf_counter() - clock), "cpu_seconds": float(time.process_time() - cpu)})
+    return ShearSample(sim=sim, profile_x=x, profile_z=z, height=float(height), genesis=genesis, joint=joint,
+                       material=material, report=report)
+
+
+def _insert_joint(sim, x, z, joint):
+    """Standard approach: bonded or touching pairs with centres on opposite sides of the profile
+    become smooth joints (frame of the crossed segment); their bonds go."""
+    sim.rebuild_neighbours()
+    c = sim.state.contacts
+    b = sim.state.balls
+    gap = np.hypot(*(b.position[c.j] - b.position[c.i]).T) - b.radius[c.i] - b.radius[c.j]
+    live = ((c.kind == BONDED) & (c.pb_state == 0)) | (gap <= 0)
+    rows = np.flatnonzero(live & (b.block[c.i] != b.block[c.j]))
+    if rows.size == 0:
+        return 0
+    ia, ib = c.i[rows].astype(np.int64), c.j[rows].astype(np.int64)
+    pa, pb = b.position[ia], b.position[ib]
+    d = np.hypot(*(pb - pa).T)
+    overlap = b.radius[ia] + b.radius[ib] - d
+    contact_x = pa[:, 0] + (b.radius[ia] - 0.5 * overlap) * (pb[:, 0] - pa[:, 0]) / d
+    segment = _crossing_segments(x, z, pa, pb, contact_x)
+    upper = np.where(b.block[ib] == UPPER_BLOCK, ib, ia)
+    sim.install_smooth_joints(np.column_stack([ia, ib]), _joint_normals(x, z, segment), upper,
+                              kn=joint.normal_stiffness, ks=joint.shear_stiffness, friction=joint.friction,
+                              tan_dilation=joint.tan_dilation)
+    return int(rows.size)

@@ -1,0 +1,662 @@
+"""Virtual direct shear test: box walls, seating, CNL / CNS servo, grip, shearing, histories.
+
+Boundaries (physics.md §7.1). All walls are frictionless segments whose spring is
+``wall_stiffness_factor`` × the ball spring (series: as in :mod:`dem.genesis`).
+
+* Lower box, fixed: bottom wall at ``y = -H/2`` and two side walls at ``x = 0`` and
+  ``x = L`` reaching up to ``gap`` below the joint's end heights. It holds the lower block.
+* Upper box: top plate at ``y = H/2`` and two side walls from ``gap`` above the joint's end
+  heights upwards. The left side wall is the **grip**. The whole upper box moves rigidly:
+  horizontally with the grip velocity, vertically with the top plate's servo velocity (so the
+  gap at joint level is kept while the sample dilates). The boxes never touch: the box
+  itself carries no shear.
+* Normal load: the top plate is servo-controlled (:class:`dem.servo.WallServo`, PFC classic
+  servo, physics.md §6.1) to σ_n (CNL), or to ``σ_n + k_cns u_n`` with the dilation u_n since
+  seating (CNS, boundary stiffness ``k_cns`` in Pa/m).
+
+Procedure (physics.md §7.2).
+
+1. **Seat**: grip and box walls fixed, top-plate servo on; cycle until the top-plate stress is
+   within ``seating_tolerance`` (0.5 %) of σ_n for three consecutive checks and the
+   unbalanced-force ratio is below ``seating_ratio``. The top-plate and grip positions at
+   the end are the zero of the normal and shear displacements (seating displacement
+   recorded and subtracted).
+2. **Ramp** the grip velocity linearly from 0 to ``v_s`` over ``ramp_steps``.
+3. **Shear** at ``v_s`` to the target shear displacement, servo on.
+
+Quasi-static loading. The run uses density scaling (physics.md §4.4; fictitious
+inertia, the test ends in — and passes through — quasi-static states) at the
+timestep ``dt`` of the sample's critical estimate (true masses, safety 0.8), so
+every ball has the same critical step. What decides whether the shear is
+quasi-static is then the grip advance per step compared with the elastic
+relaxation of the sample; the default ``displacement_per_step`` of
+``2.5e-5 R_min`` (9.4 nm at R_min = 0.375 mm; 1 mm of shear in about 107 k
+steps) keeps the shear-stress rise to peak (≈ 0.1 mm for the thesis
+stiffnesses) spread over ≈ 10 k steps, i.e. tens of sample-crossing times
+(≈ 30 particle rows, a few steps each) with the PFC local damping α = 0.7.
+Halving it is the check of quasi-static response (bench/shear.py, slow tests).
+
+Stress measures (physics.md §7.3): grip shear stress = x-force of the upper-box walls on the
+upper block / (L t); joint stresses = sum of the smooth-joint contact forces on the
+upper-block balls, projected on the mean joint plane (least-squares line of the profile),
+over L t, and over the current smooth-joint contact length Σ 2 R_sj t (thesis' "Re"
+stresses, i.e. with the length ratio). Stresses of the test are **compression positive**
+(rock-joint convention; the servo of :mod:`dem.servo` works compression negative inside).
+
+References
+----------
+.. [1] Bahaaddini, M., Sharrock, G. & Hebblewhite, B.K. (2013). Numerical direct shear
+   tests to model the shear behaviour of rock joints. Computers and Geotechnics 51:101-115.
+.. [2] Patton, F.D. (1966). Multiple modes of shear failure in rock. Proc. 1st ISRM
+   Congress, Lisbon, 1:509-513.
+.. [3] Itasca Consulting Group (2008). PFC2D 4.0 manual: numerical servo, direct shear
+   test environment (the thesis' _st1.dvr / _st2.dvr).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import numpy as np
+import xarray as xr
+
+from profiles.atomic import atomic_path
+
+from .. import observables
+from ..errors import DEMInputError
+from ..laws.registry import BONDED, LINEAR, SMOOTH_JOINT
+from .sample import LOWER_BLOCK, UPPER_BLOCK, ShearSample
+
+__all__ = ["ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "write_result", "summary",
+           "mean_joint_plane", "joint_stresses", "SNAPSHOTS"]
+
+SNAPSHOTS = ("seating", "peak", "end")
+
+
+@dataclasses.dataclass
+class ShearTestConfig:
+    """Settings of one shear test (SI).
+
+    Parameters
+    ----------
+    normal_stress : float
+        σ_n [Pa], compression positive, > 0.
+    shear_displacement : float
+        Target grip displacement after seating [m] (default 1 mm).
+    cns_stiffness : float
+        Boundary normal stiffness k_cns [Pa/m]; 0 = constant normal load (CNL).
+    displacement_per_step : float, optional
+        Grip advance per step at full speed [m]; default ``2.5e-5 R_min``.
+    ramp_steps : int
+        Steps of the linear velocity ramp (2000).
+    record_every : int
+        Steps between history records (default: about 400 records over the shear).
+    servo_every : int
+        Steps between updates of the loading plate and grip velocity (10).
+    gap : float, optional
+        Vertical gap between the box walls and the joint at each end [m]; default 2 R_max.
+    wall_stiffness_factor : float
+        Wall spring / ball spring (2, as the genesis vessel).
+    seating_tolerance, seating_ratio : float
+        Seating ends when the top-plate stress error < tolerance (0.5 %) for 3 checks and the
+        unbalanced-force ratio < ratio (1e-3).
+    max_seating_steps : int
+    density_scaling : bool
+        Scale inertial masses to the timestep (default True).
+    progress : bool
+        Progress bar on stderr.
+    """
+
+    normal_stress: float
+    shear_displacement: float = 1e-3
+    cns_stiffness: float = 0.0
+    displacement_per_step: float | None = None
+    ramp_steps: int = 2000
+    record_every: int | None = None
+    servo_every: int = 10
+    gap: float | None = None
+    wall_stiffness_factor: float = 2.0
+    seating_tolerance: float = 0.005
+    seating_ratio: float = 1e-3
+    max_seating_steps: int = 200_000
+    density_scaling: bool = True
+    progress: bool = False
+
+    def validate(self) -> None:
+        positive = {"normal_stress": self.normal_stress, "shear_displacement": self.shear_displacement,
+                    "wall_stiffness_factor": self.wall_stiffness_factor,
+                    "seating_tolerance": self.seating_tolerance, "seating_ratio": self.seating_ratio}
+        for name, value in positive.items():
+            if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
+                raise DEMInputError(f"{name}: expected a finite value > 0, found {value!r}")
+        for name in ("displacement_per_step", "gap"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise DEMInputError(f"{name}: expected a finite value > 0 m (or None), found {value!r}")
+        if not (np.isfinite(self.cns_stiffness) and self.cns_stiffness >= 0):
+            raise DEMInputError(f"cns_stiffness: expected a finite stiffness >= 0 Pa/m, found {self.cns_stiffness!r}")
+        for name in ("ramp_steps", "servo_every", "max_seating_steps"):
+            value = getattr(self, name)
+            if int(value) != value or value < 1:
+                raise DEMInputError(f"{name}: expected an integer >= 1, found {value!r}")
+        if self.record_every is not None and (int(self.record_every) != self.record_every or self.record_every < 1):
+            raise DEMInputError(f"record_every: expected an integer >= 1 step, found {self.record_every!r}")
+
+
+def mean_joint_plane(profile_x, profile_z):
+    """Unit tangent (+x) and normal (up) of the least-squares line of the profile."""
+    slope = np.polyfit(profile_x, profile_z, 1)[0] if len(profile_x) > 1 else 0.0
+    tangent = np.array([1.0, slope]) / math.hypot(1.0, slope)
+    return tangent, np.array([-tangent[1], tangent[0]])
+
+
+def joint_stresses(sim, tangent, normal, length):
+    """Forces of the joint on the upper block, projected on the mean joint plane.
+
+    Returns ``(shear, normal, contact_length, active, total, interface_shear, interface_normal)``:
+    shear and normal resultants [N] of the smooth joints on the upper-block balls (shear
+    positive against +x motion, normal compression positive); the summed length 2 R_sj of the
+    active (force-carrying) smooth joints [m]; their number; the number of smooth-joint rows;
+    and the resultants of *all* inter-block contacts (smooth joints plus any linear or bonded
+    contact across the joint, which the inserted approach lets form).
+    """
+    c = sim.state.contacts
+    b = sim.state.balls
+    joint = c.kind == SMOOTH_JOINT
+    # force on the upper-block ball: the stored force is on ball j
+    sign = np.where(c.sj_upper_is_b[joint] == 1, 1.0, -1.0)
+    fx = sign * c.force_x[joint]
+    fy = sign * c.force_y[joint]
+    shear = -float(np.sum(fx * tangent[0] + fy * tangent[1]))
+    normal_force = float(np.sum(fx * normal[0] + fy * normal[1]))
+    active = (c.sj_fn[joint] > 0) | (c.sj_state[joint] == 1)
+    contact_length = float(np.sum(c.sj_area[joint][active])) / sim.state.params.thickness
+    across = b.block[c.i] != b.block[c.j]
+    up_sign = np.where(b.block[c.j[across]] == UPPER_BLOCK, 1.0, -1.0)
+    ax = up_sign * c.force_x[across]
+    ay = up_sign * c.force_y[across]
+    interface_shear = -float(np.sum(ax * tangent[0] + ay * tangent[1]))
+    interface_normal = float(np.sum(ax * normal[0] + ay * normal[1]))
+    return (shear, normal_force, contact_length, int(np.count_nonzero(active)), int(np.count_nonzero(joint)),
+            interface_shear, interface_normal)
+
+
+@dataclasses.dataclass
+class ShearBox:
+    """Wall indices of the box: lower bottom, left, right; upper top plate, grip (left), right."""
+
+    lower_bottom: int
+    lower_left: int
+    lower_right: int
+    top: int
+    grip: int
+    upper_right: int
+
+    @property
+    def upper(self):
+        return [self.top, self.grip, self.upper_right]
+
+
+def add_box(sample: ShearSample, gap: float, wall_stiffness_factor: float = 2.0) -> ShearBox:
+    """Add the six box walls around the sample (module docstring)."""
+    sim = sample.sim
+    b = sim.state.balls
+    kn = wall_stiffness_factor * float(np.mean(b.kn))
+    ks = wall_stiffness_factor * float(np.mean(b.ks))
+    length, half = sample.length, 0.5 * sample.height
+    reach = 4.0 * float(b.radius.max())
+    z0, z1 = float(sample.profile_z[0]), float(sample.profile_z[-1])
+    if not (z0 - gap > -half + reach and z1 - gap > -half + reach
+            and z0 + gap < half - reach and z1 + gap < half - reach):
+        raise DEMInputError(f"gap: {gap!r} m leaves no side wall between the joint ends and the box faces")
+    wall = lambda p0, p1: sim.add_wall(p0, p1, kn=kn, ks=ks, friction=0.0)  # noqa: E731
+    return ShearBox(lower_bottom=wall((-reach, -half), (length + reach, -half)),
+                    lower_left=wall((0.0, -half - reach), (0.0, z0 - gap)),
+                    lower_right=wall((length, -half - reach), (length, z1 - gap)),
+                    top=wall((-reach, half), (length + reach, half)),
+                    grip=wall((0.0, z0 + gap), (0.0, half + reach)),
+                    upper_right=wall((length, z1 + gap), (length, half + reach)))
+
+
+class LoadingPlate:
+    """Normal loading of the upper box: the top plate as a rigid body of mass ``M`` driven by the
+    target normal force, plus the rigid motion of the upper box.
+
+    Why not the PFC velocity servo (:class:`dem.servo.WallServo`, physics.md §6.1): its gain
+    must be bounded by the stiffness of the plate's wall contacts (it acts on them at once),
+    but the plate loads a column — upper block, joint, lower block — whose stiffness is set by
+    the smooth joints, ~10^3-10^4 times softer. With the stable gain the servo needs tens of
+    thousands of steps per time constant and, under CNL, lags the dilation by several MPa;
+    with the column's gain it chatters (measured: 5 MPa spikes, plate losing contact). A plate
+    with mass has neither problem: ``M dv/dt = F_target − F_balls + F_damp`` makes the contact
+    force equal the target whenever the plate is not accelerating (steady sliding, dilation at
+    constant rate), whatever the stiffness.
+
+    Integration every ``every`` steps (``h = every dt``), velocity held in between:
+    ``v += (F_target − F_up + F_d) h / M`` with PFC-style local damping ``F_d = −α |F| sign v``.
+    ``M = K_max h²`` with ``K_max`` = every top ball touching the plate (``L / 2 R_min`` contacts
+    of the wall–ball series stiffness) keeps ``ω h ≤ 1`` for the fastest plate–contact mode,
+    so the explicit update is stable. While seating, a viscous damper, critical for the plate on
+    the column (``column_stiffness``: series of the joint — active smooth joints' ``k_n A`` and
+    touching linear contacts across it — and the two block columns), removes the slow plate
+    oscillation; while shearing only the local damping acts (it vanishes at steady motion). CNS: ``F_target = (σ_n + k_cns u_n) L t``, with ``u_n`` the
+    upward plate displacement since the plate was created (dilation positive).
+
+    The side walls of the upper box copy the plate velocity (horizontal: the grip velocity).
+
+    References
+    ----------
+    .. [1] Cundall, P.A. (1987); Itasca PFC2D manual (local damping, applied to the plate here).
+    """
+
+    def __init__(self, sim, box, length, normal_stress, *, mass, every, damping=0.7, cns_stiffness=0.0,
+                 column_stiffness=None):
+        self.sim = sim
+        self.box = box
+        self.length = float(length)
+        self.normal_stress = float(normal_stress)
+        self.mass = float(mass)
+        self.every = int(every)
+        self.damping = float(damping)
+        self.cns_stiffness = float(cns_stiffness)
+        self.column_stiffness = column_stiffness
+        self.origin = float(sim.state.walls.p0[box.top, 1])
+        self.velocity_down = 0.0
+        self.grip_velocity = 0.0
+
+    @property
+    def dilation(self) -> float:
+        """Upward plate displacement since construction [m]."""
+        return float(self.sim.state.walls.p0[self.box.top, 1]) - self.origin
+
+    def target_stress(self) -> float:
+        """σ_n + k_cns u_n [Pa], compression positive."""
+        return self.normal_stress + self.cns_stiffness * self.dilation
+
+    def measured_stress(self) -> float:
+        """Normal stress of the balls on the plate at the last step [Pa], compression positive."""
+        return float(self.sim.state.walls.force[self.box.top, 1]) / (self.length * self.sim.state.params.thickness)
+
+    def error(self) -> float:
+        target = self.target_stress()
+        return abs(self.measured_stress() - target) / abs(target)
+
+    def update(self) -> None:
+        t = self.sim.state.params.thickness
+        h = self.every * self.sim.state.params.dt
+        net = (self.target_stress() - self.measured_stress()) * self.length * t  # downward
+        damp = -self.damping * abs(net) * np.sign(self.velocity_down)
+        if self.column_stiffness is not None:
+            # seating only: viscous damping, critical for the plate on the sample column
+            # (semi-implicit, unconditionally stable); never while shearing, where a viscous
+            # force would act against the steady dilation velocity
+            c = 2.0 * math.sqrt(self.column_stiffness() * self.mass)
+            self.velocity_down = (self.velocity_down + (net + damp) / self.mass * h) / (1.0 + c * h / self.mass)
+        else:
+            self.velocity_down += (net + damp) / self.mass * h
+        velocity = (self.grip_velocity, -self.velocity_down)
+        for w in self.box.upper:
+            self.sim.set_wall_velocity(w, velocity)
+
+    def stop(self) -> None:
+        self.velocity_down = 0.0
+        for w in self.box.upper:
+            self.sim.set_wall_velocity(w, (0.0, 0.0))
+
+
+class _Progress:
+    def __init__(self, enabled, label):
+        self.enabled = enabled and sys.stderr is not None
+        self.label = label
+        self.last = -1
+
+    def show(self, fraction, text=""):
+        if not self.enabled:
+            return
+        percent = int(100 * min(max(fraction, 0.0), 1.0))
+        if percent == self.last:
+            return
+        self.last = percent
+        bar = "#" * (percent // 4) + "." * (25 - percent // 4)
+        sys.stderr.write(f"\r{self.label} [{bar}] {percent:3d}% {text}")
+        sys.stderr.flush()
+
+    def done(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _snapshot(sim):
+    forces = observables.contact_forces(sim, include_walls=False)
+    return {name: forces[name].values.copy() for name in
+            ("x", "y", "normal_force", "shear_force", "force_x", "force_y", "kind")}, \
+        sim.state.balls.position.copy()
+
+
+def run_shear_test(sample: ShearSample, config: ShearTestConfig) -> xr.Dataset:
+    """Seat and shear ``sample`` (its simulation is advanced in place); return the histories.
+
+    Parameters
+    ----------
+    sample : ShearSample
+        From :func:`dem.shearbox.sample.build_sample` (no walls yet).
+    config : ShearTestConfig
+
+    Returns
+    -------
+    history : xarray.Dataset
+        Dimension ``record`` with coordinate ``shear_displacement`` [m] (grip displacement
+        since seating), variables listed in the module docstring with ``units`` and
+        ``long_name``; contact-force snapshots (dims ``snapshot`` × ``contact``) and ball
+        positions (``snapshot`` × ``ball``) at seating, peak (grip) and end; summary
+        attributes (:func:`summary`).
+
+    Raises
+    ------
+    DEMInputError
+        Bad settings.
+    RuntimeError
+        If seating does not reach equilibrium within ``max_seating_steps``.
+
+    References
+    ----------
+    .. [1] physics.md §7; Bahaaddini et al. (2013).
+    """
+    clock, cpu = time.perf_counter(), time.process_time()
+    if not isinstance(sample, ShearSample):
+        raise DEMInputError(f"sample: expected a ShearSample, found {type(sample).__name__}")
+    if not isinstance(config, ShearTestConfig):
+        raise DEMInputError(f"config: expected a ShearTestConfig, found {type(config).__name__}")
+    config.validate()
+    sim = sample.sim
+    if len(sim.state.walls):
+        raise DEMInputError("sample: expected a sample without walls (a fresh build_sample result)")
+    balls = sim.state.balls
+    r_min, r_max = float(balls.radius.min()), float(balls.radius.max())
+    gap = 2.0 * r_max if config.gap is None else float(config.gap)
+    box = add_box(sample, gap, config.wall_stiffness_factor)
+    length, t = sample.length, sample.thickness
+    every = int(config.servo_every)
+    start_step = sim.state.step
+
+    # timestep: critical estimate of the sample with its true masses; density scaling equalises
+    sim.reset_density()
+    sim.rebuild_neighbours()
+    dt = sim.set_timestep(None, 0.8)
+    if config.density_scaling:
+        sim.scale_density(dt, 0.8)
+    step_length = 2.5e-5 * r_min if config.displacement_per_step is None else float(config.displacement_per_step)
+    shear_velocity = step_length / dt
+
+    # ---- seating (CNL target, grip fixed)
+    progress = _Progress(config.progress, "seat ")
+    wall_contact = 1.0 / (1.0 / float(np.mean(balls.kn)) + 1.0 / (config.wall_stiffness_factor * float(np.mean(balls.kn))))
+    plate_mass = (length / (2.0 * r_min)) * wall_contact * (every * dt) ** 2
+    material = sample.material
+    block_column = (material.ball_modulus + material.bond_modulus) * length * t / (0.5 * sample.height)
+
+    def column_stiffness():
+        c = sim.state.contacts
+        joint = (c.kind == SMOOTH_JOINT) & ((c.sj_fn > 0) | (c.sj_state == 1))
+        across = (c.kind != SMOOTH_JOINT) & (c.active == 1) & (balls.block[c.i] != balls.block[c.j])
+        k_joint = float(np.sum(c.sj_kn[joint] * c.sj_area[joint]) + np.sum(c.kn[across]))
+        return 0.0 if k_joint <= 0 else 1.0 / (1.0 / k_joint + 2.0 / block_column)
+
+    control = LoadingPlate(sim, box, length, config.normal_stress, mass=plate_mass, every=every,
+                           column_stiffness=column_stiffness)
+    top_start = float(sim.state.walls.p0[box.top, 1])
+    good = 0
+    seat_steps = 0
+    while seat_steps < config.max_seating_steps:
+        control.update()
+        sim.run(every)
+        seat_steps += every
+        if config.density_scaling and seat_steps % (50 * every) == 0:
+            sim.scale_density(dt, 0.8)  # contacts form while the joint closes
+        ok = control.error() < config.seating_tolerance and sim.unbalanced_force_ratio() < config.seating_ratio
+        good = good + 1 if ok else 0
+        progress.show(min(seat_steps / 20_000, 0.99), f"sigma_n {control.measured_stress() / 1e6:.3f} MPa")
+        if good >= 3:
+            break
+    else:
+        progress.done()
+        raise RuntimeError(f"seating: no equilibrium at sigma_n = {config.normal_stress:.4g} Pa within "
+                           f"{config.max_seating_steps} steps (stress error {control.error():.3g}, "
+                           f"unbalanced ratio {sim.unbalanced_force_ratio():.3g})")
+    control.stop()
+    progress.show(1.0)
+    progress.done()
+    if config.density_scaling:
+        sim.scale_density(dt, 0.8)
+    walls = sim.state.walls
+    seating_displacement = top_start - float(walls.p0[box.top, 1])  # > 0: the plate moved down
+    top_seated = float(walls.p0[box.top, 1])
+    grip_seated = float(walls.p0[box.grip, 0])
+    snapshots = {"seating": _snapshot(sim)}
+    tangent, normal = mean_joint_plane(sample.profile_x, sample.profile_z)
+    c = sim.state.contacts
+    bonds_initial = int(np.count_nonzero((c.kind == BONDED) & (c.pb_state == 0)))
+    broken_mode = {}
+
+    # ---- shearing
+    control = LoadingPlate(sim, box, length, config.normal_stress, mass=plate_mass, every=every,
+                           cns_stiffness=float(config.cns_stiffness))
+    ramp = int(config.ramp_steps)
+    ramp_distance = 0.5 * shear_velocity * dt * ramp
+    total_steps = ramp + int(math.ceil(max(config.shear_displacement - ramp_distance, 0.0) / step_length))
+    record_every = int(config.record_every or max(every, every * round(total_steps / 400 / every)))
+    record_every = max(every, (record_every // every) * every)
+    rows = []
+    peak_grip = -np.inf
+    progress = _Progress(config.progress, "shear")
+    shear_steps = 0
+
+    def record():
+        nonlocal peak_grip
+        w = sim.state.walls
+        grip_force = -float(np.sum(w.force[box.upper, 0]))  # force of the upper box on the block
+        top_force = float(w.force[box.top, 1])  # balls push the plate up: force on the wall +y
+        shear_j, normal_j, contact_length, active, total, shear_i, normal_i = joint_stresses(
+            sim, tangent, normal, length)
+        cc = sim.state.contacts
+        present = (cc.pb_state != 0)
+        if np.any(present):
+            for i, j, mode in zip(cc.i[present], cc.j[present], cc.pb_state[present]):
+                broken_mode.setdefault((int(i), int(j)), int(mode))
+        intact = int(np.count_nonzero((cc.kind == BONDED) & (cc.pb_state == 0)))
+        modes = np.array(list(broken_mode.values()), dtype=np.int64)
+        u_s = float(w.p0[box.grip, 0]) - grip_seated
+        row = {
+            "shear_displacement": u_s,
+            "normal_displacement": float(w.p0[box.top, 1]) - top_seated,
+            "grip_shear_stress": grip_force / (length * t),
+            "joint_shear_stress": shear_j / (length * t),
+            "joint_normal_stress": normal_j / (length * t),
+            "joint_shear_stress_contact": shear_j / (contact_length * t) if contact_length > 0 else np.nan,
+            "joint_normal_stress_contact": normal_j / (contact_length * t) if contact_length > 0 else np.nan,
+            "length_ratio": contact_length / length,
+            "interface_shear_stress": shear_i / (length * t),
+            "interface_normal_stress": normal_i / (length * t),
+            "normal_stress": top_force / (length * t),
+            "target_normal_stress": control.target_stress(),
+            "broken_bonds": bonds_initial - intact,
+            "broken_bonds_tension": int(np.count_nonzero(modes == 1)),
+            "broken_bonds_shear": int(np.count_nonzero(modes == 2)),
+            "active_smooth_joints": active,
+            "smooth_joints": total,
+            "cross_joint_linear_contacts": int(np.count_nonzero(
+                (cc.kind != SMOOTH_JOINT) & (cc.active == 1) & (balls.block[cc.i] != balls.block[cc.j]))),
+            "kinetic_energy": sim.kinetic_energy(),
+            "unbalanced_force_ratio": sim.unbalanced_force_ratio(),
+            "grip_velocity": control.grip_velocity,
+            "step": sim.state.step - start_step,
+        }
+        rows.append(row)
+        if row["grip_shear_stress"] > peak_grip:
+            peak_grip = row["grip_shear_stress"]
+            snapshots["peak"] = _snapshot(sim)
+        progress.show(u_s / config.shear_displacement,
+                      f"u {u_s * 1e3:.3f} mm tau {row['grip_shear_stress'] / 1e6:.3f} MPa")
+
+    record()
+    since_record = 0
+    while shear_steps < total_steps:
+        control.grip_velocity = shear_velocity * min(1.0, (shear_steps + 0.5 * every) / ramp)
+        control.update()
+        sim.run(every)
+        shear_steps += every
+        since_record += every
+        if since_record >= record_every:
+            since_record = 0
+            record()
+        if float(sim.state.walls.p0[box.grip, 0]) - grip_seated >= config.shear_displacement:
+            break
+    if since_record:
+        record()
+    control.stop()
+    progress.done()
+    snapshots["end"] = _snapshot(sim)
+
+    ds = _to_dataset(rows, snapshots, balls)
+    ds.attrs.update({
+        "title": "jointlab virtual direct shear test",
+        "genesis": sample.genesis,
+        "normal_stress_pa": float(config.normal_stress),
+        "cns_stiffness_pa_per_m": float(config.cns_stiffness),
+        "loading": "CNS" if config.cns_stiffness > 0 else "CNL",
+        "joint_length_m": float(length),
+        "sample_height_m": float(sample.height),
+        "thickness_m": float(t),
+        "gap_m": float(gap),
+        "particles": int(len(balls)),
+        "radius_min_m": r_min,
+        "radius_max_m": r_max,
+        "timestep_s": float(dt),
+        "density_scaling": int(bool(config.density_scaling)),
+        "shear_velocity_m_per_s": float(shear_velocity),
+        "displacement_per_step_m": float(step_length),
+        "ramp_steps": ramp,
+        "plate_mass_kg": float(plate_mass),
+        "seating_steps": int(seat_steps),
+        "shear_steps": int(shear_steps),
+        "steps": int(seat_steps + shear_steps),
+        "seating_displacement_m": float(seating_displacement),
+        "seating_normal_stress_pa": float(rows[0]["normal_stress"]),
+        "bonds_initial": bonds_initial,
+        "sj_normal_stiffness_pa_per_m": float(sample.joint.normal_stiffness),
+        "sj_shear_stiffness_pa_per_m": float(sample.joint.shear_stiffness),
+        "sj_friction": float(sample.joint.friction),
+        "basic_friction_angle_deg": float(sample.joint.basic_friction_deg),
+        "sj_length_ratio_used": float(sample.joint.length_ratio),
+        "joint_source": sample.joint.source,
+        "mean_joint_plane_angle_deg": float(math.degrees(math.atan2(tangent[1], tangent[0]))),
+        "stress_sign_convention": "compression positive; shear stress positive against the +x motion of the upper block",
+        "wall_seconds": float(time.perf_counter() - clock),
+        "cpu_seconds": float(time.process_time() - cpu),
+    })
+    ds.attrs.update(summary(ds))
+    return ds
+
+
+_VARIABLES = {
+    "normal_displacement": ("m", "normal displacement of the top plate since seating (dilation positive)"),
+    "grip_shear_stress": ("Pa", "grip shear stress: x-force of the upper box on the upper block / (L t)"),
+    "joint_shear_stress": ("Pa", "joint shear stress: smooth-joint forces on the upper block along the mean joint plane / (L t)"),
+    "joint_normal_stress": ("Pa", "joint normal stress: smooth-joint forces on the upper block normal to the mean joint plane / (L t), compression positive"),
+    "joint_shear_stress_contact": ("Pa", "joint shear stress over the active smooth-joint contact length (sum 2 R_sj t), i.e. divided by the length ratio"),
+    "joint_normal_stress_contact": ("Pa", "joint normal stress over the active smooth-joint contact length (sum 2 R_sj t)"),
+    "length_ratio": ("1", "length ratio: sum of active smooth-joint contact lengths 2 R_sj / L"),
+    "interface_shear_stress": ("Pa", "shear stress of all contacts between the blocks (smooth joints and any linear/bonded) / (L t)"),
+    "interface_normal_stress": ("Pa", "normal stress of all contacts between the blocks / (L t), compression positive"),
+    "normal_stress": ("Pa", "measured normal stress on the top plate, compression positive"),
+    "target_normal_stress": ("Pa", "servo target normal stress (CNS: grows with dilation), compression positive"),
+    "broken_bonds": ("1", "parallel bonds broken since seating"),
+    "broken_bonds_tension": ("1", "parallel bonds broken in tension since seating"),
+    "broken_bonds_shear": ("1", "parallel bonds broken in shear since seating"),
+    "active_smooth_joints": ("1", "smooth-joint contacts carrying force"),
+    "smooth_joints": ("1", "smooth-joint contacts (rows, small-strain: never deleted)"),
+    "cross_joint_linear_contacts": ("1", "touching linear/bonded contacts between balls of different blocks"),
+    "kinetic_energy": ("J", "kinetic energy of the balls (true masses)"),
+    "unbalanced_force_ratio": ("1", "mean unbalanced force / mean contact force"),
+    "grip_velocity": ("m s-1", "grip velocity"),
+    "step": ("1", "steps since the start of the test (seating included)"),
+}
+
+
+def _to_dataset(rows, snapshots, balls):
+    u = np.array([r["shear_displacement"] for r in rows])
+    data = {}
+    for name, (units, long_name) in _VARIABLES.items():
+        values = np.array([r[name] for r in rows])
+        data[name] = ("record", values, {"units": units, "long_name": long_name})
+    coords = {"shear_displacement": ("record", u, {"units": "m", "long_name": "shear (grip) displacement since seating"}),
+              "snapshot": ("snapshot", np.array(SNAPSHOTS), {"long_name": "contact-force snapshot"})}
+    width = max(len(snapshots[k][0]["x"]) for k in SNAPSHOTS)
+    fields = {"x": ("m", "contact point x"), "y": ("m", "contact point y"),
+              "normal_force": ("N", "contact normal force on ball B, compression positive (law frame)"),
+              "shear_force": ("N", "contact shear force on ball B (law frame)"),
+              "force_x": ("N", "contact force on ball B, x"), "force_y": ("N", "contact force on ball B, y")}
+    for name, (units, long_name) in fields.items():
+        array = np.full((len(SNAPSHOTS), width), np.nan)
+        for k, key in enumerate(SNAPSHOTS):
+            values = snapshots[key][0][name]
+            array[k, :len(values)] = values
+        data[f"contact_{name}"] = (("snapshot", "contact"), array, {"units": units, "long_name": long_name})
+    kind = np.full((len(SNAPSHOTS), width), -9, dtype=np.int8)
+    for k, key in enumerate(SNAPSHOTS):
+        values = snapshots[key][0]["kind"]
+        kind[k, :len(values)] = values
+    data["contact_kind"] = (("snapshot", "contact"), kind,
+                            {"units": "1", "long_name": "contact kind: 0 linear, 1 bonded, 2 smooth joint, -9 padding"})
+    position = np.stack([snapshots[key][1] for key in SNAPSHOTS])
+    data["ball_x"] = (("snapshot", "ball"), position[:, :, 0], {"units": "m", "long_name": "ball centre x"})
+    data["ball_y"] = (("snapshot", "ball"), position[:, :, 1], {"units": "m", "long_name": "ball centre y"})
+    data["ball_radius"] = ("ball", balls.radius.copy(), {"units": "m", "long_name": "ball radius"})
+    data["ball_block"] = ("ball", balls.block.astype(np.int8),
+                          {"units": "1", "long_name": f"block: {LOWER_BLOCK} lower, {UPPER_BLOCK} upper"})
+    return xr.Dataset(data, coords=coords)
+
+
+def summary(ds: xr.Dataset) -> dict:
+    """Summary figures of a history Dataset.
+
+    ``peak_shear_stress_grip_pa``, ``peak_shear_stress_joint_pa`` (maxima of the two
+    curves), ``shear_displacement_at_peak_m`` (grip peak), ``peak_dilation_angle_deg``
+    (maximum of atan(du_n/du_s) over 5 % windows of the shear displacement, after the ramp),
+    ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
+    ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
+    ``peak_friction_ratio`` = peak grip stress / normal stress.
+    """
+    u = ds["shear_displacement"].values
+    grip = ds["grip_shear_stress"].values
+    joint = ds["joint_shear_stress"].values
+    un = ds["normal_displacement"].values
+    k = int(np.nanargmax(grip))
+    peak_grip = float(grip[k])
+    peak_joint = float(np.nanmax(joint))
+    window = 0.05 * (u[-1] - u[0]) if len(u) > 1 else 0.0
+    angles = []
+    for a in range(len(u)):
+        b = np.searchsorted(u, u[a] + window)
+        if b < len(u) and u[b] - u[a] > 0:
+            angles.append(math.degrees(math.atan2(un[b] - un[a], u[b] - u[a])))
+    tail = u >= u[0] + 0.9 * (u[-1] - u[0])
+    sigma = float(ds.attrs.get("normal_stress_pa", np.nan))
+    return {
+        "peak_shear_stress_grip_pa": peak_grip,
+        "peak_shear_stress_joint_pa": peak_joint,
+        "shear_displacement_at_peak_m": float(u[k]),
+        "peak_dilation_angle_deg": float(max(angles)) if angles else float("nan"),
+        "residual_shear_stress_pa": float(np.mean(grip[tail])),
+        "grip_joint_mismatch_pct": float(100.0 * (peak_joint - peak_grip) / peak_grip) if peak_grip else float("nan"),
+        "peak_friction_ratio": peak_grip / sigma if sigma > 0 else float("nan"),
+    }
+
+
+def write_result(ds: xr.Dataset, path) -> None:
+    """Write the Dataset to netCDF atomically (h5netcdf)."""
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, engine="h5netcdf")
