@@ -248,3 +248,18 @@ def test_thesis_size_specimen():
     assert _contacts_per_ball(sim)[interior].min() >= 3
     assert report["particles"] > 4000
     assert 0.12 < report["porosity"] < 0.2
+
+
+def test_profile_vessel_geometry():
+    # saw-tooth of 4 teeth, height 2 mm over 20 mm: area under = 20 x 12 + 1/2 x 20 x 2 mm^2
+    x = np.linspace(0.0, WIDTH, 9)
+    z = 12e-3 + 2e-3 * (np.arange(9) % 2)
+    below = G.profile_vessel(x, z, side="below", level=0.0)
+    assert G.polygon_area(below) == pytest.approx(20e-3 * 12e-3 + 0.5 * 20e-3 * 2e-3, rel=1e-12)
+    above = G.profile_vessel(x, z, side="above", level=30e-3)
+    assert G.polygon_area(above) == pytest.approx(20e-3 * 16e-3 + 0.5 * 20e-3 * 2e-3, rel=1e-12)
+    # the two blocks share the profile edge: a point just below it is in the lower block only
+    probe = np.array([[5e-3, 13e-3 - 1e-6]])   # on the rising flank between x = 2.5 and 5 mm
+    z_at = np.interp(probe[0, 0], x, z)
+    probe[0, 1] = z_at - 1e-6
+    assert G.points_in_polygon(probe, below)[0] and not G.points_in_polygon(probe, above)[0]
