@@ -25,7 +25,8 @@ Usage::
     python bench/throughput.py                      # both variants, 1 and 2 threads
     python bench/throughput.py --variant bonded --threads 1 --steps 5000
     python bench/throughput.py --json
-    python bench/throughput.py --scaling            # 2k, 8k, 32k disks, frictional
+    python bench/throughput.py --scaling            # 2k, 8k, 32k disks, frictional (tiled / cropped
+                                                    # from the top); compare ns per particle-step
 """
 
 from __future__ import annotations
@@ -62,17 +63,17 @@ def load_text(name: str) -> np.ndarray:
         return np.loadtxt(handle, comments="#")
 
 
-def packing(target: int | None = None) -> np.ndarray:
-    """x y r of the 10k packing, or tiled/cropped horizontally to about ``target`` disks."""
+def packing(target: int | None = None) -> tuple[np.ndarray, float]:
+    """x y r of the 10k packing and the box width, or about ``target`` disks: the packing is
+    tiled side by side (copies stand between walls, so every tile stays supported) and
+    cropped from the top (the lowest ``target`` disks keep their supports)."""
     base = load_text("packing_10k.txt.gz")
     if target is None:
-        return base
-    width = BOX_WIDTH * target / len(base)
-    tiles = int(math.ceil(width / BOX_WIDTH))
-    parts = [base + np.array([k * BOX_WIDTH, 0.0, 0.0]) for k in range(tiles)]
-    tiled = np.concatenate(parts)
-    keep = tiled[:, 0] + tiled[:, 2] <= width + 1e-12
-    return tiled[keep]
+        return base, BOX_WIDTH
+    tiles = int(math.ceil(target / len(base)))
+    tiled = np.concatenate([base + np.array([k * BOX_WIDTH, 0.0, 0.0]) for k in range(tiles)])
+    lowest = np.argsort(tiled[:, 1] + tiled[:, 2], kind="stable")[:target]
+    return tiled[np.sort(lowest)], tiles * BOX_WIDTH
 
 
 def build(xyr: np.ndarray, width: float, bonds: np.ndarray | None) -> Simulation:
@@ -102,8 +103,7 @@ def touching_pairs(sim: Simulation) -> int:
 
 def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | None = None) -> dict:
     numba.set_num_threads(threads)
-    xyr = packing(target)
-    width = BOX_WIDTH if target is None else BOX_WIDTH * target / 10000
+    xyr, width = packing(target)
     bonds = None
     if variant == "bonded":
         bonds = load_text("bonds_10k.txt.gz").astype(np.int64)

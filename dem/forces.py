@@ -77,6 +77,8 @@ def contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P):
     ``WC.force_x/force_y/point_x/point_y`` and, per ball, the sum of its A-side and
     wall actions into ``B.force``/``B.moment``.
     """
+    # Numba (0.68) loses writes made through named-tuple attributes inside prange loops:
+    # unpack every array into a plain local first.
     b_block = B.block
     b_force = B.force
     b_moment = B.moment

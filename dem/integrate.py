@@ -51,6 +51,8 @@ def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, 
     longer than ``max_step_fraction`` of their radius, and balls that moved more
     than half the Verlet skin since the last neighbour build.
     """
+    # Numba (0.68) loses writes made through named-tuple attributes inside prange loops:
+    # unpack every array into a plain local first.
     b_boundary_work = B.boundary_work
     b_damping_work = B.damping_work
     b_fixed = B.fixed

@@ -15,11 +15,11 @@ Conventions (physics.md §0.2, §0.3)
 * A contact joins ball ``i`` (= A) and ball ``j`` (= B) with ``i < j`` always.
   ``n`` points from A to B, ``t_hat = (-n_y, n_x)``.
 * Normal forces are compression positive; the linear and parallel-bond shear
-  forces are scalars in the local frame, force on B ``= -F_n n ... `` see
-  :mod:`dem.laws.registry` for the exact assembly. ``force_x, force_y`` of a
-  contact is the *total* force that the contact applies to ball B (A gets the
-  negative); ``moment_a`` / ``moment_b`` are the total moments about the
-  centres of A and B (lever arms plus any contact moment).
+  forces are scalars along ``t_hat``: the force on B is ``F_n n + F_s t_hat``
+  (A gets the negative), the bond moment acts ``+M`` on B and ``-M`` on A.
+  ``force_x, force_y`` of a contact is the *total* force that the contact
+  applies to ball B; ``moment_a`` / ``moment_b`` are the total moments about
+  the centres of A and B (lever arms plus any contact moment).
 * Contact kinds are in :mod:`dem.laws.registry` (LINEAR = 0, BONDED = 1,
   SMOOTH_JOINT = 2).
 * Smooth-joint contacts: ``sj_upper_is_b = 1`` when ball B (``j``) is on
@@ -412,6 +412,12 @@ CI_PB_STATE = 3
 CI_SJ_STATE = 4
 CI_SJ_UPPER_IS_B = 5
 
+
+_float_fields = tuple(n for n, (d, _t, _v) in Contacts.SPEC.items() if np.dtype(d) == np.float64)
+_int8_fields = tuple(n for n, (d, _t, _v) in Contacts.SPEC.items() if np.dtype(d) == np.int8)
+if _float_fields != CONTACT_FLOAT_FIELDS or _int8_fields != CONTACT_INT8_FIELDS:  # pragma: no cover
+    raise ImportError("dem.state: CONTACT_FLOAT_FIELDS / CONTACT_INT8_FIELDS (and their CF_/CI_ constants) must list "
+                      "the float64 / int8 fields of Contacts.SPEC in order; update them with the new field")
 
 BallsView = collections.namedtuple("BallsView", list(Balls.SPEC))
 WallsView = collections.namedtuple("WallsView", list(Walls.SPEC))

@@ -21,9 +21,13 @@ How to add a contact law
    :data:`KIND_NAMES`, and one ``elif kind == NEW:`` branch in
    :func:`update_contact` that reads the contact's fields, calls the law and
    writes the fields back. Per-contact fields the law needs are added to
-   :class:`dem.state.Contacts.SPEC` (name, dtype, default); saving, loading
-   and neighbour-rebuild merging pick them up automatically. If the law
-   persists across separation (like bonds), add it to :func:`is_persistent`.
+   :class:`dem.state.Contacts.SPEC` (name, dtype, default) and, with a
+   ``CF_<NAME>`` / ``CI_<NAME>`` index constant, to ``CONTACT_FLOAT_FIELDS`` /
+   ``CONTACT_INT8_FIELDS`` in :mod:`dem.state` (an import-time check insists
+   on it); saving, loading and neighbour-rebuild merging pick them up
+   automatically. If the law persists across separation (like bonds), add it
+   to :func:`is_persistent`. Delete ``dem/**/__pycache__`` afterwards: Numba's
+   cache does not see edits to functions inlined from other files.
 
 The dispatcher is called by :func:`dem.forces.contact_pass` for every contact
 row with the pair geometry already computed; it returns the total force on B
