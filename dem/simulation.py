@@ -19,6 +19,7 @@ import dataclasses
 import os
 import tempfile
 
+import numba
 import numpy as np
 
 from . import energy as _energy
@@ -56,6 +57,10 @@ class Simulation:
     Build with :meth:`from_arrays` (or :meth:`load`); attributes of the
     :class:`dem.state.State` are at ``sim.state``.
     """
+
+    #: below this many balls a run uses one thread: the two barriers per step cost more than
+    #: they save on small systems (and stall badly on a busy machine); results are identical
+    parallel_min_balls = 4000
 
     def __init__(self, state: State):
         self.state = state
@@ -373,6 +378,15 @@ class Simulation:
         self._needs_rebuild = False
 
     def _advance(self, steps: int) -> None:
+        threads = numba.get_num_threads()
+        if threads > 1 and len(self.state.balls) < self.parallel_min_balls:
+            numba.set_num_threads(1)
+        try:
+            self._advance_steps(steps)
+        finally:
+            numba.set_num_threads(threads)
+
+    def _advance_steps(self, steps: int) -> None:
         self._check_params(self.state.params)
         self._ensure_built()
         P = self._kernel_params()

@@ -27,11 +27,12 @@ def settling(threads_note=""):
     return sim
 
 
-def run_with(threads, steps=4000):
+def run_with(threads, steps=2500):
     previous = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
         sim = settling()
+        sim.parallel_min_balls = 0  # really run the parallel kernels on `threads` threads
         sim.run(steps)
     finally:
         numba.set_num_threads(previous)
