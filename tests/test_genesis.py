@@ -15,6 +15,19 @@ from dem.errors import DEMInputError
 from dem.laws.registry import BONDED
 from dem.material import load_material
 
+@pytest.fixture(scope="module", autouse=True)
+def _one_numba_thread():
+    """Run these (small, ~450-ball) geneses on one numba thread and restore the setting after:
+    on the shared 2-core box the engine's parallel kernels were ~15x slower with 2 threads under
+    load (reported to the core helper in coord/NOTES.md)."""
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(before)
+
+
 MATERIAL = load_material(Path(__file__).resolve().parents[1] / "data" / "materials" / "granite_thesis.json")
 SIGMA0 = -0.1e6
 WIDTH = 20e-3
