@@ -16,6 +16,8 @@ jointlab conventions used to reproduce those spring constants
   2·ks·R²/kn = R², hence R̄ = √3·R, k̄n = kn/(2R̄t), k̄s = ks/(2R̄t).
   The linear part of bonded contacts has zero stiffness (peers: bond springs only).
 * Damping: jointlab's PFC local damping, α = 0.7 (README: engine's own damping).
+* Energy tracking (damping / boundary work accumulation) is off, as in PFC's default and in
+  the peer runs; ``--energy`` turns it on (about 5 % slower).
 
 Metrics: particle-steps/s = N × steps / wall; contact-steps/s = contacts × steps / wall,
 contacts = touching ball pairs at the end (frictional) or number of bonds (bonded).
@@ -76,13 +78,13 @@ def packing(target: int | None = None) -> tuple[np.ndarray, float]:
     return tiled[np.sort(lowest)], tiles * BOX_WIDTH
 
 
-def build(xyr: np.ndarray, width: float, bonds: np.ndarray | None) -> Simulation:
+def build(xyr: np.ndarray, width: float, bonds: np.ndarray | None, track_energy: bool = False) -> Simulation:
     radius = xyr[:, 2]
     mass = 4.0 / 3.0 * np.pi * radius ** 3 * DENSITY
     inertia = 0.4 * mass * radius ** 2
     sim = Simulation.from_arrays(xyr[:, :2], radius, kn=2 * KN, ks=2 * KT, friction=FRICTION, mass=mass,
                                  inertia=inertia, dt=DT, gravity=(0.0, -9.81), damping=0.7,
-                                 skin=0.1 * float(radius.min()))
+                                 skin=0.1 * float(radius.min()), track_energy=track_energy)
     height = 2.0 * float(xyr[:, 1].max()) + 0.01
     for p0, p1 in (((0.0, 0.0), (0.0, height)), ((width, 0.0), (width, height)), ((0.0, 0.0), (width, 0.0))):
         sim.add_wall(p0, p1, kn=2 * KN, ks=2 * KT, friction=FRICTION)
@@ -101,7 +103,8 @@ def touching_pairs(sim: Simulation) -> int:
     return int(np.count_nonzero(d < b.radius[c.i] + b.radius[c.j]))
 
 
-def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | None = None) -> dict:
+def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | None = None,
+             track_energy: bool = False) -> dict:
     numba.set_num_threads(threads)
     xyr, width = packing(target)
     bonds = None
@@ -109,15 +112,13 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
         bonds = load_text("bonds_10k.txt.gz").astype(np.int64)
         if target is not None:
             raise ValueError("scaling runs use the frictional variant")
-    sim = build(xyr, width, bonds)
+    sim = build(xyr, width, bonds, track_energy)
     sim.run(warmup)
-    rebuilds_before = sim.state.step
     start = time.perf_counter()
     sim.run(steps)
     wall = time.perf_counter() - start
     contacts = touching_pairs(sim) if bonds is None else len(bonds)
     n = len(xyr)
-    _ = rebuilds_before
     return {
         "variant": variant,
         "threads": threads,
@@ -138,18 +139,19 @@ def main(argv=None) -> int:
     parser.add_argument("--warmup", type=int, default=2000)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--scaling", action="store_true", help="frictional runs at 2k, 8k and 32k disks")
+    parser.add_argument("--energy", action="store_true", help="track damping/boundary work (energy ledger)")
     args = parser.parse_args(argv)
     threads = [args.threads] if args.threads else [1, 2]
     results = []
     if args.scaling:
         for target in (2000, 8000, 32000):
             for t in threads:
-                results.append(run_case("frictional", t, args.steps, args.warmup, target))
+                results.append(run_case("frictional", t, args.steps, args.warmup, target, args.energy))
     else:
         variants = [args.variant] if args.variant else ["frictional", "bonded"]
         for variant in variants:
             for t in threads:
-                results.append(run_case(variant, t, args.steps, args.warmup))
+                results.append(run_case(variant, t, args.steps, args.warmup, None, args.energy))
     if args.json:
         print(json.dumps(results, indent=1))
         return 0

@@ -109,8 +109,11 @@ def energy_ledger(state: State, include_balance: bool = True) -> dict:
     power = (np.sum(b.force * b.velocity) + np.sum(b.moment * b.spin) + np.sum(w.force * w.velocity))
     out["strain_half_step_shift"] = float(-0.5 * state.params.dt * power)
     out["mechanical"] = out["kinetic"] + out["strain"] + out["strain_half_step_shift"] + out["gravity_potential"]
+    out["tracked"] = bool(state.params.track_energy)
     if include_balance:
+        # with track_energy off, damping and boundary work are not accumulated: no balance
         out["energy_reference"] = float(state.energy_reference)
         left = out["mechanical"] + out["friction"] + out["damping"] + out["breakage"]
-        out["balance_error"] = left - state.energy_reference - out["boundary_work"]
+        out["balance_error"] = (left - state.energy_reference - out["boundary_work"]
+                                if state.params.track_energy else float("nan"))
     return out

@@ -25,7 +25,7 @@ from numba import njit, prange
 from .laws.registry import LINEAR, SMOOTH_JOINT, update_contact
 from .laws.smooth_joint import segment_under_point
 from .laws.wall import closest_point_on_segment, wall_update
-from .state import (CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_MOMENT_A, CF_MOMENT_B, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CF_UN, CF_US, CI_ACTIVE, CI_KIND, CI_SJ_STATE, CI_SJ_UPPER_IS_B)
+from .state import (CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_MOMENT_A, CF_MOMENT_B, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CI_ACTIVE, CI_KIND, CI_SJ_STATE, CI_SJ_UPPER_IS_B)
 
 
 @njit(cache=True, error_model="numpy")
@@ -95,8 +95,6 @@ def contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P):
     c_kind = I[CI_KIND]
     c_moment_a = F[CF_MOMENT_A]
     c_moment_b = F[CF_MOMENT_B]
-    c_un = F[CF_UN]
-    c_us = F[CF_US]
     c_kn = F[CF_KN]
     c_ks = F[CF_KS]
     c_friction = F[CF_FRICTION]
@@ -148,8 +146,6 @@ def contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P):
                 if c_active[k] != 0:
                     c_fn[k] = 0.0
                     c_fs[k] = 0.0
-                    c_un[k] = 0.0
-                    c_us[k] = 0.0
                     c_active[k] = 0
                 c_force_x[k] = 0.0
                 c_force_y[k] = 0.0

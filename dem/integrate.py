@@ -85,6 +85,7 @@ def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, 
     gy = p_gravity_y
     half_skin2 = p_half_skin2
     step_fraction2 = p_max_step_fraction * p_max_step_fraction
+    track_energy = P.track_energy
     unstable = 0
     moved = 0
     for b in prange(n):
@@ -139,9 +140,8 @@ def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, 
             damping_work += damp * 0.5 * (w_old + w_new) * dt
         b_spin[b] = w_new
         b_rotation[b] += w_new * dt
-        if damping_work != 0.0:
+        if track_energy:
             b_damping_work[b] += damping_work
-        if boundary_work != 0.0:
             b_boundary_work[b] += boundary_work
         x = b_position[b, 0] + step_x
         y = b_position[b, 1] + step_y

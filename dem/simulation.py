@@ -35,7 +35,8 @@ from .timestep import critical_timestep, density_scaling
 KernelParams = collections.namedtuple(
     "KernelParams",
     ["dt", "thickness", "gravity_x", "gravity_y", "damping", "max_step_fraction", "half_skin2", "normal_mode",
-     "joint_rule", "upper_block", "profile_x", "profile_y", "sj_kn", "sj_ks", "sj_radius_multiplier",
+     "joint_rule", "track_energy", "upper_block", "profile_x", "profile_y", "sj_kn", "sj_ks",
+     "sj_radius_multiplier",
      "sj_friction", "sj_tan_dilation", "sj_tensile", "sj_cohesion", "sj_tan_bond_friction", "sj_bonded"],
 )
 
@@ -362,7 +363,8 @@ class Simulation:
         return KernelParams(
             float(p.dt), float(p.thickness), float(p.gravity[0]), float(p.gravity[1]), float(p.damping),
             float(p.max_step_fraction), float((0.5 * p.skin) ** 2), int(p.normal_mode), bool(p.joint_rule),
-            int(p.upper_block), np.ascontiguousarray(profile[:, 0]), np.ascontiguousarray(profile[:, 1]),
+            bool(p.track_energy), int(p.upper_block), np.ascontiguousarray(profile[:, 0]),
+            np.ascontiguousarray(profile[:, 1]),
             float(p.sj_kn), float(p.sj_ks), float(p.sj_radius_multiplier), float(p.sj_friction),
             float(p.sj_tan_dilation), float(p.sj_tensile), float(p.sj_cohesion), float(p.sj_tan_bond_friction),
             bool(p.sj_bonded))

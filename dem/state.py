@@ -203,8 +203,7 @@ class Contacts(_ArrayBlock):
     or, for a smooth joint, the joint has formed.
 
     Linear part: ``kn, ks`` (N/m), ``friction``, ``normal_mode`` (0 absolute,
-    1 incremental), ``fn, fs`` (N), ``un, us`` accumulated relative
-    displacement (m) of B wrt A in the contact frame.
+    1 incremental), ``fn, fs`` (N).
 
     Parallel bond (physics.md 2): ``pb_kn, pb_ks`` per-area stiffnesses (Pa/m),
     ``pb_radius`` (m), ``pb_tensile, pb_shear`` strengths (Pa), ``pb_fn, pb_fs,
@@ -233,8 +232,6 @@ class Contacts(_ArrayBlock):
     friction: np.ndarray
     fn: np.ndarray
     fs: np.ndarray
-    un: np.ndarray
-    us: np.ndarray
     pb_kn: np.ndarray
     pb_ks: np.ndarray
     pb_radius: np.ndarray
@@ -278,8 +275,6 @@ class Contacts(_ArrayBlock):
         "friction": (F8, (), 0.0),
         "fn": (F8, (), 0.0),
         "fs": (F8, (), 0.0),
-        "un": (F8, (), 0.0),
-        "us": (F8, (), 0.0),
         "pb_kn": (F8, (), 0.0),
         "pb_ks": (F8, (), 0.0),
         "pb_radius": (F8, (), 0.0),
@@ -368,50 +363,47 @@ class WallContacts(_ArrayBlock):
 
 
 # index of each per-contact array in the tuples of Contacts.float_arrays() / int8_arrays()
-CONTACT_FLOAT_FIELDS = ('kn', 'ks', 'friction', 'fn', 'fs', 'un', 'us', 'pb_kn', 'pb_ks', 'pb_radius', 'pb_tensile', 'pb_shear', 'pb_fn', 'pb_fs', 'pb_moment', 'sj_nx', 'sj_ny', 'sj_kn', 'sj_ks', 'sj_area', 'sj_friction', 'sj_tan_dilation', 'sj_tensile', 'sj_cohesion', 'sj_tan_bond_friction', 'sj_fn', 'sj_fs', 'sj_un', 'sj_us', 'force_x', 'force_y', 'moment_a', 'moment_b', 'slip_work', 'breakage_energy')
+CONTACT_FLOAT_FIELDS = ('kn', 'ks', 'friction', 'fn', 'fs', 'pb_kn', 'pb_ks', 'pb_radius', 'pb_tensile', 'pb_shear', 'pb_fn', 'pb_fs', 'pb_moment', 'sj_nx', 'sj_ny', 'sj_kn', 'sj_ks', 'sj_area', 'sj_friction', 'sj_tan_dilation', 'sj_tensile', 'sj_cohesion', 'sj_tan_bond_friction', 'sj_fn', 'sj_fs', 'sj_un', 'sj_us', 'force_x', 'force_y', 'moment_a', 'moment_b', 'slip_work', 'breakage_energy')
 CONTACT_INT8_FIELDS = ('kind', 'active', 'normal_mode', 'pb_state', 'sj_state', 'sj_upper_is_b')
 CF_KN = 0
 CF_KS = 1
 CF_FRICTION = 2
 CF_FN = 3
 CF_FS = 4
-CF_UN = 5
-CF_US = 6
-CF_PB_KN = 7
-CF_PB_KS = 8
-CF_PB_RADIUS = 9
-CF_PB_TENSILE = 10
-CF_PB_SHEAR = 11
-CF_PB_FN = 12
-CF_PB_FS = 13
-CF_PB_MOMENT = 14
-CF_SJ_NX = 15
-CF_SJ_NY = 16
-CF_SJ_KN = 17
-CF_SJ_KS = 18
-CF_SJ_AREA = 19
-CF_SJ_FRICTION = 20
-CF_SJ_TAN_DILATION = 21
-CF_SJ_TENSILE = 22
-CF_SJ_COHESION = 23
-CF_SJ_TAN_BOND_FRICTION = 24
-CF_SJ_FN = 25
-CF_SJ_FS = 26
-CF_SJ_UN = 27
-CF_SJ_US = 28
-CF_FORCE_X = 29
-CF_FORCE_Y = 30
-CF_MOMENT_A = 31
-CF_MOMENT_B = 32
-CF_SLIP_WORK = 33
-CF_BREAKAGE_ENERGY = 34
+CF_PB_KN = 5
+CF_PB_KS = 6
+CF_PB_RADIUS = 7
+CF_PB_TENSILE = 8
+CF_PB_SHEAR = 9
+CF_PB_FN = 10
+CF_PB_FS = 11
+CF_PB_MOMENT = 12
+CF_SJ_NX = 13
+CF_SJ_NY = 14
+CF_SJ_KN = 15
+CF_SJ_KS = 16
+CF_SJ_AREA = 17
+CF_SJ_FRICTION = 18
+CF_SJ_TAN_DILATION = 19
+CF_SJ_TENSILE = 20
+CF_SJ_COHESION = 21
+CF_SJ_TAN_BOND_FRICTION = 22
+CF_SJ_FN = 23
+CF_SJ_FS = 24
+CF_SJ_UN = 25
+CF_SJ_US = 26
+CF_FORCE_X = 27
+CF_FORCE_Y = 28
+CF_MOMENT_A = 29
+CF_MOMENT_B = 30
+CF_SLIP_WORK = 31
+CF_BREAKAGE_ENERGY = 32
 CI_KIND = 0
 CI_ACTIVE = 1
 CI_NORMAL_MODE = 2
 CI_PB_STATE = 3
 CI_SJ_STATE = 4
 CI_SJ_UPPER_IS_B = 5
-
 
 _float_fields = tuple(n for n, (d, _t, _v) in Contacts.SPEC.items() if np.dtype(d) == np.float64)
 _int8_fields = tuple(n for n, (d, _t, _v) in Contacts.SPEC.items() if np.dtype(d) == np.int8)
@@ -469,6 +461,7 @@ class Parameters:
     skin: float = 0.0
     gap_tolerance: float = 0.0
     normal_mode: int = 0
+    track_energy: bool = True
     max_step_fraction: float = 0.25
     joint_rule: bool = False
     joint_profile: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))

@@ -43,7 +43,7 @@ from numba import njit
 from .linear import linear_strain_energy, linear_update
 from .parallel_bond import parallel_bond_update
 from .smooth_joint import smooth_joint_update
-from ..state import (CF_BREAKAGE_ENERGY, CF_FN, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_PB_FN, CF_PB_FS, CF_PB_KN, CF_PB_KS, CF_PB_MOMENT, CF_PB_RADIUS, CF_PB_SHEAR, CF_PB_TENSILE, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CF_UN, CF_US, CI_ACTIVE, CI_KIND, CI_NORMAL_MODE, CI_PB_STATE, CI_SJ_STATE, CI_SJ_UPPER_IS_B)  # noqa: F401
+from ..state import (CF_BREAKAGE_ENERGY, CF_FN, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_PB_FN, CF_PB_FS, CF_PB_KN, CF_PB_KS, CF_PB_MOMENT, CF_PB_RADIUS, CF_PB_SHEAR, CF_PB_TENSILE, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CI_ACTIVE, CI_KIND, CI_NORMAL_MODE, CI_PB_STATE, CI_SJ_STATE, CI_SJ_UPPER_IS_B)  # noqa: F401
 
 LINEAR = 0
 BONDED = 1
@@ -151,8 +151,6 @@ def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us,
             F[CF_FN][k] = fn
             F[CF_FS][k] = fs
             I[CI_ACTIVE][k] = 1
-            F[CF_UN][k] += d_un
-            F[CF_US][k] += d_us
             if slip != 0.0:
                 F[CF_SLIP_WORK][k] += slip
             fx = fn * nx + fs * tx
@@ -161,8 +159,6 @@ def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us,
             F[CF_FN][k] = 0.0
             F[CF_FS][k] = 0.0
             I[CI_ACTIVE][k] = 0
-            F[CF_UN][k] = 0.0
-            F[CF_US][k] = 0.0
         if kind == BONDED:
             old_fn = F[CF_PB_FN][k]
             old_fs = F[CF_PB_FS][k]
