@@ -41,9 +41,14 @@ import numpy as np
 from numba import njit
 
 from .linear import linear_strain_energy, linear_update
-from .parallel_bond import parallel_bond_update
-from .smooth_joint import smooth_joint_update
+from .parallel_bond import parallel_bond_update as _parallel_bond_update
+from .smooth_joint import smooth_joint_update as _smooth_joint_update
 from ..state import (CF_BREAKAGE_ENERGY, CF_FN, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_PB_FN, CF_PB_FS, CF_PB_KN, CF_PB_KS, CF_PB_MOMENT, CF_PB_RADIUS, CF_PB_SHEAR, CF_PB_TENSILE, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CI_ACTIVE, CI_KIND, CI_NORMAL_MODE, CI_PB_STATE, CI_SJ_STATE, CI_SJ_UPPER_IS_B)  # noqa: F401
+
+# The laws are plain @njit functions in their own modules; the kernel inlines them at Numba-IR
+# level (measured 6 % faster on the bonded benchmark than an LLVM call), from the same Python code.
+parallel_bond_update = njit(inline="always")(_parallel_bond_update.py_func)
+smooth_joint_update = njit(inline="always")(_smooth_joint_update.py_func)
 
 LINEAR = 0
 BONDED = 1
