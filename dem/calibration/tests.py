@@ -18,7 +18,10 @@ Every ball gets density scaling (physics.md §4.4) to the critical timestep of t
 re-applied at every record (wall contacts appear and disappear). Strains used for E and ν are
 the **best-fit homogeneous strain** of all ball displacements since the start of loading (a
 least-squares affine fit ``u = ε x + c``, i.e. one measurement region covering the specimen),
-which excludes the compliance of the platen contacts; the platen strain is recorded as well.
+which excludes the compliance of the platen contacts; the platen strain is recorded as well. The
+fit uses the balls with at least two intact bonds at the start of loading and is repeated once
+without outliers (residual > 5 × median), so that an unbonded ball squeezed out of the free
+surface does not dominate the lateral strain of a small specimen.
 
 E and ν: least-squares slopes over the pre-peak records whose axial stress lies between 10 %
 and 50 % of the peak (for biaxial tests, of the deviatoric stress ``σ_a − σ_c``); the 10 % lower
@@ -193,15 +196,37 @@ def apply_micro_parameters(sim, material: Material, genesis_material: Material) 
 
 
 # ---------------------------------------------------------------------------- measurements
-def _affine_strain(reference, position):
+def _affine_strain(reference, position, trim=5.0):
     """Best-fit homogeneous strain (ε_xx, ε_yy), extension positive, of displacements
-    ``position - reference`` (least squares ``u = A x + c``)."""
+    ``position - reference`` (least squares ``u = A x + c``), refitted once without the balls
+    whose residual exceeds ``trim`` × the median residual (a ball squeezed out of the free
+    surface, or a loose fragment, must not set the strain of the whole specimen)."""
     x = reference - reference.mean(axis=0)
     u = position - reference
-    u = u - u.mean(axis=0)
-    gram = x.T @ x
-    grad = np.linalg.solve(gram, x.T @ u).T  # grad[i, j] = du_i/dx_j
+
+    def fit(sel):
+        xs = x[sel] - x[sel].mean(axis=0)
+        us = u[sel] - u[sel].mean(axis=0)
+        grad = np.linalg.solve(xs.T @ xs, xs.T @ us).T  # grad[i, j] = du_i/dx_j
+        residual = np.hypot(*(us - xs @ grad.T).T)
+        return grad, residual
+
+    sel = np.ones(len(x), dtype=bool)
+    grad, residual = fit(sel)
+    keep = residual <= trim * max(float(np.median(residual)), 1e-300)
+    if 3 <= np.count_nonzero(keep) < len(x):
+        sel = keep
+        grad, _ = fit(sel)
     return float(grad[0, 0]), float(grad[1, 1])
+
+
+def _bonded_balls(sim, minimum=2):
+    """Mask of balls with at least ``minimum`` intact parallel bonds (the bonded skeleton)."""
+    c = sim.state.contacts
+    intact = (c.kind == BONDED) & (c.pb_state == 0)
+    n = len(sim.state.balls)
+    count = np.bincount(c.i[intact], minlength=n) + np.bincount(c.j[intact], minlength=n)
+    return count >= minimum
 
 
 class _CrackLog:
@@ -285,7 +310,10 @@ def _run_loading(sim, *, platens, height0, strain_per_step, record_every, stop_d
     sim.set_wall_velocity(bottom, (0.0, speed))
     sim.set_wall_velocity(top, (0.0, -speed))
     t = float(sim.state.params.thickness)
-    reference = sim.state.balls.position.copy()
+    skeleton = _bonded_balls(sim)
+    if np.count_nonzero(skeleton) < 3:
+        skeleton[:] = True
+    reference = sim.state.balls.position[skeleton].copy()
     y_bottom0 = float(sim.state.walls.p0[bottom, 1])
     y_top0 = float(sim.state.walls.p0[top, 1])
     log = _CrackLog(sim)
@@ -305,7 +333,7 @@ def _run_loading(sim, *, platens, height0, strain_per_step, record_every, stop_d
         stress = (f[top, 1] - f[bottom, 1]) / (2.0 * width * t)
         w = sim.state.walls
         platen_strain = ((w.p0[bottom, 1] - y_bottom0) - (w.p0[top, 1] - y_top0)) / height0
-        exx, eyy = _affine_strain(reference, sim.state.balls.position)
+        exx, eyy = _affine_strain(reference, sim.state.balls.position[skeleton])
         tension, shear = log.update(sim)
         lateral_stress = np.nan
         side_strain = np.nan
