@@ -68,6 +68,7 @@ from ..simulation import Simulation
 
 __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
            "thesis_joint_properties", "place_profile", "sawtooth_profile", "particles_per_segment",
+           "check_profile_resolution",
            "ShearSample", "build_sample", "load_sample", "default_material", "DATA_FOLDER"]
 
 LOWER_BLOCK = 0
@@ -241,6 +242,20 @@ def particles_per_segment(profile_x, profile_z, radius_min, radius_ratio):
     ``R_min (1 + R_rat)`` (thesis table 6.2 column "n° particles/seg")."""
     length = np.hypot(np.diff(profile_x), np.diff(profile_z))
     return length / (radius_min * (1.0 + radius_ratio))
+
+
+def check_profile_resolution(profile_x, profile_z, radius_min, radius_ratio):
+    """Particles per joint segment (:func:`particles_per_segment`); warns with
+    :class:`ShearBoxWarning` when a segment holds fewer than 3 (thesis ch. 6.2: the
+    real-profile results held only from about 5 particles per segment)."""
+    counts = particles_per_segment(profile_x, profile_z, radius_min, radius_ratio)
+    few = np.flatnonzero(counts < MIN_PARTICLES_PER_SEGMENT)
+    if few.size:
+        warnings.warn(f"{few.size} of {counts.size} joint segments hold fewer than {MIN_PARTICLES_PER_SEGMENT:g} "
+                      f"particles (minimum {counts.min():.2f}, R_min {radius_min:.4g} m): the disks cannot "
+                      f"follow the profile there; use a smaller R_min or a coarser profile step",
+                      ShearBoxWarning, stacklevel=3)
+    return counts
 
 
 # ---------------------------------------------------------------------------- sample
@@ -447,13 +462,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         raise DEMInputError(f"profile: amplitude {z.max():.4g} m leaves blocks thinner than three particle "
                             f"diameters in a sample of height {height!r} m (R_max {r_max:.4g} m); expected "
                             f"amplitude <= {half - 6 * r_max:.4g} m")
-    counts = particles_per_segment(x, z, material.radius_min, material.radius_ratio)
-    few = np.flatnonzero(counts < MIN_PARTICLES_PER_SEGMENT)
-    if few.size:
-        warnings.warn(f"{few.size} of {counts.size} joint segments hold fewer than {MIN_PARTICLES_PER_SEGMENT:g} "
-                      f"particles (minimum {counts.min():.2f}, R_min {material.radius_min:.4g} m): the disks "
-                      f"cannot follow the profile there; use a smaller R_min or a coarser profile step",
-                      ShearBoxWarning, stacklevel=2)
+    counts = check_profile_resolution(x, z, material.radius_min, material.radius_ratio)
     options = dict(genesis_options or {})
     options.setdefault("thickness", thickness)
     profile = np.column_stack([x, z])

@@ -99,6 +99,11 @@ class ShearTestConfig:
         Vertical gap between the box walls and the joint at each end [m]; default 2 R_max.
     wall_stiffness_factor : float
         Wall spring / ball spring (2, as the genesis vessel).
+    plate_stiffness_factor : float
+        Top-plate spring / ball spring (0.02). A soft plate contact lets the loading plate be
+        light (its mass scales with its contact stiffness, :class:`LoadingPlate`), so that it
+        follows dilation within a few hundred steps; the plate contacts stay ~100 times stiffer
+        than the joint, their overlap ~1e-4 R.
     seating_tolerance, seating_ratio : float
         Seating ends when the top-plate stress error < tolerance (0.5 %) for 3 checks and the
         unbalanced-force ratio < ratio (1e-3).
@@ -118,6 +123,7 @@ class ShearTestConfig:
     servo_every: int = 10
     gap: float | None = None
     wall_stiffness_factor: float = 2.0
+    plate_stiffness_factor: float = 0.02
     seating_tolerance: float = 0.005
     seating_ratio: float = 1e-3
     max_seating_steps: int = 200_000
@@ -126,7 +132,7 @@ class ShearTestConfig:
 
     def validate(self) -> None:
         positive = {"normal_stress": self.normal_stress, "shear_displacement": self.shear_displacement,
-                    "wall_stiffness_factor": self.wall_stiffness_factor,
+                    "wall_stiffness_factor": self.wall_stiffness_factor, "plate_stiffness_factor": self.plate_stiffness_factor,
                     "seating_tolerance": self.seating_tolerance, "seating_ratio": self.seating_ratio}
         for name, value in positive.items():
             if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
@@ -199,8 +205,10 @@ class ShearBox:
         return [self.top, self.grip, self.upper_right]
 
 
-def add_box(sample: ShearSample, gap: float, wall_stiffness_factor: float = 2.0) -> ShearBox:
-    """Add the six box walls around the sample (module docstring)."""
+def add_box(sample: ShearSample, gap: float, wall_stiffness_factor: float = 2.0,
+            plate_stiffness_factor: float = 0.02) -> ShearBox:
+    """Add the six box walls around the sample (module docstring). The top plate's spring is
+    ``plate_stiffness_factor`` × the ball spring (see :class:`LoadingPlate`)."""
     sim = sample.sim
     b = sim.state.balls
     kn = wall_stiffness_factor * float(np.mean(b.kn))
@@ -212,10 +220,11 @@ def add_box(sample: ShearSample, gap: float, wall_stiffness_factor: float = 2.0)
             and z0 + gap < half - reach and z1 + gap < half - reach):
         raise DEMInputError(f"gap: {gap!r} m leaves no side wall between the joint ends and the box faces")
     wall = lambda p0, p1: sim.add_wall(p0, p1, kn=kn, ks=ks, friction=0.0)  # noqa: E731
+    plate_kn = plate_stiffness_factor * float(np.mean(b.kn))
     return ShearBox(lower_bottom=wall((-reach, -half), (length + reach, -half)),
                     lower_left=wall((0.0, -half - reach), (0.0, z0 - gap)),
                     lower_right=wall((length, -half - reach), (length, z1 - gap)),
-                    top=wall((-reach, half), (length + reach, half)),
+                    top=sim.add_wall((-reach, half), (length + reach, half), kn=plate_kn, ks=plate_kn, friction=0.0),
                     grip=wall((0.0, z0 + gap), (0.0, half + reach)),
                     upper_right=wall((length, z1 + gap), (length, half + reach)))
 
@@ -238,10 +247,13 @@ class LoadingPlate:
     ``v += (F_target − F_up + F_d) h / M`` with PFC-style local damping ``F_d = −α |F| sign v``.
     ``M = K_max h²`` with ``K_max`` = every top ball touching the plate (``L / 2 R_min`` contacts
     of the wall–ball series stiffness) keeps ``ω h ≤ 1`` for the fastest plate–contact mode,
-    so the explicit update is stable. While seating, a viscous damper, critical for the plate on
-    the column (``column_stiffness``: series of the joint — active smooth joints' ``k_n A`` and
-    touching linear contacts across it — and the two block columns), removes the slow plate
-    oscillation; while shearing only the local damping acts (it vanishes at steady motion). CNS: ``F_target = (σ_n + k_cns u_n) L t``, with ``u_n`` the
+    so the explicit update is stable. A viscous damper ``c = ζ 2 √(K_col M)`` (``ζ`` =
+    ``damping_ratio`` 0.3 of critical, for the plate on the column ``K_col`` = series of the
+    joint — active smooth joints' ``k_n A`` and touching linear contacts across it — and the
+    two block columns, an upper estimate) removes the slow plate-on-column oscillation. While
+    seating it acts on the plate velocity; while shearing (``follow``) on the velocity relative
+    to its running mean over ``mean_periods`` oscillation periods, so a steady dilation meets
+    no viscous force. CNS: ``F_target = (σ_n + k_cns u_n) L t``, with ``u_n`` the
     upward plate displacement since the plate was created (dilation positive).
 
     The side walls of the upper box copy the plate velocity (horizontal: the grip velocity).
@@ -252,7 +264,7 @@ class LoadingPlate:
     """
 
     def __init__(self, sim, box, length, normal_stress, *, mass, every, damping=0.7, cns_stiffness=0.0,
-                 column_stiffness=None):
+                 column_stiffness=None, damping_ratio=0.3, follow=False, mean_periods=4.0):
         self.sim = sim
         self.box = box
         self.length = float(length)
@@ -262,6 +274,10 @@ class LoadingPlate:
         self.damping = float(damping)
         self.cns_stiffness = float(cns_stiffness)
         self.column_stiffness = column_stiffness
+        self.damping_ratio = float(damping_ratio)
+        self.follow = bool(follow)
+        self.mean_periods = float(mean_periods)
+        self.mean_velocity = 0.0
         self.origin = float(sim.state.walls.p0[box.top, 1])
         self.velocity_down = 0.0
         self.grip_velocity = 0.0
@@ -288,14 +304,18 @@ class LoadingPlate:
         h = self.every * self.sim.state.params.dt
         net = (self.target_stress() - self.measured_stress()) * self.length * t  # downward
         damp = -self.damping * abs(net) * np.sign(self.velocity_down)
+        v = self.velocity_down + (net + damp) / self.mass * h
         if self.column_stiffness is not None:
-            # seating only: viscous damping, critical for the plate on the sample column
-            # (semi-implicit, unconditionally stable); never while shearing, where a viscous
-            # force would act against the steady dilation velocity
-            c = 2.0 * math.sqrt(self.column_stiffness() * self.mass)
-            self.velocity_down = (self.velocity_down + (net + damp) / self.mass * h) / (1.0 + c * h / self.mass)
-        else:
-            self.velocity_down += (net + damp) / self.mass * h
+            stiffness = self.column_stiffness()
+            # viscous damper relative to the slow (running-mean) plate velocity: it damps the
+            # plate-on-column oscillation but exerts no force on a steady dilation
+            c = self.damping_ratio * 2.0 * math.sqrt(max(stiffness, 0.0) * self.mass)
+            period = 2.0 * math.pi * math.sqrt(self.mass / stiffness) if stiffness > 0 else 0.0
+            reference = self.mean_velocity if self.follow else 0.0
+            v = (v + c * h / self.mass * reference) / (1.0 + c * h / self.mass)  # semi-implicit
+            if self.follow and period > 0:
+                self.mean_velocity += (v - self.mean_velocity) * min(1.0, h / (self.mean_periods * period))
+        self.velocity_down = v
         velocity = (self.grip_velocity, -self.velocity_down)
         for w in self.box.upper:
             self.sim.set_wall_velocity(w, velocity)
@@ -336,7 +356,7 @@ def _snapshot(sim):
         sim.state.balls.position.copy()
 
 
-def run_shear_test(sample: ShearSample, config: ShearTestConfig) -> xr.Dataset:
+def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) -> xr.Dataset:
     """Seat and shear ``sample`` (its simulation is advanced in place); return the histories.
 
     Parameters
@@ -344,6 +364,9 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig) -> xr.Dataset:
     sample : ShearSample
         From :func:`dem.shearbox.sample.build_sample` (no walls yet).
     config : ShearTestConfig
+    callback : callable, optional
+        ``callback(sim, record)`` after every history record of the shearing stage
+        (``record``: dict of that row), e.g. for monitoring.
 
     Returns
     -------
@@ -377,7 +400,7 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig) -> xr.Dataset:
     balls = sim.state.balls
     r_min, r_max = float(balls.radius.min()), float(balls.radius.max())
     gap = 2.0 * r_max if config.gap is None else float(config.gap)
-    box = add_box(sample, gap, config.wall_stiffness_factor)
+    box = add_box(sample, gap, config.wall_stiffness_factor, config.plate_stiffness_factor)
     length, t = sample.length, sample.thickness
     every = int(config.servo_every)
     start_step = sim.state.step
@@ -388,12 +411,13 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig) -> xr.Dataset:
     dt = sim.set_timestep(None, 0.8)
     if config.density_scaling:
         sim.scale_density(dt, 0.8)
-    step_length = 2.5e-5 * r_min if config.displacement_per_step is None else float(config.displacement_per_step)
+    step_length = (2.5e-5 * float(sample.material.radius_min) if config.displacement_per_step is None
+                   else float(config.displacement_per_step))
     shear_velocity = step_length / dt
 
     # ---- seating (CNL target, grip fixed)
     progress = _Progress(config.progress, "seat ")
-    wall_contact = 1.0 / (1.0 / float(np.mean(balls.kn)) + 1.0 / (config.wall_stiffness_factor * float(np.mean(balls.kn))))
+    wall_contact = 1.0 / (1.0 / float(np.mean(balls.kn)) + 1.0 / (config.plate_stiffness_factor * float(np.mean(balls.kn))))
     plate_mass = (length / (2.0 * r_min)) * wall_contact * (every * dt) ** 2
     material = sample.material
     block_column = (material.ball_modulus + material.bond_modulus) * length * t / (0.5 * sample.height)
@@ -443,7 +467,8 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig) -> xr.Dataset:
 
     # ---- shearing
     control = LoadingPlate(sim, box, length, config.normal_stress, mass=plate_mass, every=every,
-                           cns_stiffness=float(config.cns_stiffness))
+                           cns_stiffness=float(config.cns_stiffness), column_stiffness=column_stiffness,
+                           follow=True)
     ramp = int(config.ramp_steps)
     ramp_distance = 0.5 * shear_velocity * dt * ramp
     total_steps = ramp + int(math.ceil(max(config.shear_displacement - ramp_distance, 0.0) / step_length))
@@ -495,6 +520,8 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig) -> xr.Dataset:
             "step": sim.state.step - start_step,
         }
         rows.append(row)
+        if callback is not None:
+            callback(sim, row)
         if row["grip_shear_stress"] > peak_grip:
             peak_grip = row["grip_shear_stress"]
             snapshots["peak"] = _snapshot(sim)

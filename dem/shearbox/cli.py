@@ -1,0 +1,192 @@
+"""Sub-command ``jointlab shear``: the virtual direct shear test of one joint profile.
+
+``jointlab shear (--profile FILE.csv | --sawtooth isosceles|right --angle DEG [--teeth N])
+--normal-stress PA [--genesis two-block|inserted] [--rmin M] [--cns PA_PER_M]
+[--shear-displacement M] --out RUN.nc [--plot DIR] [--json]``
+
+Builds the sample (:func:`dem.shearbox.sample.build_sample`), seats and shears it
+(:func:`dem.shearbox.test.run_shear_test`) and writes the histories to RUN.nc (atomically).
+Progress on stderr. ``--json`` prints the summary (keys :data:`JSON_KEYS`) on stdout.
+All inputs are checked before the run; bad input leaves with status 2 and nothing written.
+Patton's strength ``σ_n tan(φ_b + i)`` is reported with φ_b = atan μ of the smooth joints and
+i = the largest inclination of the profile segments facing +x (``patton_pa``; for a saw-tooth
+its angle) and their mean (``patton_iavg_pa``), from :func:`profiles.roughness.inclination_stats`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DEMInputError
+
+__all__ = ["register", "JSON_KEYS"]
+
+JSON_KEYS = ("peak_shear_stress_grip_pa", "peak_shear_stress_joint_pa", "shear_displacement_at_peak_m",
+             "peak_dilation_angle_deg", "grip_joint_mismatch_pct", "patton_pa", "particles", "wall_seconds")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("shear", help="virtual direct shear test of a joint profile",
+                                   description=__doc__.splitlines()[0])
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--profile", metavar="FILE.csv", help="joint profile CSV (profiles.tables format)")
+    source.add_argument("--sawtooth", choices=["isosceles", "right"], help="regular saw-tooth joint")
+    parser.add_argument("--angle", type=float, metavar="DEG", help="saw-tooth facet angle (deg)")
+    parser.add_argument("--teeth", type=int, default=3, metavar="N", help="saw-tooth teeth over 60 mm (3)")
+    parser.add_argument("--normal-stress", type=float, required=True, metavar="PA", help="sigma_n (Pa)")
+    parser.add_argument("--genesis", choices=["two-block", "inserted"], default="two-block")
+    parser.add_argument("--rmin", type=float, default=None, metavar="M", help="minimum particle radius (m)")
+    parser.add_argument("--cns", type=float, default=0.0, metavar="PA_PER_M",
+                        help="CNS boundary normal stiffness (Pa/m); 0 = CNL")
+    parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
+    parser.add_argument("--height", type=float, default=0.030, metavar="M", help="sample height (m)")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
+    parser.add_argument("--out", required=True, metavar="RUN.nc")
+    parser.add_argument("--plot", metavar="DIR", help="write PNG plots into DIR")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(func=run)
+
+
+def _positive(name, value):
+    if value is None or not (math.isfinite(value) and value > 0):
+        raise DEMInputError(f"{name}: expected a finite value > 0, found {value!r}")
+    return float(value)
+
+
+def _profile(args, radius_min):
+    from .sample import sawtooth_profile
+
+    if args.profile is not None:
+        from profiles.tables import read_profile_csv
+
+        if args.angle is not None:
+            raise DEMInputError("--angle: only with --sawtooth")
+        try:
+            x, z = read_profile_csv(args.profile)
+        except ValueError as error:  # ProfileInputError names the file and line
+            raise DEMInputError(str(error)) from None
+        return x, z, f"profile CSV {os.path.abspath(args.profile)}"
+    if args.angle is None:
+        raise DEMInputError("--angle: required with --sawtooth (facet angle in degrees, 0 <= angle < 90)")
+    if not (math.isfinite(args.angle) and 0 <= args.angle < 90):
+        raise DEMInputError(f"--angle: expected 0 <= angle < 90 deg, found {args.angle!r}")
+    if args.teeth < 1:
+        raise DEMInputError(f"--teeth: expected an integer >= 1, found {args.teeth!r}")
+    x, z = sawtooth_profile(args.sawtooth, args.angle, n_teeth=args.teeth, length=0.060, drop_width=radius_min)
+    return x, z, f"sawtooth {args.sawtooth} {args.angle:g} deg, {args.teeth} teeth over 60 mm"
+
+
+def run(args) -> int:
+    from profiles.criteria import patton_shear_strength
+    from profiles.roughness import inclination_stats
+
+    from .sample import ShearBoxWarning, build_sample, default_material, thesis_joint_properties
+    from .test import ShearTestConfig, run_shear_test, write_result
+
+    clock = time.perf_counter()
+    # ---- validate everything before any work
+    sigma = _positive("--normal-stress", args.normal_stress)
+    shear = _positive("--shear-displacement", args.shear_displacement)
+    height = _positive("--height", args.height)
+    if not (math.isfinite(args.cns) and args.cns >= 0):
+        raise DEMInputError(f"--cns: expected a finite stiffness >= 0 Pa/m, found {args.cns!r}")
+    material = default_material(None if args.rmin is None else _positive("--rmin", args.rmin))
+    out = Path(args.out)
+    if out.suffix != ".nc":
+        raise DEMInputError(f"--out: expected a .nc file name, found {args.out!r}")
+    if not out.parent.resolve().is_dir():
+        raise FileNotFoundError(f"--out: folder {out.parent} does not exist")
+    if out.is_dir():
+        raise IsADirectoryError(f"--out: {out} is a folder, expected a file name")
+    plot = Path(args.plot) if args.plot else None
+    if plot is not None and plot.exists() and not plot.is_dir():
+        raise NotADirectoryError(f"--plot: {plot} exists and is not a folder")
+    x, z, source = _profile(args, material.radius_min)
+    joint = thesis_joint_properties()
+    config = ShearTestConfig(normal_stress=sigma, shear_displacement=shear, cns_stiffness=float(args.cns),
+                             progress=True)
+    config.validate()
+    stats = inclination_stats(x, z, +1)
+    patton = float(patton_shear_strength(sigma, joint.basic_friction_deg, stats["imax"]))
+    patton_iavg = float(patton_shear_strength(sigma, joint.basic_friction_deg, stats["iavg"]))
+
+    # ---- build and run
+    print(f"jointlab shear: building the {args.genesis} sample ({source})", file=sys.stderr, flush=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ShearBoxWarning)
+        sample = build_sample(x, z, genesis=args.genesis, height=height, material=material, joint=joint,
+                              seed=args.seed, strong_bonds=args.strong_bonds)
+    for warning in caught:
+        print(f"jointlab shear: warning: {warning.message}", file=sys.stderr)
+    print(f"jointlab shear: {sample.report['particles']} particles, {sample.report['bonds']} bonds; seating at "
+          f"{sigma / 1e6:g} MPa", file=sys.stderr, flush=True)
+    ds = run_shear_test(sample, config)
+    ds.attrs.update({"profile_source": source, "patton_pa": patton, "patton_iavg_pa": patton_iavg,
+                     "profile_imax_deg": float(stats["imax"]), "profile_iavg_deg": float(stats["iavg"]),
+                     "seed": int(args.seed), "strong_bonds": int(bool(args.strong_bonds)),
+                     "sample_genesis_seconds": float(sample.report["wall_seconds"]),
+                     "command": " ".join(["jointlab"] + sys.argv[1:])})
+    ds["profile_x"] = ("profile_node", sample.profile_x, {"units": "m", "long_name": "joint profile x (placed)"})
+    ds["profile_z"] = ("profile_node", sample.profile_z, {"units": "m", "long_name": "joint profile z (placed)"})
+    wall_seconds = time.perf_counter() - clock
+    ds.attrs["total_wall_seconds"] = float(wall_seconds)
+    if plot is not None:
+        plot.mkdir(parents=True, exist_ok=True)
+        _plots(ds, plot)
+    write_result(ds, out)
+    summary = {key: ds.attrs[key] for key in JSON_KEYS[:5]}
+    summary.update({"patton_pa": patton, "particles": int(ds.attrs["particles"]), "wall_seconds": float(wall_seconds),
+                    "patton_iavg_pa": patton_iavg, "steps": int(ds.attrs["steps"])})
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print(f"peak shear stress {summary['peak_shear_stress_grip_pa'] / 1e6:.4f} MPa (grip), "
+              f"{summary['peak_shear_stress_joint_pa'] / 1e6:.4f} MPa (joint); Patton {patton / 1e6:.4f} MPa; "
+              f"{summary['particles']} particles, {summary['steps']} steps, {wall_seconds:.1f} s -> {out}")
+    return 0
+
+
+def _plots(ds, folder):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from profiles.atomic import atomic_path
+
+    u = ds["shear_displacement"].values * 1e3
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
+    ax1.plot(u, ds["grip_shear_stress"].values / 1e6, "r-", label="grip")
+    ax1.plot(u, ds["joint_shear_stress"].values / 1e6, "k-", label="smooth joints")
+    if "patton_pa" in ds.attrs:
+        ax1.axhline(ds.attrs["patton_pa"] / 1e6, color="b", ls="--", label="Patton (i max)")
+    ax1.set_ylabel("shear stress / L [MPa]")
+    ax1.legend()
+    ax2.plot(u, ds["normal_displacement"].values * 1e3, "g-")
+    ax2.set_ylabel("normal displacement [mm]")
+    ax2.set_xlabel("shear displacement [mm]")
+    with atomic_path(folder / "shear_stress.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    for snapshot in ("seating", "peak", "end"):
+        sel = ds.sel(snapshot=snapshot)
+        fig, ax = plt.subplots(figsize=(9, 5))
+        x, y = sel["ball_x"].values * 1e3, sel["ball_y"].values * 1e3
+        ax.scatter(x, y, s=1, c=np.where(ds["ball_block"].values == 1, "0.7", "0.85"))
+        force = np.hypot(sel["contact_force_x"].values, sel["contact_force_y"].values)
+        ok = np.isfinite(force) & (force > 0)
+        if ok.any():
+            ax.scatter(sel["contact_x"].values[ok] * 1e3, sel["contact_y"].values[ok] * 1e3,
+                       s=20 * force[ok] / force[ok].max(), c="k")
+        ax.set_aspect("equal")
+        ax.set_title(f"contact forces at {snapshot} (dot area ~ force)")
+        with atomic_path(folder / f"contact_forces_{snapshot}.png") as tmp:
+            fig.savefig(tmp, format="png", dpi=120)
+        plt.close(fig)

@@ -1,0 +1,223 @@
+"""Virtual direct shear test: friction and Patton oracles, joint rule during shearing, CNS, Dataset.
+
+Default-suite runs use a small box (12 mm x 8 mm, R_min 0.25 mm, about 240 disks, bonds
+unbreakable) and short shear; the full thesis box (60 x 30 mm, R_min 0.375 mm, ~2 k disks)
+runs in the slow acceptance tests at the end of this file and in bench/shear.py.
+"""
+import math
+
+import numba
+import numpy as np
+import pytest
+import xarray as xr
+
+from dem.errors import DEMInputError
+from dem.laws.registry import SMOOTH_JOINT
+from dem.shearbox.sample import UPPER_BLOCK, build_sample, load_sample, sawtooth_profile
+from dem.shearbox.test import ShearTestConfig, run_shear_test, summary, write_result
+from profiles.criteria import patton_shear_strength
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    numba.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def sample_files(tmp_path_factory):
+    numba.set_num_threads(1)
+    folder = tmp_path_factory.mktemp("shearbox")
+    paths = {}
+    planar = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=3, strong_bonds=True)
+    paths["planar"] = folder / "planar.npz"
+    planar.save(paths["planar"])
+    x, z = sawtooth_profile("isosceles", 15.0, n_teeth=2, length=0.012)
+    saw = build_sample(x, z, height=0.008, radius_min=0.25e-3, seed=4, strong_bonds=True)
+    paths["saw15"] = folder / "saw15.npz"
+    saw.save(paths["saw15"])
+    return paths
+
+
+@pytest.fixture(scope="module")
+def planar_run(sample_files):
+    numba.set_num_threads(1)
+    sample = load_sample(sample_files["planar"])
+    before = sample.sim.state.balls.block.copy()
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.35e-3))
+    return sample, before, ds
+
+
+def test_planar_joint_slides_at_the_smooth_joint_friction(planar_run):
+    sample, _, ds = planar_run
+    mu = sample.joint.friction
+    # oracle: every sliding smooth joint carries F_s = mu F_n on a horizontal plane (physics.md
+    # 10.3), so tau / sigma_n = mu. 2 %: inertia of the quasi-static shear and the normal-load
+    # servo error (< 0.5 %) on a 12 mm box with ~16 joint contacts
+    assert ds.attrs["peak_shear_stress_grip_pa"] / 1e6 == pytest.approx(mu, rel=0.02)
+    assert ds.attrs["residual_shear_stress_pa"] / 1e6 == pytest.approx(mu, rel=0.02)
+    # equilibrium of the upper block: grip force = joint force (2 %, thesis table 5.1 level)
+    assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 2.0
+    sliding = ds["shear_displacement"].values > 0.8 * ds["shear_displacement"].values[-1]
+    np.testing.assert_allclose(ds["normal_stress"].values[sliding], 1e6, rtol=0.01)
+    # a planar joint without micro dilation does not dilate: the plate rises less than 1 % of
+    # the shear (what remains is the elastic tilt of the upper block under the grip couple)
+    assert abs(ds["normal_displacement"].values[-1]) < 1e-2 * ds["shear_displacement"].values[-1]
+
+
+def test_two_block_ids_never_change_and_no_ball_crosses_the_joint(planar_run):
+    sample, before, ds = planar_run
+    b = sample.sim.state.balls
+    np.testing.assert_array_equal(b.block, before)
+    np.testing.assert_array_equal(ds["ball_block"].values, before)
+    for snapshot in ("seating", "peak", "end"):
+        y = ds["ball_y"].sel(snapshot=snapshot).values
+        upper = before == UPPER_BLOCK
+        assert y[upper].min() > y[~upper].max() - 2 * b.radius.max()  # no interpenetration of blocks
+        assert np.all(y[upper] > 0) and np.all(y[~upper] < 0)  # nobody changed side of the joint
+
+
+def test_dataset_layout_units_and_round_trip(planar_run, tmp_path):
+    _, _, ds = planar_run
+    assert ds["shear_displacement"].dims == ("record",) and ds["shear_displacement"].attrs["units"] == "m"
+    for name in ("grip_shear_stress", "joint_shear_stress", "joint_normal_stress", "joint_shear_stress_contact",
+                 "normal_displacement", "normal_stress", "broken_bonds_tension", "broken_bonds_shear",
+                 "active_smooth_joints", "kinetic_energy", "unbalanced_force_ratio", "length_ratio"):
+        assert ds[name].dims == ("record",)
+        assert ds[name].attrs["units"] and ds[name].attrs["long_name"]
+    assert list(ds["snapshot"].values) == ["seating", "peak", "end"]
+    assert ds["contact_force_x"].dims == ("snapshot", "contact")
+    assert ds["ball_x"].dims == ("snapshot", "ball")
+    for key in ("peak_shear_stress_grip_pa", "peak_shear_stress_joint_pa", "shear_displacement_at_peak_m",
+                "peak_dilation_angle_deg", "residual_shear_stress_pa", "grip_joint_mismatch_pct",
+                "seating_displacement_m", "particles", "steps", "shear_velocity_m_per_s", "wall_seconds"):
+        assert key in ds.attrs
+    assert ds.attrs["seating_displacement_m"] > 0  # the plate moved down while seating
+    assert np.all(np.diff(ds["shear_displacement"].values) > 0)
+    assert ds["shear_displacement"].values[-1] >= 0.35e-3
+    # summary recomputed from the histories
+    assert summary(ds)["peak_shear_stress_grip_pa"] == ds["grip_shear_stress"].values.max()
+    path = tmp_path / "run.nc"
+    write_result(ds, path)
+    again = xr.open_dataset(path, engine="h5netcdf")
+    np.testing.assert_array_equal(again["grip_shear_stress"].values, ds["grip_shear_stress"].values)
+    assert again.attrs["peak_shear_stress_grip_pa"] == ds.attrs["peak_shear_stress_grip_pa"]
+    again.close()
+    with pytest.raises(FileNotFoundError):
+        write_result(ds, tmp_path / "missing" / "run.nc")
+    assert not (tmp_path / "missing").exists()
+
+
+def test_sawtooth_patton_and_new_joints_get_the_segment_normal(sample_files):
+    sample = load_sample(sample_files["saw15"])
+    x, z = sample.profile_x, sample.profile_z
+    d = np.column_stack([np.diff(x), np.diff(z)])
+    d /= np.hypot(d[:, 0], d[:, 1])[:, None]
+    normals = np.column_stack([-d[:, 1], d[:, 0]])
+    seen = set()
+    checked = [0]
+
+    def check_new_joints(sim, _row):
+        c, b = sim.state.contacts, sim.state.balls
+        rows = np.flatnonzero(c.kind == SMOOTH_JOINT)
+        new = [r for r in rows if (int(c.i[r]), int(c.j[r])) not in seen]
+        for r in new:
+            seen.add((int(c.i[r]), int(c.j[r])))
+        if not seen or len(seen) == len(new):
+            return  # first call: the joints formed while seating (checked the same way below)
+        for r in new:
+            pa, pb = b.position[c.i[r]], b.position[c.j[r]]
+            dist = np.hypot(*(pb - pa))
+            cx = pa[0] + (b.radius[c.i[r]] - 0.5 * (b.radius[c.i[r]] + b.radius[c.j[r]] - dist)) * (pb[0] - pa[0]) / dist
+            if np.min(np.abs(x - cx)) < 1e-6:
+                continue  # formed within 20 steps of here: may have been under the neighbour segment
+            k = min(max(np.searchsorted(x, cx, side="right") - 1, 0), len(x) - 2)
+            np.testing.assert_allclose([c.sj_nx[r], c.sj_ny[r]], normals[k], atol=1e-12)
+            assert (c.sj_upper_is_b[r] == 1) == (b.block[c.j[r]] == UPPER_BLOCK)
+            assert b.block[c.i[r]] != b.block[c.j[r]]
+            checked[0] += 1
+
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.5e-3, record_every=20),
+                        callback=check_new_joints)
+    assert checked[0] >= 3  # joints did form while shearing
+    patton = patton_shear_strength(1e6, sample.joint.basic_friction_deg, 15.0)
+    # Patton sigma_n tan(phi_b + i) for sliding up 15 deg facets with unbreakable asperities;
+    # 3 % on this 12 mm box (2 teeth, ~18 joint contacts; the full box meets 2 % in the slow test)
+    assert ds.attrs["peak_shear_stress_grip_pa"] == pytest.approx(patton, rel=0.03)
+    tail = ds["shear_displacement"].values > 0.4e-3
+    ratio = ds["grip_shear_stress"].values[tail] / ds["normal_stress"].values[tail]
+    np.testing.assert_allclose(ratio, math.tan(math.radians(sample.joint.basic_friction_deg + 15.0)), rtol=0.01)
+    # up-slope sliding of a rigid block dilates at tan i (1 % of ... 5 % over the last 20 %)
+    u, un = ds["shear_displacement"].values, ds["normal_displacement"].values
+    rate = (un[-1] - un[tail][0]) / (u[-1] - u[tail][0])
+    assert rate == pytest.approx(math.tan(math.radians(15.0)), rel=0.05)
+    assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 2.0
+
+
+def test_cns_normal_stress_grows_with_dilation(sample_files):
+    sample = load_sample(sample_files["saw15"])
+    k_cns = 2e9  # Pa/m
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.45e-3, cns_stiffness=k_cns))
+    un = ds["normal_displacement"].values
+    sigma = ds["normal_stress"].values
+    assert ds.attrs["loading"] == "CNS"
+    assert un[-1] > 5e-5  # the 15 deg teeth dilate
+    # measured normal stress follows sigma_0 + k_cns u_n (servo tolerance 1 %)
+    np.testing.assert_allclose(sigma[-5:], 1e6 + k_cns * un[-5:], rtol=0.01)
+    assert sigma[-1] > 1.1e6
+
+
+def test_bad_settings_are_rejected(sample_files):
+    with pytest.raises(DEMInputError, match="normal_stress"):
+        ShearTestConfig(normal_stress=-1.0).validate()
+    with pytest.raises(DEMInputError, match="cns_stiffness"):
+        ShearTestConfig(normal_stress=1e6, cns_stiffness=-5.0).validate()
+    with pytest.raises(DEMInputError, match="ramp_steps"):
+        ShearTestConfig(normal_stress=1e6, ramp_steps=0).validate()
+    sample = load_sample(sample_files["planar"])
+    sample.sim.add_wall((0, 0), (1, 0), kn=1.0)
+    with pytest.raises(DEMInputError, match="without walls"):
+        run_shear_test(sample, ShearTestConfig(normal_stress=1e6))
+    with pytest.raises(DEMInputError, match="ShearSample"):
+        run_shear_test(object(), ShearTestConfig(normal_stress=1e6))
+
+
+# ------------------------------------------------------------------ slow acceptance (full thesis box)
+FULL_RMIN = 0.375e-3
+
+
+def _full_run(kind, angle, speed_factor=1.0):
+    numba.set_num_threads(1)
+    if kind is None:
+        x, z = np.array([0.0, 0.060]), np.zeros(2)
+    else:
+        x, z = sawtooth_profile(kind, angle, n_teeth=3, length=0.060, drop_width=FULL_RMIN)
+    sample = build_sample(x, z, genesis="two-block", radius_min=FULL_RMIN, seed=1, strong_bonds=True)
+    config = ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3,
+                             displacement_per_step=2.5e-5 * FULL_RMIN * speed_factor)
+    return sample, run_shear_test(sample, config)
+
+
+@pytest.mark.slow
+def test_full_box_planar_joint_friction_within_one_percent():
+    sample, ds = _full_run(None, 0.0)
+    # issue 5: planar joint, sigma_n = 1 MPa, mu = 0.61 -> peak tau / sigma_n = mu within 1 %
+    assert ds.attrs["peak_shear_stress_grip_pa"] / 1e6 == pytest.approx(sample.joint.friction, rel=0.01)
+    assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 2.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind, angle", [("isosceles", 10.0), ("isosceles", 20.0), ("right", 10.0), ("right", 20.0)])
+def test_full_box_sawtooth_peak_within_two_percent_of_patton(kind, angle):
+    sample, ds = _full_run(kind, angle)
+    patton = patton_shear_strength(1e6, sample.joint.basic_friction_deg, angle)
+    # issue 5 / thesis table 6.1: peak (grip) within 2 % of Patton, grip vs joint within 2 %
+    assert ds.attrs["peak_shear_stress_grip_pa"] == pytest.approx(patton, rel=0.02)
+    assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 2.0
+
+
+@pytest.mark.slow
+def test_full_box_halving_the_shear_velocity_changes_the_peak_below_one_percent():
+    _, fast = _full_run("isosceles", 20.0)
+    _, slow = _full_run("isosceles", 20.0, speed_factor=0.5)
+    change = slow.attrs["peak_shear_stress_grip_pa"] / fast.attrs["peak_shear_stress_grip_pa"] - 1.0
+    assert abs(change) < 0.01

@@ -1,0 +1,177 @@
+"""Shear-box sample: profile placement, joint properties, the two joint-genesis approaches.
+
+Small samples (12 mm x 8 mm box, R_min 0.25 mm, ~240 disks) keep this file at a few seconds.
+"""
+import json
+import warnings
+
+import numba
+import numpy as np
+import pytest
+
+from dem.errors import DEMInputError
+from dem.laws.registry import BONDED, SMOOTH_JOINT
+from dem.shearbox.sample import (DATA_FOLDER, LOWER_BLOCK, UPPER_BLOCK, JointProperties, ShearBoxWarning,
+                                 build_sample, check_profile_resolution, load_sample, place_profile,
+                                 sawtooth_profile, thesis_joint_properties)
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    # small systems: one thread avoids the parallel-region overhead (results do not depend on it)
+    numba.set_num_threads(1)
+
+
+SAW_X, SAW_Z = sawtooth_profile("isosceles", 15.0, n_teeth=2, length=0.012)
+
+
+@pytest.fixture(scope="module")
+def two_block():
+    numba.set_num_threads(1)
+    return build_sample(SAW_X, SAW_Z, genesis="two-block", height=0.008, radius_min=0.25e-3, seed=4)
+
+
+@pytest.fixture(scope="module")
+def inserted():
+    numba.set_num_threads(1)
+    return build_sample(SAW_X, SAW_Z, genesis="inserted", height=0.008, radius_min=0.25e-3, seed=4)
+
+
+def _segment_normals(x, z):
+    d = np.column_stack([np.diff(x), np.diff(z)])
+    d /= np.hypot(d[:, 0], d[:, 1])[:, None]
+    return np.column_stack([-d[:, 1], d[:, 0]])
+
+
+def test_place_profile_shifts_and_centres():
+    x, z = place_profile([0.01, 0.02, 0.04], [5.0, 7.0, 6.0])
+    np.testing.assert_allclose(x, [0.0, 0.01, 0.03])
+    np.testing.assert_allclose(z, [-1.0, 1.0, 0.0])
+
+
+@pytest.mark.parametrize("x, z, match", [
+    ([0.0, 0.0, 1.0], [0.0, 0.0, 0.0], "strictly increasing"),
+    ([0.0, 1.0], [0.0, np.nan], "finite"),
+    ([0.0], [0.0], "length >= 2"),
+    ([0.0, 1.0, 2.0], [0.0, 1.0], "equal length"),
+])
+def test_place_profile_rejects_bad_profiles(x, z, match):
+    with pytest.raises(DEMInputError, match=match):
+        place_profile(x, z)
+
+
+def test_thesis_joint_properties_divide_lab_stiffness_by_length_ratio():
+    data = json.loads((DATA_FOLDER / "thesis_lab_data.json").read_text())
+    lab = data["planar_joint_tests"]["average"]
+    joint = thesis_joint_properties()
+    # thesis table 4.2: sj_kn = Kn / L_rat with L_rat = 1.59 (resolution 15)
+    assert joint.length_ratio == 1.59
+    assert joint.normal_stiffness == pytest.approx(lab["normal_stiffness_Pa_per_m"] / 1.59, rel=1e-12)
+    assert joint.shear_stiffness == pytest.approx(lab["shear_stiffness_Pa_per_m"] / 1.59, rel=1e-12)
+    assert joint.friction == 0.61
+    other = thesis_joint_properties(length_ratio=2.0, friction=0.5)
+    assert other.normal_stiffness == pytest.approx(lab["normal_stiffness_Pa_per_m"] / 2.0, rel=1e-12)
+    assert other.basic_friction_deg == pytest.approx(np.degrees(np.arctan(0.5)), rel=1e-12)
+    with pytest.raises(DEMInputError, match="length_ratio"):
+        thesis_joint_properties(length_ratio=0.0)
+    with pytest.raises(DEMInputError, match="friction"):
+        JointProperties(1e9, 1e9, -0.1)
+
+
+def test_resolution_warning_below_three_particles_per_segment():
+    x = np.arange(0, 0.0121, 0.0005)  # 0.5 mm segments
+    z = 0.0001 * np.sin(x * 1000)
+    with pytest.warns(ShearBoxWarning, match="fewer than 3 particles"):
+        counts = check_profile_resolution(x, z, 0.25e-3, 1.66)  # mean diameter 0.665 mm
+    assert counts.max() < 3
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_profile_resolution(x, z, 0.05e-3, 1.66)  # 0.133 mm diameter: about 3.8 per segment
+
+
+def test_build_sample_rejects_bad_input():
+    with pytest.raises(DEMInputError, match="genesis"):
+        build_sample(SAW_X, SAW_Z, genesis="glued")
+    with pytest.raises(DEMInputError, match="amplitude"):
+        build_sample([0.0, 0.006, 0.012], [0.0, 0.004, 0.0], height=0.008, radius_min=0.25e-3)
+    with pytest.raises(DEMInputError, match="radius_min"):
+        build_sample(SAW_X, SAW_Z, radius_min=-1.0)
+
+
+def test_two_block_blocks_lie_on_their_side_of_the_profile(two_block):
+    b = two_block.sim.state.balls
+    x, z = two_block.profile_x, two_block.profile_z
+    side = b.position[:, 1] - np.interp(b.position[:, 0], x, z)
+    # each block was generated in a vessel bounded by the profile: every centre at least its
+    # radius (less the genesis compression, << 1 %) away from it, on its own side
+    upper = b.block == UPPER_BLOCK
+    assert np.all(side[upper] > 0) and np.all(side[~upper] < 0)
+    assert set(np.unique(b.block)) == {LOWER_BLOCK, UPPER_BLOCK}
+    assert two_block.report["particles_lower"] + two_block.report["particles_upper"] == len(b)
+
+
+def test_two_block_bonds_only_inside_blocks_and_joints_only_between(two_block):
+    c = two_block.sim.state.contacts
+    b = two_block.sim.state.balls
+    across = b.block[c.i] != b.block[c.j]
+    bonded = (c.kind == BONDED) & (c.pb_state == 0)
+    assert bonded.sum() > len(b)  # a bonded assembly: more than one bond per ball
+    assert not np.any(bonded & across)
+    assert np.all(across[c.kind == SMOOTH_JOINT])
+    assert two_block.sim.state.params.joint_rule
+
+
+def test_two_block_joint_rule_carries_profile_and_joint_properties(two_block):
+    # the joint rule of the engine forms the smooth joints while seating and shearing
+    # (tests/test_shearbox.py checks their frames); here: what it is given
+    p = two_block.sim.state.params
+    np.testing.assert_array_equal(p.joint_profile, np.column_stack([two_block.profile_x, two_block.profile_z]))
+    assert p.upper_block == UPPER_BLOCK
+    assert p.sj_kn == two_block.joint.normal_stiffness and p.sj_ks == two_block.joint.shear_stiffness
+    assert p.sj_friction == two_block.joint.friction and not p.sj_bonded
+
+
+def test_inserted_joint_replaces_bonds_across_the_profile(inserted):
+    sim = inserted.sim
+    c, b = sim.state.contacts, sim.state.balls
+    x, z = inserted.profile_x, inserted.profile_z
+    side = np.sign(b.position[:, 1] - np.interp(b.position[:, 0], x, z))
+    np.testing.assert_array_equal(b.block == UPPER_BLOCK, side > 0)
+    across = side[c.i] != side[c.j]
+    assert not np.any((c.kind == BONDED) & across)  # bonds across the joint removed
+    rows = np.flatnonzero(c.kind == SMOOTH_JOINT)
+    assert np.all(across[rows]) and rows.size >= 10
+    # normal of the segment crossed by the centre line (centre lines here cross once)
+    normals = _segment_normals(x, z)
+    found = np.column_stack([c.sj_nx[rows], c.sj_ny[rows]])
+    for k, row in enumerate(rows):
+        pa, pb = b.position[c.i[row]], b.position[c.j[row]]
+        ts = np.linspace(0.0, 1.0, 2001)
+        points = pa + ts[:, None] * (pb - pa)
+        s = np.sign(points[:, 1] - np.interp(points[:, 0], x, z))
+        cross = points[np.flatnonzero(np.diff(s) != 0)[0], 0]
+        seg = min(max(np.searchsorted(x, cross, side="right") - 1, 0), len(x) - 2)
+        near_vertex = np.min(np.abs(x - cross)) < 1e-5
+        if not near_vertex:
+            np.testing.assert_allclose(found[k], normals[seg], atol=1e-12)
+    assert not sim.state.params.joint_rule  # the standard approach: new contacts stay linear
+    assert inserted.report["measured_length_ratio"] > 0.5
+
+
+def test_strong_bonds_and_save_load_round_trip(tmp_path):
+    sample = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=2, strong_bonds=True)
+    c = sample.sim.state.contacts
+    bonded = (c.kind == BONDED) & (c.pb_state == 0)
+    assert np.all(np.isinf(c.pb_tensile[bonded])) and np.all(np.isinf(c.pb_shear[bonded]))
+    path = tmp_path / "sample.npz"
+    sample.save(path)
+    again = load_sample(path)
+    np.testing.assert_array_equal(again.sim.state.balls.position, sample.sim.state.balls.position)
+    np.testing.assert_array_equal(again.sim.state.balls.block, sample.sim.state.balls.block)
+    assert again.joint == sample.joint and again.genesis == "two-block"
+
+
+def test_same_seed_same_sample():
+    a = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=9)
+    b = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=9)
+    np.testing.assert_array_equal(a.sim.state.balls.position, b.sim.state.balls.position)
