@@ -1,0 +1,87 @@
+"""``jointlab shear``: bad input leaves with status 2 and writes nothing; a small run writes its outputs."""
+import json
+
+import numba
+import numpy as np
+import pytest
+import xarray as xr
+
+from profiles.tables import write_profile_csv
+from studies.cli import main
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    numba.set_num_threads(1)
+
+
+def _run(argv, capsys):
+    code = main(["shear"] + argv)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--sawtooth", "isosceles", "--normal-stress", "1e6"], "--angle"),
+    (["--sawtooth", "right", "--angle", "95", "--normal-stress", "1e6"], "--angle"),
+    (["--sawtooth", "right", "--angle", "10", "--normal-stress=-1e6"], "--normal-stress"),
+    (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--rmin", "0"], "--rmin"),
+    (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--cns=-3"], "--cns"),
+    (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--shear-displacement", "nan"],
+     "--shear-displacement"),
+    (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--teeth", "0"], "--teeth"),
+])
+def test_bad_options_exit_2_and_write_nothing(argv, message, tmp_path, capsys):
+    out = tmp_path / "run.nc"
+    code, stdout, stderr = _run(argv + ["--out", str(out)], capsys)
+    assert code == 2
+    assert message in stderr and stderr.count("\n") == 1  # one-line message
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_files_exit_2(tmp_path, capsys):
+    out = tmp_path / "run.nc"
+    code, _, stderr = _run(["--profile", str(tmp_path / "none.csv"), "--normal-stress", "1e6", "--out", str(out)],
+                           capsys)
+    assert code == 2 and "none.csv" in stderr
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x_mm,z_mm\n0,0\n1,abc\n2,0\n")
+    code, _, stderr = _run(["--profile", str(bad), "--normal-stress", "1e6", "--out", str(out)], capsys)
+    assert code == 2 and "bad.csv:3" in stderr and "abc" in stderr
+    code, _, stderr = _run(["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6",
+                            "--out", str(tmp_path / "missing" / "run.nc")], capsys)
+    assert code == 2 and "missing" in stderr
+    code, _, stderr = _run(["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6",
+                            "--out", str(tmp_path / "run.txt")], capsys)
+    assert code == 2 and ".nc" in stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv"]
+
+
+def test_profile_and_sawtooth_are_exclusive(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["shear", "--profile", "a.csv", "--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6",
+              "--out", "x.nc"])
+    assert stop.value.code == 2
+
+
+def test_small_run_writes_netcdf_plots_and_json(tmp_path, capsys):
+    profile = tmp_path / "flat.csv"
+    write_profile_csv(profile, np.array([0.0, 0.006, 0.012]), np.zeros(3))
+    out = tmp_path / "run.nc"
+    code, stdout, stderr = _run(["--profile", str(profile), "--normal-stress", "1e6", "--height", "0.008",
+                                 "--rmin", "0.25e-3", "--shear-displacement", "0.1e-3", "--strong-bonds",
+                                 "--out", str(out), "--plot", str(tmp_path / "plots"), "--json"], capsys)
+    assert code == 0, stderr
+    summary = json.loads(stdout)
+    for key in ("peak_shear_stress_grip_pa", "peak_shear_stress_joint_pa", "shear_displacement_at_peak_m",
+                "peak_dilation_angle_deg", "grip_joint_mismatch_pct", "patton_pa", "particles", "wall_seconds"):
+        assert key in summary
+    # flat profile: Patton with i = 0 is sigma_n mu
+    assert summary["patton_pa"] == pytest.approx(1e6 * 0.61, rel=1e-12)
+    assert summary["particles"] > 100
+    assert "shear" in stderr  # progress on stderr
+    ds = xr.open_dataset(out, engine="h5netcdf")
+    assert ds.attrs["peak_shear_stress_grip_pa"] == summary["peak_shear_stress_grip_pa"]
+    assert ds["profile_x"].attrs["units"] == "m"
+    ds.close()
+    assert {p.name for p in (tmp_path / "plots").iterdir()} >= {"shear_stress.png", "contact_forces_peak.png"}
