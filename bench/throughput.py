@@ -104,7 +104,7 @@ def touching_pairs(sim: Simulation) -> int:
 
 
 def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | None = None,
-             track_energy: bool = False) -> dict:
+             track_energy: bool = False, repeat: int = 1) -> dict:
     numba.set_num_threads(threads)
     xyr, width = packing(target)
     bonds = None
@@ -114,9 +114,12 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
             raise ValueError("scaling runs use the frictional variant")
     sim = build(xyr, width, bonds, track_energy)
     sim.run(warmup)
-    start = time.perf_counter()
-    sim.run(steps)
-    wall = time.perf_counter() - start
+    walls = []
+    for _ in range(repeat):  # repeated timed phases continue the same run; report the median
+        start = time.perf_counter()
+        sim.run(steps)
+        walls.append(time.perf_counter() - start)
+    wall = float(np.median(walls))
     contacts = touching_pairs(sim) if bonds is None else len(bonds)
     n = len(xyr)
     return {
@@ -128,6 +131,7 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
         "wall_seconds": wall,
         "particle_steps_per_s": n * steps / wall,
         "contact_steps_per_s": contacts * steps / wall,
+        "repeats_wall_seconds": walls,
     }
 
 
@@ -140,18 +144,19 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--scaling", action="store_true", help="frictional runs at 2k, 8k and 32k disks")
     parser.add_argument("--energy", action="store_true", help="track damping/boundary work (energy ledger)")
+    parser.add_argument("--repeat", type=int, default=1, help="timed phases per case; the median is reported")
     args = parser.parse_args(argv)
     threads = [args.threads] if args.threads else [1, 2]
     results = []
     if args.scaling:
         for target in (2000, 8000, 32000):
             for t in threads:
-                results.append(run_case("frictional", t, args.steps, args.warmup, target, args.energy))
+                results.append(run_case("frictional", t, args.steps, args.warmup, target, args.energy, args.repeat))
     else:
         variants = [args.variant] if args.variant else ["frictional", "bonded"]
         for variant in variants:
             for t in threads:
-                results.append(run_case(variant, t, args.steps, args.warmup, None, args.energy))
+                results.append(run_case(variant, t, args.steps, args.warmup, None, args.energy, args.repeat))
     if args.json:
         print(json.dumps(results, indent=1))
         return 0
