@@ -131,7 +131,6 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
         "wall_seconds": wall,
         "particle_steps_per_s": n * steps / wall,
         "contact_steps_per_s": contacts * steps / wall,
-        "repeats_wall_seconds": walls,
     }
 
 
