@@ -224,6 +224,71 @@ class Simulation:
     def free(self, balls) -> None:
         self.state.balls.fixed[np.atleast_1d(balls)] = False
 
+    def zero_velocities(self) -> None:
+        """Set every velocity and spin to zero (kinetic damping). Fixed DOFs keep their
+        prescribed values for the next step."""
+        self.state.balls.velocity[:] = 0.0
+        self.state.balls.spin[:] = 0.0
+
+    def set_radii(self, balls, radius, *, update_mass=True) -> None:
+        """Change radii (m). With ``update_mass`` the mass scales as R² and the inertia as R⁴
+        (disk of unchanged density and thickness); inertial masses follow the new values
+        (re-apply density scaling afterwards if it was used)."""
+        index = np.atleast_1d(np.asarray(balls, dtype=np.int64))
+        b = self.state.balls
+        new = _as_array("radius", radius, (len(index),))
+        if np.any(new <= 0):
+            raise DEMInputError(f"radius: expected > 0, found min {new.min()!r}")
+        if update_mass:
+            ratio = new / b.radius[index]
+            b.mass[index] *= ratio ** 2
+            b.inertia[index] *= ratio ** 4
+            b.inertial_mass[index] = b.mass[index]
+            b.inertial_inertia[index] = b.inertia[index]
+        b.radius[index] = new
+        self._needs_rebuild = True
+
+    def remove_balls(self, balls) -> None:
+        """Delete balls; their contacts go too and later balls are renumbered (order kept).
+        Energy terms of the removed balls leave the ledger (call :meth:`reset_energy` if needed)."""
+        s = self.state
+        n = len(s.balls)
+        drop = np.zeros(n, bool)
+        drop[np.atleast_1d(np.asarray(balls, dtype=np.int64))] = True
+        keep = ~drop
+        new_index = np.cumsum(keep) - 1
+        c = s.contacts
+        keep_rows = keep[c.i] & keep[c.j]
+        s.ledger[0] += float(np.sum(c.slip_work[~keep_rows]))
+        s.ledger[1] += float(np.sum(c.breakage_energy[~keep_rows]))
+        s.contacts = c.take(np.nonzero(keep_rows)[0])
+        s.contacts.i[:] = new_index[s.contacts.i]
+        s.contacts.j[:] = new_index[s.contacts.j]
+        wc = s.wall_contacts
+        keep_w = keep[wc.ball]
+        s.ledger[0] += float(np.sum(wc.slip_work[~keep_w]))
+        s.wall_contacts = wc.take(np.nonzero(keep_w)[0])
+        s.wall_contacts.ball[:] = new_index[s.wall_contacts.ball]
+        s.balls = s.balls.take(np.nonzero(keep)[0])
+        s.neighbours.reference_position = s.neighbours.reference_position[keep].copy()
+        build_csr(s)
+
+    def remove_walls(self, walls) -> None:
+        """Delete walls (and their contacts); later walls are renumbered (order kept)."""
+        s = self.state
+        nw = len(s.walls)
+        drop = np.zeros(nw, bool)
+        drop[np.atleast_1d(np.asarray(walls, dtype=np.int64))] = True
+        keep = ~drop
+        new_index = np.cumsum(keep) - 1
+        wc = s.wall_contacts
+        keep_rows = keep[wc.wall]
+        s.ledger[0] += float(np.sum(wc.slip_work[~keep_rows]))
+        s.wall_contacts = wc.take(np.nonzero(keep_rows)[0])
+        s.wall_contacts.wall[:] = new_index[s.wall_contacts.wall]
+        s.walls = s.walls.take(np.nonzero(keep)[0])
+        build_csr(s)
+
     # ------------------------------------------------------------------ contact models
     def _rows_for_pairs(self, pairs) -> np.ndarray:
         n = len(self.state.balls)
@@ -249,9 +314,10 @@ class Simulation:
         return np.stack([c.i[sel], c.j[sel]], axis=1).astype(np.int64)
 
     def install_bonds(self, pairs, *, kn_bar, ks_bar, radius_multiplier=1.0, radius_bar=None,
-                      tensile_strength=np.inf, shear_strength=np.inf) -> None:
+                      tensile_strength=np.inf, shear_strength=np.inf, keep_linear_force=False) -> None:
         """Make the contacts of ``pairs`` BONDED: linear part in incremental mode (its force
-        starts at zero) plus an intact parallel bond with zero force.
+        starts at zero, or keeps its current force with ``keep_linear_force``, e.g. to lock in
+        the isotropic stress of PC2004 genesis) plus an intact parallel bond with zero force.
 
         ``kn_bar, ks_bar`` per-area stiffness (Pa/m); bond radius ``radius_bar`` (m) or
         ``radius_multiplier * min(R_A, R_B)``; strengths (Pa), scalars or per pair.
@@ -273,9 +339,14 @@ class Simulation:
         c.normal_mode[rows] = 1
         gap = np.hypot(*(b.position[c.j[rows]] - b.position[c.i[rows]]).T) - b.radius[c.i[rows]] - b.radius[c.j[rows]]
         touching = gap < 0
+        if keep_linear_force:
+            # incremental mode continues from the present force; untouched pairs carry none
+            c.fn[rows] = np.where(touching, c.fn[rows], 0.0)
+            c.fs[rows] = np.where(touching, c.fs[rows], 0.0)
+        else:
+            c.fn[rows] = 0.0
+            c.fs[rows] = 0.0
         c.active[rows] = touching.astype(np.int8)
-        c.fn[rows] = 0.0
-        c.fs[rows] = 0.0
 
     def set_linear_properties(self, pairs, *, kn=None, ks=None, friction=None) -> None:
         """Override contact stiffness (N/m) / friction of given pairs."""

@@ -109,3 +109,37 @@ def test_joint_rule_makes_new_inter_block_contacts_smooth_joints(upper_first):
     np.testing.assert_allclose(force_on_upper / np.hypot(*force_on_upper), expected_normal, rtol=1e-9)
     same_block = [k for k in range(len(c)) if b.block[c.i[k]] == b.block[c.j[k]]]
     assert all(c.kind[k] == LINEAR for k in same_block)
+
+
+def test_remove_balls_and_walls_keeps_remaining_contacts_and_history():
+    sim = sheared_pair_sim()
+    sim.add_wall((-5e-3, -1e-3), (8e-3, -1e-3), kn=2e6)
+    sim.add_wall((-5e-3, 5e-3), (8e-3, 5e-3), kn=2e6)
+    sim.run(100)
+    fs_before = sim.state.contacts.fs[0]
+    sim.remove_balls([2])
+    sim.remove_walls([0])
+    s = sim.state
+    assert len(s.balls) == 2 and len(s.walls) == 1
+    assert (s.contacts.i[0], s.contacts.j[0]) == (0, 1) and s.contacts.fs[0] == fs_before
+    assert np.all(s.contacts.j < 2) and np.all(s.wall_contacts.wall == 0)
+    sim.run(100)  # still runs, CSR consistent
+    reference = sheared_pair_sim()
+    reference.remove_balls([2])
+    reference.run(200)
+    # ball 2 never touched the pair and the removed wall never touched a ball: same motion
+    np.testing.assert_allclose(sim.state.balls.position, reference.state.balls.position, rtol=0, atol=1e-15)
+
+
+def test_set_radii_scales_disk_mass_and_keep_linear_force_bonds():
+    sim = Simulation.from_arrays([[0.0, 0.0], [1.99e-3, 0.0]], [1e-3, 1e-3], kn=2e6, density=2650.0, dt=1e-6)
+    m0 = sim.state.balls.mass[1]
+    sim.set_radii([1], [1.1e-3])
+    assert sim.state.balls.mass[1] == pytest.approx(m0 * 1.21, rel=1e-14)
+    sim.run(1)
+    fn = sim.state.contacts.fn[0]
+    assert fn == pytest.approx(1e6 * (2.1e-3 - 1.99e-3), rel=1e-9)
+    sim.install_bonds([[0, 1]], kn_bar=1e9, ks_bar=1e9, keep_linear_force=True)
+    assert sim.state.contacts.fn[0] == fn and sim.state.contacts.normal_mode[0] == 1
+    sim.zero_velocities()
+    assert not sim.state.balls.velocity.any()
