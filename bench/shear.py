@@ -56,11 +56,11 @@ def build_or_load(case, genesis, radius_min, seed, cache):
 
 
 def run_case(case, genesis, radius_min, seed, cache, shear_displacement, speed_factor=1.0, out=None):
-    from dem.shearbox.test import ShearTestConfig, run_shear_test, write_result
+    from dem.shearbox.test import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
 
     sample, genesis_wall, genesis_cpu, cached = build_or_load(case, genesis, radius_min, seed, cache)
-    step = 2.5e-5 * float(sample.material.radius_min) * speed_factor
+    step = DEFAULT_STEP_FRACTION * float(sample.material.radius_min) * speed_factor
     config = ShearTestConfig(normal_stress=1e6, shear_displacement=shear_displacement, displacement_per_step=step)
     ds = run_shear_test(sample, config)
     if out:

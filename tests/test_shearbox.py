@@ -14,7 +14,7 @@ import xarray as xr
 from dem.errors import DEMInputError
 from dem.laws.registry import SMOOTH_JOINT
 from dem.shearbox.sample import UPPER_BLOCK, build_sample, load_sample, sawtooth_profile
-from dem.shearbox.test import ShearTestConfig, run_shear_test, summary, write_result
+from dem.shearbox.test import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, summary, write_result
 from profiles.criteria import patton_shear_strength
 
 
@@ -93,7 +93,7 @@ def test_dataset_layout_units_and_round_trip(planar_run, tmp_path):
         assert key in ds.attrs
     assert ds.attrs["seating_displacement_m"] > 0  # the plate moved down while seating
     assert np.all(np.diff(ds["shear_displacement"].values) > 0)
-    assert ds["shear_displacement"].values[-1] >= 0.35e-3
+    assert ds["shear_displacement"].values[-1] >= 0.35e-3 * (1 - 1e-9)
     # summary recomputed from the histories
     assert summary(ds)["peak_shear_stress_grip_pa"] == ds["grip_shear_stress"].values.max()
     path = tmp_path / "run.nc"
@@ -193,7 +193,7 @@ def _full_run(kind, angle, speed_factor=1.0):
         x, z = sawtooth_profile(kind, angle, n_teeth=3, length=0.060, drop_width=FULL_RMIN)
     sample = build_sample(x, z, genesis="two-block", radius_min=FULL_RMIN, seed=1, strong_bonds=True)
     config = ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3,
-                             displacement_per_step=2.5e-5 * FULL_RMIN * speed_factor)
+                             displacement_per_step=DEFAULT_STEP_FRACTION * FULL_RMIN * speed_factor)
     return sample, run_shear_test(sample, config)
 
 

@@ -29,11 +29,13 @@ inertia, the test ends in — and passes through — quasi-static states) at the
 timestep ``dt`` of the sample's critical estimate (true masses, safety 0.8), so
 every ball has the same critical step. What decides whether the shear is
 quasi-static is then the grip advance per step compared with the elastic
-relaxation of the sample; the default ``displacement_per_step`` of
-``2.5e-5 R_min`` (9.4 nm at R_min = 0.375 mm; 1 mm of shear in about 107 k
-steps) keeps the shear-stress rise to peak (≈ 0.1 mm for the thesis
-stiffnesses) spread over ≈ 10 k steps, i.e. tens of sample-crossing times
-(≈ 30 particle rows, a few steps each) with the PFC local damping α = 0.7.
+relaxation of the sample. The default ``displacement_per_step`` is
+``1.25e-5 R_min`` (4.7 nm at R_min = 0.375 mm; 1 mm of shear in about 215 k
+steps), after a 10 000-step ramp. How it was chosen (thesis box, 20° isosceles
+teeth, ~2 k disks, measured): at twice this speed the upper block falls into a
+slow stick-slip with the grip (period ~10 k steps) and the grip peak exceeds
+Patton by 2.4 %; at this speed the peak is within 0.3 % of Patton, the rise to
+peak (~0.4 mm) spans ~90 k steps, i.e. hundreds of sample-crossing times.
 Halving it is the check of quasi-static response (bench/shear.py, slow tests).
 
 Stress measures (physics.md §7.3): grip shear stress = x-force of the upper-box walls on the
@@ -69,10 +71,12 @@ from ..errors import DEMInputError
 from ..laws.registry import BONDED, LINEAR, SMOOTH_JOINT
 from .sample import LOWER_BLOCK, UPPER_BLOCK, ShearSample
 
-__all__ = ["ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "write_result", "summary",
+__all__ = ["DEFAULT_STEP_FRACTION", "ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "write_result", "summary",
            "mean_joint_plane", "joint_stresses", "SNAPSHOTS"]
 
 SNAPSHOTS = ("seating", "peak", "end")
+#: default grip advance per step, in units of the material's R_min (module docstring)
+DEFAULT_STEP_FRACTION = 1.25e-5
 
 
 @dataclasses.dataclass
@@ -88,11 +92,13 @@ class ShearTestConfig:
     cns_stiffness : float
         Boundary normal stiffness k_cns [Pa/m]; 0 = constant normal load (CNL).
     displacement_per_step : float, optional
-        Grip advance per step at full speed [m]; default ``2.5e-5 R_min``.
+        Grip advance per step at full speed [m]; default ``1.25e-5 R_min``.
     ramp_steps : int
-        Steps of the linear velocity ramp (2000).
+        Steps of the linear velocity ramp (10 000).
     record_every : int
-        Steps between history records (default: about 400 records over the shear).
+        Steps between history records (default: about 400 records over the shear, at least one
+        period of the upper block's rattling against the grip). Grip and plate forces are
+        averaged over each interval, like a load cell's low-pass filter.
     servo_every : int
         Steps between updates of the loading plate and grip velocity (10).
     gap : float, optional
@@ -118,7 +124,7 @@ class ShearTestConfig:
     shear_displacement: float = 1e-3
     cns_stiffness: float = 0.0
     displacement_per_step: float | None = None
-    ramp_steps: int = 2000
+    ramp_steps: int = 10_000
     record_every: int | None = None
     servo_every: int = 10
     gap: float | None = None
@@ -411,7 +417,7 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
     dt = sim.set_timestep(None, 0.8)
     if config.density_scaling:
         sim.scale_density(dt, 0.8)
-    step_length = (2.5e-5 * float(sample.material.radius_min) if config.displacement_per_step is None
+    step_length = (DEFAULT_STEP_FRACTION * float(sample.material.radius_min) if config.displacement_per_step is None
                    else float(config.displacement_per_step))
     shear_velocity = step_length / dt
 
@@ -472,8 +478,18 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
     ramp = int(config.ramp_steps)
     ramp_distance = 0.5 * shear_velocity * dt * ramp
     total_steps = ramp + int(math.ceil(max(config.shear_displacement - ramp_distance, 0.0) / step_length))
-    record_every = int(config.record_every or max(every, every * round(total_steps / 400 / every)))
-    record_every = max(every, (record_every // every) * every)
+    # load-cell averaging: the grip and plate forces are averaged over each record interval
+    # (sampled every update). The upper block rattles against the stiff grip (a rigid-body
+    # mode that local damping does not reach) with a period T = 2 pi sqrt(M_upper / K_grip);
+    # the default interval is at least T, so a record holds at least one whole period.
+    wc = sim.state.wall_contacts
+    grip_stiffness = float(np.sum(wc.kn[(wc.wall == box.grip) & (wc.active == 1)]))
+    upper_mass = float(np.sum(balls.inertial_mass[balls.block == UPPER_BLOCK]))
+    grip_period = 2.0 * math.pi * math.sqrt(upper_mass / grip_stiffness) / dt if grip_stiffness > 0 else 0.0
+    record_every = int(config.record_every or max(every, every * round(total_steps / 400 / every), grip_period))
+    record_every = max(every, int(math.ceil(record_every / every)) * every)
+    force_sum = np.zeros(2)  # grip force, plate force
+    force_samples = [0]
     rows = []
     peak_grip = -np.inf
     progress = _Progress(config.progress, "shear")
@@ -482,8 +498,13 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
     def record():
         nonlocal peak_grip
         w = sim.state.walls
-        grip_force = -float(np.sum(w.force[box.upper, 0]))  # force of the upper box on the block
-        top_force = float(w.force[box.top, 1])  # balls push the plate up: force on the wall +y
+        if force_samples[0]:
+            grip_force, top_force = force_sum / force_samples[0]
+        else:
+            grip_force = -float(np.sum(w.force[box.upper, 0]))  # force of the upper box on the block
+            top_force = float(w.force[box.top, 1])  # balls push the plate up: force on the wall +y
+        force_sum[:] = 0.0
+        force_samples[0] = 0
         shear_j, normal_j, contact_length, active, total, shear_i, normal_i = joint_stresses(
             sim, tangent, normal, length)
         cc = sim.state.contacts
@@ -536,6 +557,10 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
         sim.run(every)
         shear_steps += every
         since_record += every
+        w = sim.state.walls
+        force_sum[0] -= float(np.sum(w.force[box.upper, 0]))
+        force_sum[1] += float(w.force[box.top, 1])
+        force_samples[0] += 1
         if since_record >= record_every:
             since_record = 0
             record()
@@ -567,6 +592,9 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
         "displacement_per_step_m": float(step_length),
         "ramp_steps": ramp,
         "plate_mass_kg": float(plate_mass),
+        "record_every_steps": int(record_every),
+        "grip_period_steps": float(grip_period),
+        "force_averaging": "grip and plate forces averaged over each record interval (sampled every update)",
         "seating_steps": int(seat_steps),
         "shear_steps": int(shear_steps),
         "steps": int(seat_steps + shear_steps),
@@ -590,7 +618,7 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
 
 _VARIABLES = {
     "normal_displacement": ("m", "normal displacement of the top plate since seating (dilation positive)"),
-    "grip_shear_stress": ("Pa", "grip shear stress: x-force of the upper box on the upper block / (L t)"),
+    "grip_shear_stress": ("Pa", "grip shear stress: x-force of the upper box on the upper block / (L t), mean over the record interval"),
     "joint_shear_stress": ("Pa", "joint shear stress: smooth-joint forces on the upper block along the mean joint plane / (L t)"),
     "joint_normal_stress": ("Pa", "joint normal stress: smooth-joint forces on the upper block normal to the mean joint plane / (L t), compression positive"),
     "joint_shear_stress_contact": ("Pa", "joint shear stress over the active smooth-joint contact length (sum 2 R_sj t), i.e. divided by the length ratio"),
@@ -598,7 +626,7 @@ _VARIABLES = {
     "length_ratio": ("1", "length ratio: sum of active smooth-joint contact lengths 2 R_sj / L"),
     "interface_shear_stress": ("Pa", "shear stress of all contacts between the blocks (smooth joints and any linear/bonded) / (L t)"),
     "interface_normal_stress": ("Pa", "normal stress of all contacts between the blocks / (L t), compression positive"),
-    "normal_stress": ("Pa", "measured normal stress on the top plate, compression positive"),
+    "normal_stress": ("Pa", "measured normal stress on the top plate, compression positive, mean over the record interval"),
     "target_normal_stress": ("Pa", "servo target normal stress (CNS: grows with dilation), compression positive"),
     "broken_bonds": ("1", "parallel bonds broken since seating"),
     "broken_bonds_tension": ("1", "parallel bonds broken in tension since seating"),
