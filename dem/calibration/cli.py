@@ -1,0 +1,210 @@
+"""``jointlab test ucs|biaxial|brazilian`` and ``jointlab calibrate rock|joint``.
+
+Errors of bad input raise :class:`dem.errors.DEMInputError` (or FileNotFoundError); the
+``jointlab`` dispatcher turns them into exit status 2 with a one-line message.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+
+from ..errors import DEMInputError
+
+TESTS = ("ucs", "biaxial", "brazilian")
+
+
+def _positive(name, value, allow_none=True):
+    if value is None and allow_none:
+        return None
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise DEMInputError(f"{name}: expected a positive number, found {value!r}")
+    return float(value)
+
+
+#: Material used when ``--material`` is not given to ``calibrate`` (the thesis granite).
+DEFAULT_MATERIAL = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                                "data", "materials", "granite_thesis.json")
+
+
+def _material(path, default=None):
+    from ..material import load_material
+
+    if path is None:
+        if default is None:
+            raise DEMInputError("--material: expected a material JSON file (e.g. "
+                                "data/materials/granite_thesis.json)")
+        path = default
+    return load_material(path)
+
+
+def _radius(args, material, length):
+    from .tests import resolution_radius
+
+    if args.rmin is not None:
+        return _positive("--rmin", args.rmin)
+    if args.resolution is not None:
+        return resolution_radius(length, _positive("--resolution", args.resolution), material.radius_ratio)
+    return material.radius_min
+
+
+def _run_test(args) -> int:
+    from ..genesis import rectangle_vessel
+    from .tests import biaxial_test, brazilian_test, disk_vessel, make_specimen, ucs_test
+
+    if args.kind not in TESTS:
+        raise DEMInputError(f"test: unknown test {args.kind!r}; expected one of {', '.join(TESTS)}")
+    material = _material(args.material)
+    width = _positive("--width", args.width)
+    height = _positive("--height", args.height)
+    if args.confinement is not None and not (math.isfinite(args.confinement) and args.confinement > 0):
+        raise DEMInputError(f"--confinement: expected a confining stress > 0 Pa (compression positive), "
+                            f"found {args.confinement!r}")
+    if args.kind == "biaxial" and args.confinement is None:
+        raise DEMInputError("--confinement: required for the biaxial test (Pa, compression positive)")
+    if args.kind != "biaxial" and args.confinement is not None:
+        raise DEMInputError(f"--confinement: only for the biaxial test, found it with {args.kind!r}")
+    if args.kind == "brazilian":
+        diameter = width
+        vessel = disk_vessel(diameter, (0.5 * diameter, 0.5 * diameter))
+        rmin = _radius(args, material, diameter)
+    else:
+        vessel = rectangle_vessel(width, height)
+        rmin = _radius(args, material, min(width, height))
+    sim, report = make_specimen(material, vessel, seed=args.seed, radius_min=rmin, cache=False)
+    if args.kind == "ucs":
+        _, summary = ucs_test(sim)
+        keys = ("young_pa", "poisson", "ucs_pa")
+    elif args.kind == "biaxial":
+        _, summary = biaxial_test(sim, args.confinement)
+        keys = ("young_pa", "poisson", "ucs_pa", "confinement_pa")
+    else:
+        _, summary = brazilian_test(sim, diameter=diameter)
+        keys = ("tensile_strength_pa",)
+    out = {key: summary[key] for key in keys}
+    out["particles"] = summary["particles"]
+    out["wall_seconds"] = summary["wall_seconds"] + report["wall_seconds"]
+    out["genesis_seconds"] = report["wall_seconds"]
+    out["steps"] = summary["steps"]
+    out["cracks_tension"] = summary["cracks_tension"]
+    out["cracks_shear"] = summary["cracks_shear"]
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for key, value in out.items():
+            print(f"{key:>18}: {value:.6g}" if isinstance(value, float) else f"{key:>18}: {value}")
+    return 0
+
+
+def _calibrate(args) -> int:
+    sizes = {"rock": (0.07, 0.07), "joint": (0.06, 0.03)}
+    if args.target in sizes:
+        args.width = sizes[args.target][0] if args.width is None else args.width
+        args.height = sizes[args.target][1] if args.height is None else args.height
+    if args.target == "rock":
+        return _calibrate_rock(args)
+    if args.target == "joint":
+        return _calibrate_joint(args)
+    raise DEMInputError(f"calibrate: unknown target {args.target!r}; expected 'rock' or 'joint'")
+
+
+def _calibrate_rock(args) -> int:
+    from .rock import calibrate_rock, write_report
+
+    material = _material(args.material, DEFAULT_MATERIAL)
+    width = _positive("--width", args.width)
+    height = _positive("--height", args.height)
+    for name in ("target_young", "target_ucs"):
+        _positive("--" + name.replace("_", "-"), getattr(args, name), allow_none=False)
+    rmin = _radius(args, material, min(width, height)) if (args.rmin or args.resolution) else None
+    output = args.output or f"{material.name}_calibrated.json"
+    folder = os.path.dirname(os.path.abspath(output))
+    if not os.path.isdir(folder):
+        raise FileNotFoundError(f"--output: folder {folder} does not exist")
+    result = calibrate_rock(args.target_young, args.target_poisson, args.target_ucs, material, width=width,
+                            height=height, radius_min=rmin, resolution=None if rmin else 15.0, seed=args.seed,
+                            tolerance=args.tolerance, max_tests=args.max_tests)
+    paths = write_report(result, output)
+    last = result["history"][-1]
+    out = {"young_pa": last["young_pa"], "poisson": last["poisson"], "ucs_pa": last["ucs_pa"],
+           "iterations": result["iterations"], "material_file": paths["material_file"],
+           "converged": result["converged"], "report_file": paths["report_file"], "plot_file": paths["plot_file"],
+           "particles": result["particles"], "wall_seconds": result["wall_seconds"]}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for entry in result["history"]:
+            print(f"test {entry['test']}: E_c {entry['modulus_pa'] / 1e9:.2f} GPa, kappa {entry['stiffness_ratio']:.3f}, "
+                  f"sigma_c {entry['strength_pa'] / 1e6:.1f} MPa -> E {entry['young_pa'] / 1e9:.2f} GPa, "
+                  f"nu {entry['poisson']:.3f}, UCS {entry['ucs_pa'] / 1e6:.1f} MPa")
+        print(f"{'converged' if result['converged'] else 'NOT converged'} after {result['iterations']} virtual "
+              f"UCS tests on {result['particles']} particles ({result['wall_seconds']:.1f} s); "
+              f"material written to {paths['material_file']}")
+    return 0 if result["converged"] else 1
+
+
+def _calibrate_joint(args) -> int:
+    from .joint import calibrate_joint, load_planar_lab
+
+    if args.lab is None:
+        raise DEMInputError("--lab: expected the lab data JSON (e.g. data/thesis_lab_data.json)")
+    lab = load_planar_lab(args.lab)
+    if args.friction_angle is not None:
+        lab["friction_angle_deg"] = float(args.friction_angle)
+    material = _material(args.material, DEFAULT_MATERIAL)
+    width = _positive("--width", args.width)
+    height = _positive("--height", args.height)
+    rmin = _radius(args, material, height)
+    result = calibrate_joint(lab, material, width=width, height=height, radius_min=rmin, seed=args.seed,
+                             verify=not args.no_verify)
+    out = {"length_ratio": result["length_ratio"], "sj_normal_stiffness_pa_per_m": result["sj_normal_stiffness"],
+           "sj_shear_stiffness_pa_per_m": result["sj_shear_stiffness"], "sj_friction": result["sj_friction"],
+           "smooth_joint_contacts": result["smooth_joint_contacts"], "particles": result["particles"],
+           "radius_min_m": result["radius_min"], "wall_seconds": result["wall_seconds"]}
+    if "verification" in result:
+        v = result["verification"]
+        out.update({"normal_stiffness_pa_per_m": v["normal_stiffness"], "shear_stiffness_pa_per_m": v["shear_stiffness"],
+                    "friction_coefficient": v["friction_coefficient"], "verification_passed": v["passed"],
+                    "virtual_tests": v["virtual_tests"]})
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for key, value in out.items():
+            print(f"{key:>30}: {value:.6g}" if isinstance(value, float) else f"{key:>30}: {value}")
+    return 0
+
+
+def _common(parser, *, width=None, height=None):
+    parser.add_argument("--material", default=None, help="material JSON file (dem.material format)")
+    parser.add_argument("--seed", type=int, default=0, help="genesis seed (default 0)")
+    parser.add_argument("--width", type=float, default=width,
+                        help=f"specimen width (Brazilian: diameter) in m (default {width or 'rock 0.07, joint 0.06'})")
+    parser.add_argument("--height", type=float, default=height,
+                        help=f"specimen height in m (default {height or 'rock 0.07, joint 0.03'})")
+    parser.add_argument("--rmin", type=float, default=None, help="minimum particle radius in m")
+    parser.add_argument("--resolution", type=float, default=None,
+                        help="particles across the shorter edge (thesis definition), instead of --rmin")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def register(subparsers) -> None:
+    """Add ``test`` and ``calibrate`` to the ``jointlab`` command."""
+    test = subparsers.add_parser("test", help="run one virtual laboratory test on a freshly generated specimen")
+    test.add_argument("kind", help="ucs, biaxial or brazilian")
+    _common(test, width=0.02, height=0.04)
+    test.add_argument("--confinement", type=float, default=None, help="biaxial confining stress in Pa (> 0)")
+    test.set_defaults(func=_run_test)
+
+    calibrate = subparsers.add_parser("calibrate", help="calibrate rock micro-parameters or the smooth joint")
+    calibrate.add_argument("target", help="rock or joint")
+    _common(calibrate)
+    calibrate.add_argument("--target-young", type=float, default=84e9, help="Young's modulus target in Pa")
+    calibrate.add_argument("--target-poisson", type=float, default=0.26, help="Poisson's ratio target")
+    calibrate.add_argument("--target-ucs", type=float, default=197e6, help="UCS target in Pa")
+    calibrate.add_argument("--tolerance", type=float, default=0.03, help="relative tolerance (rock, default 0.03)")
+    calibrate.add_argument("--max-tests", type=int, default=12, help="maximum virtual UCS tests (rock)")
+    calibrate.add_argument("--output", default=None, help="calibrated material file (rock)")
+    calibrate.add_argument("--lab", default=None, help="lab data JSON with planar_joint_tests (joint)")
+    calibrate.add_argument("--friction-angle", type=float, default=None, help="override phi_b in degrees (joint)")
+    calibrate.add_argument("--no-verify", action="store_true", help="skip the virtual planar-joint test (joint)")
+    calibrate.set_defaults(func=_calibrate)
