@@ -302,7 +302,7 @@ def _prepare(sim):
 
 
 def _run_loading(sim, *, platens, height0, strain_per_step, record_every, stop_drop, max_strain, width,
-                 servos=None, servo_every=10, lateral_width=None, kind):
+                 servos=None, servo_every=6, lateral_width=None, kind):
     """Move ``platens`` (bottom, top wall indices) together at ``strain_per_step`` and record."""
     bottom, top = platens
     dt = float(sim.state.params.dt)
