@@ -402,7 +402,6 @@ class Simulation:
         self._check_params(dataclasses.replace(p, joint_rule=True))
         self._ensure_built()
         b = self.state.balls
-        c = self.state.contacts
         pairs = self.touching_pairs(max_gap=0.0)
         sel = pairs[b.block[pairs[:, 0]] != b.block[pairs[:, 1]]]
         if not len(sel):
@@ -422,7 +421,6 @@ class Simulation:
                                    tan_dilation=p.sj_tan_dilation, tensile_strength=p.sj_tensile,
                                    cohesion=p.sj_cohesion, tan_bond_friction=p.sj_tan_bond_friction,
                                    bonded=p.sj_bonded)
-        _ = c
         return len(sel)
 
     # ------------------------------------------------------------------ running
