@@ -65,6 +65,7 @@ from ..laws.registry import BONDED, SMOOTH_JOINT
 from ..laws.smooth_joint import profile_height_at, segment_under_point
 from ..material import Material, load_material
 from ..simulation import Simulation
+from ..state import Parameters
 
 __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
            "thesis_joint_properties", "place_profile", "sawtooth_profile", "particles_per_segment",
@@ -477,7 +478,6 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         upper, reports["upper"] = generate(material, profile_vessel(x, z, side="above", level=half),
                                            seed=int(child[1]), **options)
         params["dt"] = min(lower.state.params.dt, upper.state.params.dt)
-        from ..state import Parameters
         sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
                      params=Parameters(joint_rule=True, **params))
         sim.apply_joint_rule()
@@ -488,7 +488,6 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         side = b.position[:, 1] - np.array([profile_height_at(x, z, float(px)) for px in b.position[:, 0]])
         block = np.where(side > 0, UPPER_BLOCK, LOWER_BLOCK).astype(np.int32)
         params["dt"] = whole.state.params.dt
-        from ..state import Parameters
         sim = _merge([whole], [block], material, strong_bonds=strong_bonds,
                      params=Parameters(joint_rule=False, **params))
         _insert_joint(sim, x, z, joint)

@@ -40,10 +40,15 @@ Halving it is the check of quasi-static response (bench/shear.py, slow tests).
 
 Stress measures (physics.md §7.3): grip shear stress = x-force of the upper-box walls on the
 upper block / (L t); joint stresses = sum of the smooth-joint contact forces on the
-upper-block balls, projected on the mean joint plane (least-squares line of the profile),
-over L t, and over the current smooth-joint contact length Σ 2 R_sj t (thesis' "Re"
-stresses, i.e. with the length ratio). Stresses of the test are **compression positive**
-(rock-joint convention; the servo of :mod:`dem.servo` works compression negative inside).
+upper-block balls, projected on the mean joint plane, over L t, and over the current
+smooth-joint contact length Σ 2 R_sj t (thesis' "Re" stresses, i.e. with the length ratio).
+The mean joint plane is the shear plane of the box (x, the grip direction; the profiles of
+:mod:`profiles` are detrended), so the joint stresses are the global components that the grip
+and Patton refer to (physics.md §7.3: "always sum global components"). A least-squares line
+through the *vertices* is not the mean plane of a saw-tooth: for the 3-tooth right-angle
+profile (20°) it tilts by 2.3° and mixed 4 % of the normal force into the "shear" (measured). The
+continuous least-squares angle of the placed profile is reported as ``profile_trend_angle_deg``.
+Stresses of the test are **compression positive** (rock-joint convention).
 
 References
 ----------
@@ -68,7 +73,7 @@ from profiles.atomic import atomic_path
 
 from .. import observables
 from ..errors import DEMInputError
-from ..laws.registry import BONDED, LINEAR, SMOOTH_JOINT
+from ..laws.registry import BONDED, SMOOTH_JOINT
 from .sample import LOWER_BLOCK, UPPER_BLOCK, ShearSample
 
 __all__ = ["DEFAULT_STEP_FRACTION", "ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "write_result", "summary",
@@ -158,10 +163,15 @@ class ShearTestConfig:
 
 
 def mean_joint_plane(profile_x, profile_z):
-    """Unit tangent (+x) and normal (up) of the least-squares line of the profile."""
-    slope = np.polyfit(profile_x, profile_z, 1)[0] if len(profile_x) > 1 else 0.0
-    tangent = np.array([1.0, slope]) / math.hypot(1.0, slope)
-    return tangent, np.array([-tangent[1], tangent[0]])
+    """Unit tangent (+x) and normal (up) of the mean joint plane, the shear plane of the box,
+    and the angle [deg] of the continuous least-squares line of the profile (for information).
+
+    The continuous fit minimises ``∫ (z(x) − a − b x)² dx`` of the piecewise-linear profile
+    (evaluated on 20 001 equally spaced points), not the fit through the vertices.
+    """
+    x = np.linspace(profile_x[0], profile_x[-1], 20_001)
+    slope = float(np.polyfit(x, np.interp(x, profile_x, profile_z), 1)[0])
+    return np.array([1.0, 0.0]), np.array([0.0, 1.0]), math.degrees(math.atan(slope))
 
 
 def joint_stresses(sim, tangent, normal, length):
@@ -466,7 +476,7 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
     top_seated = float(walls.p0[box.top, 1])
     grip_seated = float(walls.p0[box.grip, 0])
     snapshots = {"seating": _snapshot(sim)}
-    tangent, normal = mean_joint_plane(sample.profile_x, sample.profile_z)
+    tangent, normal, trend_angle = mean_joint_plane(sample.profile_x, sample.profile_z)
     c = sim.state.contacts
     bonds_initial = int(np.count_nonzero((c.kind == BONDED) & (c.pb_state == 0)))
     broken_mode = {}
@@ -608,6 +618,7 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
         "sj_length_ratio_used": float(sample.joint.length_ratio),
         "joint_source": sample.joint.source,
         "mean_joint_plane_angle_deg": float(math.degrees(math.atan2(tangent[1], tangent[0]))),
+        "profile_trend_angle_deg": float(trend_angle),
         "stress_sign_convention": "compression positive; shear stress positive against the +x motion of the upper block",
         "wall_seconds": float(time.perf_counter() - clock),
         "cpu_seconds": float(time.process_time() - cpu),
