@@ -1,0 +1,631 @@
+"""Resolution studies: every (profile, step, normal stress) shear test of a joint, in one Dataset.
+
+A study takes a scan (or profile CSVs, or profile arrays), resamples each chosen profile at
+every sampling step (point sampling, physics.md §9.0), builds one shear-box sample per run and
+shears it at every normal stress. Three functions split the work:
+
+* :func:`plan_study` validates everything and returns a :class:`StudyPlan`, a list of
+  :class:`RunSpec` (one per shear test; hashable, with a stable :attr:`RunSpec.key`);
+* :func:`run_one` runs one spec through the shear-box API and returns its history Dataset;
+* :func:`assemble` gathers the run results into one ``xarray.Dataset`` with dimensions
+  ``profile, step, normal_stress, shear_displacement``: roughness per profile and step, the DEM
+  peaks and curves, the Patton and Barton criteria, the status of every run and the provenance.
+
+:mod:`studies.runner` executes a plan (Dask or synchronous) with a per-run disk cache.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from dem.errors import DEMInputError
+
+__all__ = ["RunSpec", "StudyPlan", "plan_study", "radius_for_step", "run_one", "assemble", "write_study",
+           "RUN_OK", "RUN_FAILED", "RUN_MISSING", "DEFAULT_CURVE_POINTS", "BARTON_REFERENCE_LENGTH"]
+
+DATA_FOLDER = Path(__file__).resolve().parent.parent / "data"
+
+#: Run status codes of the ``run_status`` variable.
+RUN_OK, RUN_FAILED, RUN_MISSING = 0, 1, 2
+#: Points of the common shear-displacement grid of the curves.
+DEFAULT_CURVE_POINTS = 201
+#: Barton–Choubey's standard profile length L_0 [m] (their ten typical profiles are 100 mm long):
+#: the JRC of a Z2 regression is taken as JRC_0 at L_0 and scaled to the profile length.
+BARTON_REFERENCE_LENGTH = 0.100
+#: ShearTestConfig fields a study may set (besides normal_stress and shear_displacement).
+CONFIG_FIELDS = ("cns_stiffness", "displacement_per_step", "ramp_steps", "record_every", "servo_every", "gap",
+                 "wall_stiffness_factor", "plate_stiffness_factor", "seating_tolerance", "seating_ratio",
+                 "max_seating_steps", "density_scaling")
+GENESIS_CHOICES = ("two-block", "inserted")
+
+
+def radius_for_step(step, *, per_segment=6.0, floor=0.1e-3, cap=0.375e-3) -> float:
+    """Minimum particle radius for a profile step: ``min(cap, max(floor, step / per_segment))``.
+
+    With the thesis' radius ratio 1.66 the mean diameter is about 2.66 R_min, so R_min = Δx/6
+    puts about 2.3 particle diameters on each segment (the thesis' table 6.2 had 2 at 0.5 mm);
+    the floor keeps the particle count bounded (0.1 mm: the issue's finest), the cap is the
+    thesis granite's R_min (0.375 mm), so coarse steps are not run with needlessly large disks.
+
+    Parameters
+    ----------
+    step : float
+        Profile step Δx [m], > 0.
+    per_segment, floor, cap : float
+        Divisor and bounds [m]; ``0 < floor <= cap``.
+
+    Returns
+    -------
+    float
+        R_min [m].
+
+    References
+    ----------
+    .. [1] Thesis of this project (shared/seed), table 6.2 (particles per segment).
+    """
+    step = _positive("step", step)
+    per_segment, floor, cap = (_positive(n, v) for n, v in (("per_segment", per_segment), ("floor", floor),
+                                                            ("cap", cap)))
+    if floor > cap:
+        raise DEMInputError(f"radius floor {floor!r} m is larger than the cap {cap!r} m; expected floor <= cap")
+    return float(min(cap, max(floor, step / per_segment)))
+
+
+def _positive(name, value) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise DEMInputError(f"{name}: expected a number > 0, found {value!r}") from None
+    if not (math.isfinite(number) and number > 0):
+        raise DEMInputError(f"{name}: expected a finite value > 0, found {value!r}")
+    return number
+
+
+# ---------------------------------------------------------------------------- run specs
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One shear test of a study (SI; hashable).
+
+    ``key`` identifies the computation (profile geometry, step, σ_n, every setting, seed);
+    it does not depend on the run's position in the study, so the cache of one study serves
+    another that contains the same run.
+    """
+
+    profile: int
+    step: float
+    normal_stress: float
+    profile_x: tuple
+    profile_z: tuple
+    genesis: str
+    radius_min: float
+    height: float
+    shear_displacement: float
+    seed: int
+    strong_bonds: bool
+    joint: tuple          # (normal_stiffness, shear_stiffness, friction, tan_dilation, length_ratio, source)
+    config: tuple         # sorted (name, value) pairs of extra ShearTestConfig fields
+
+    def computation(self) -> dict:
+        """Everything that determines the result (all but the study position), JSON-ready."""
+        values = dataclasses.asdict(self)
+        values.pop("profile")
+        values["profile_x"] = [float(v) for v in self.profile_x]
+        values["profile_z"] = [float(v) for v in self.profile_z]
+        values["joint"] = list(self.joint)
+        values["config"] = [list(item) for item in self.config]
+        return values
+
+    @property
+    def key(self) -> str:
+        """sha256 (first 20 hex digits) of the JSON of :meth:`computation` (floats as repr)."""
+        text = json.dumps(self.computation(), sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+    def label(self) -> str:
+        return (f"profile {self.profile}, step {self.step * 1e3:g} mm, "
+                f"sigma_n {self.normal_stress / 1e6:g} MPa")
+
+
+@dataclasses.dataclass
+class StudyPlan:
+    """A planned study: the run specs (iterate, ``len``, index) and what assembling needs."""
+
+    runs: list
+    profile_ids: list          # labels of the profiles (str)
+    profile_y: np.ndarray      # y position of each profile in the scan [m] (nan for CSV / arrays)
+    fine_profiles: list        # [(x, z)] as read, m
+    steps: np.ndarray
+    normal_stresses: np.ndarray
+    resampled: dict            # (profile, step index) -> (x, z)
+    parameters: dict           # every parameter, JSON-ready
+    source: str
+    source_sha256: str
+    joint: object              # JointProperties
+
+    def __iter__(self):
+        return iter(self.runs)
+
+    def __len__(self):
+        return len(self.runs)
+
+    def __getitem__(self, index):
+        return self.runs[index]
+
+
+def _sha256_file(path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _read_source(source, *, units, grid_step, n_profiles, profile_index):
+    """Profiles of the source: list of (label, y, x, z), description, sha256."""
+    if isinstance(source, (str, os.PathLike)):
+        path = Path(source)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: scan or profile file not found")
+        if path.is_dir():
+            raise IsADirectoryError(f"{path}: is a folder; expected a scan or profile CSV file")
+        sha = _sha256_file(path)
+        if path.suffix.lower() == ".csv":
+            from profiles.tables import read_profile_csv
+
+            if profile_index not in (None, 0):
+                raise DEMInputError(f"profile_index: a profile CSV holds one profile (index 0), found {profile_index!r}")
+            x, z = read_profile_csv(path)
+            return [("0", math.nan, x, z)], f"profile CSV {path}", sha
+        from profiles.extract import profiles_from_scan
+
+        count = int(n_profiles)
+        if count < 1:
+            raise DEMInputError(f"n_profiles: expected an integer >= 1, found {n_profiles!r}")
+        _, profiles = profiles_from_scan(path, units=units, grid_step=grid_step, n_profiles=count)
+        items = []
+        for k, profile in enumerate(profiles):
+            x = np.asarray(profile[profile.dims[0]].values, float)
+            z = np.asarray(profile.values, float)
+            items.append((str(profile.attrs.get("profile", k)), float(profile.attrs.get("y_position_m", math.nan)),
+                          x, z))
+        if profile_index is not None:
+            if not (0 <= int(profile_index) < len(items)):
+                raise DEMInputError(f"profile_index: expected 0 <= index < {len(items)} (profiles cut from "
+                                    f"{path}), found {profile_index!r}")
+            items = [items[int(profile_index)]]
+        return items, f"scan {path}", sha
+    # a sequence of (x, z) arrays in m
+    try:
+        pairs = [(np.asarray(x, float), np.asarray(z, float)) for x, z in source]
+    except (TypeError, ValueError):
+        raise DEMInputError("source: expected a scan/CSV path or a sequence of (x, z) arrays in m") from None
+    if not pairs:
+        raise DEMInputError("source: found no profiles; expected at least one (x, z) pair")
+    digest = hashlib.sha256()
+    for x, z in pairs:
+        digest.update(np.ascontiguousarray(x, "<f8").tobytes())
+        digest.update(np.ascontiguousarray(z, "<f8").tobytes())
+    items = [(str(k), math.nan, x, z) for k, (x, z) in enumerate(pairs)]
+    if profile_index is not None:
+        if not (0 <= int(profile_index) < len(items)):
+            raise DEMInputError(f"profile_index: expected 0 <= index < {len(items)}, found {profile_index!r}")
+        items = [items[int(profile_index)]]
+    return items, f"{len(pairs)} profile array(s)", digest.hexdigest()
+
+
+def _sorted_unique(name, values, unit):
+    try:
+        array = np.asarray([float(v) for v in np.atleast_1d(values)])
+    except (TypeError, ValueError):
+        raise DEMInputError(f"{name}: expected numbers in {unit}, found {values!r}") from None
+    if array.size == 0:
+        raise DEMInputError(f"{name}: found no values; expected at least one")
+    bad = ~(np.isfinite(array) & (array > 0))
+    if bad.any():
+        raise DEMInputError(f"{name}: expected finite values > 0 {unit}, found {array[bad][0]!r}")
+    if np.unique(array).size != array.size:
+        raise DEMInputError(f"{name}: found repeated values in {list(array)}; expected distinct values")
+    return np.sort(array)
+
+
+def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=None, genesis="two-block",
+               radius_min=None, radius_per_segment=6.0, radius_floor=0.1e-3, radius_cap=0.375e-3,
+               height=0.030, shear_displacement=1e-3, seed=1, strong_bonds=False, joint=None, jcs=None,
+               jrc_regression="tse_cruden", lab_peak_shear_stress=None, units="mm", grid_step=0.5e-3,
+               config=None, curve_points=DEFAULT_CURVE_POINTS) -> StudyPlan:
+    """Plan a resolution study: one :class:`RunSpec` per (profile, step, normal stress).
+
+    Parameters
+    ----------
+    source : path-like or sequence of (x, z)
+        A scan file (any :func:`profiles.io.read_scan` format, ``units``), a profile CSV (``.csv``,
+        :func:`profiles.tables.read_profile_csv`) or profile arrays in m.
+    steps : sequence of float
+        Profile sampling steps Δx [m] (each shorter than the profile).
+    normal_stresses : sequence of float
+        σ_n [Pa], > 0.
+    n_profiles : int
+        Profiles cut from a scan (evenly spaced; 1 = the mid profile).
+    profile_index : int, optional
+        Keep only this one of the profiles.
+    genesis : {"two-block", "inserted"}
+    radius_min : float or sequence of float, optional
+        R_min [m]: one value for every step, or one per step; default :func:`radius_for_step`
+        with ``radius_per_segment``, ``radius_floor``, ``radius_cap``.
+    height, shear_displacement : float
+        Sample height and grip displacement after seating [m].
+    seed : int
+        The one seed of the study; every sample is built with it (the same sample geometry
+        for every normal stress of a profile and step).
+    strong_bonds : bool
+        Unbreakable parallel bonds.
+    joint : JointProperties, optional
+        Smooth-joint properties (default :func:`dem.shearbox.sample.thesis_joint_properties`).
+    jcs : float, optional
+        Joint wall compressive strength JCS_0 [Pa] for Barton's criterion (default: the lab UCS
+        in data/thesis_lab_data.json).
+    jrc_regression : {"tse_cruden", "yu_vayssade", "tatone_grasselli"}
+        Z2 regression giving JRC_0 at each step.
+    lab_peak_shear_stress : float, optional
+        A laboratory peak [Pa] to show beside the results.
+    units, grid_step
+        Scan units and grid spacing [m] (:func:`profiles.extract.profiles_from_scan`).
+    config : dict, optional
+        Other :class:`dem.shearbox.test.ShearTestConfig` fields (:data:`CONFIG_FIELDS`).
+    curve_points : int
+        Points of the common shear-displacement grid.
+
+    Returns
+    -------
+    StudyPlan
+
+    Raises
+    ------
+    DEMInputError, ProfileInputError, FileNotFoundError
+        Bad input, named.
+    """
+    from profiles.extract import resample_profile
+    from dem.shearbox.sample import thesis_joint_properties
+    from dem.shearbox.test import ShearTestConfig
+
+    given_steps = steps
+    steps = _sorted_unique("steps", steps, "m")
+    sigmas = _sorted_unique("normal_stresses", normal_stresses, "Pa")
+    if genesis not in GENESIS_CHOICES:
+        raise DEMInputError(f"genesis: expected one of {GENESIS_CHOICES}, found {genesis!r}")
+    height = _positive("height", height)
+    shear_displacement = _positive("shear_displacement", shear_displacement)
+    if int(seed) != seed:
+        raise DEMInputError(f"seed: expected an integer, found {seed!r}")
+    seed = int(seed)
+    if int(curve_points) != curve_points or curve_points < 2:
+        raise DEMInputError(f"curve_points: expected an integer >= 2, found {curve_points!r}")
+    if jrc_regression not in ("tse_cruden", "yu_vayssade", "tatone_grasselli"):
+        raise DEMInputError(f"jrc_regression: expected tse_cruden, yu_vayssade or tatone_grasselli, "
+                            f"found {jrc_regression!r}")
+    if radius_min is None:
+        radii = [radius_for_step(s, per_segment=radius_per_segment, floor=radius_floor, cap=radius_cap) for s in steps]
+    else:
+        given = np.atleast_1d(np.asarray(radius_min, dtype=object))
+        if given.size == 1:
+            radii = [_positive("radius_min", given[0])] * steps.size
+        elif given.size == steps.size:
+            # one per step, in the order the steps were given
+            order = np.argsort([float(s) for s in np.atleast_1d(np.asarray(given_steps))])
+            radii = [_positive("radius_min", v) for v in given[order]]
+        else:
+            raise DEMInputError(f"radius_min: expected one value or one per step ({steps.size}), found {given.size}")
+    config = dict(config or {})
+    unknown = sorted(set(config) - set(CONFIG_FIELDS))
+    if unknown:
+        raise DEMInputError(f"config: unknown ShearTestConfig field(s) {unknown}; expected some of {CONFIG_FIELDS}")
+    for sigma in sigmas:  # every setting checked before any work
+        ShearTestConfig(normal_stress=float(sigma), shear_displacement=shear_displacement, **config).validate()
+    if joint is None:
+        joint = thesis_joint_properties()
+    if jcs is None:
+        with open(DATA_FOLDER / "thesis_lab_data.json", encoding="utf-8") as handle:
+            jcs = float(json.load(handle)["intact_rock"]["uniaxial_compressive_strength_Pa"])
+        jcs_source = "lab UCS, data/thesis_lab_data.json"
+    else:
+        jcs_source = "given"
+    jcs = _positive("jcs", jcs)
+    if lab_peak_shear_stress is not None:
+        lab_peak_shear_stress = _positive("lab_peak_shear_stress", lab_peak_shear_stress)
+
+    items, description, sha = _read_source(source, units=units, grid_step=grid_step, n_profiles=n_profiles,
+                                           profile_index=profile_index)
+    resampled = {}
+    for p, (label, _, x, z) in enumerate(items):
+        length = float(x[-1] - x[0])
+        for s, step in enumerate(steps):
+            if step >= length:
+                raise DEMInputError(f"steps: {step * 1e3:g} mm is not shorter than profile {label} "
+                                    f"({length * 1e3:g} mm long); expected steps < profile length")
+            resampled[(p, s)] = resample_profile(x, z, float(step))
+    joint_tuple = (float(joint.normal_stiffness), float(joint.shear_stiffness), float(joint.friction),
+                   float(joint.tan_dilation), float(joint.length_ratio), str(joint.source))
+    config_tuple = tuple(sorted((k, v) for k, v in config.items()))
+    runs = []
+    for p in range(len(items)):
+        for s, step in enumerate(steps):
+            xs, zs = resampled[(p, s)]
+            for sigma in sigmas:
+                runs.append(RunSpec(profile=p, step=float(step), normal_stress=float(sigma),
+                                    profile_x=tuple(float(v) for v in xs), profile_z=tuple(float(v) for v in zs),
+                                    genesis=genesis, radius_min=float(radii[s]), height=height,
+                                    shear_displacement=shear_displacement, seed=seed,
+                                    strong_bonds=bool(strong_bonds), joint=joint_tuple, config=config_tuple))
+    parameters = {
+        "source": os.fspath(source) if isinstance(source, (str, os.PathLike)) else description,
+        "steps_m": steps.tolist(), "normal_stresses_pa": sigmas.tolist(), "n_profiles": int(n_profiles),
+        "profile_index": profile_index, "genesis": genesis, "radius_min_m": [float(r) for r in radii],
+        "radius_rule": None if radius_min is not None else
+        {"per_segment": float(radius_per_segment), "floor_m": float(radius_floor), "cap_m": float(radius_cap)},
+        "height_m": height, "shear_displacement_m": shear_displacement, "seed": seed,
+        "strong_bonds": bool(strong_bonds), "joint": dataclasses.asdict(joint), "jcs_pa": jcs,
+        "jcs_source": jcs_source, "jrc_regression": jrc_regression,
+        "barton_reference_length_m": BARTON_REFERENCE_LENGTH,
+        "lab_peak_shear_stress_pa": lab_peak_shear_stress, "units": units, "grid_step_m": float(grid_step),
+        "config": config, "curve_points": int(curve_points),
+    }
+    return StudyPlan(runs=runs, profile_ids=[item[0] for item in items],
+                     profile_y=np.array([item[1] for item in items]),
+                     fine_profiles=[(item[2], item[3]) for item in items], steps=steps, normal_stresses=sigmas,
+                     resampled=resampled, parameters=parameters, source=description, source_sha256=sha, joint=joint)
+
+
+# ---------------------------------------------------------------------------- one run
+def run_one(spec: RunSpec) -> xr.Dataset:
+    """Build the sample of one spec and shear it (:func:`dem.shearbox.test.run_shear_test`).
+
+    Returns the shear-box history Dataset (its summary attrs included) with the spec added
+    as attrs ``run_key`` and ``run_spec`` (JSON) and the sample warnings as ``warnings``.
+    """
+    from dem.shearbox.sample import JointProperties, build_sample, default_material
+    from dem.shearbox.test import ShearTestConfig, run_shear_test
+
+    kn, ks, friction, tan_dilation, length_ratio, source = spec.joint
+    joint = JointProperties(normal_stiffness=kn, shear_stiffness=ks, friction=friction, tan_dilation=tan_dilation,
+                            length_ratio=length_ratio, source=source)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sample = build_sample(np.array(spec.profile_x), np.array(spec.profile_z), genesis=spec.genesis,
+                              height=spec.height, material=default_material(spec.radius_min), joint=joint,
+                              seed=spec.seed, strong_bonds=spec.strong_bonds)
+    config = ShearTestConfig(normal_stress=spec.normal_stress, shear_displacement=spec.shear_displacement,
+                             **dict(spec.config))
+    ds = run_shear_test(sample, config)
+    ds.attrs["run_key"] = spec.key
+    ds.attrs["run_spec"] = json.dumps(spec.computation(), sort_keys=True)
+    ds.attrs["warnings"] = "; ".join(sorted({str(w.message) for w in caught}))
+    ds.attrs["genesis_seconds"] = float(sample.report.get("wall_seconds", math.nan))
+    return ds
+
+
+# ---------------------------------------------------------------------------- assembling
+_PEAKS = {  # variable: (summary attr of the run, units, long_name)
+    "peak_shear_stress_grip": ("peak_shear_stress_grip_pa", "Pa", "DEM peak shear stress measured at the grip"),
+    "peak_shear_stress_joint": ("peak_shear_stress_joint_pa", "Pa",
+                                "DEM peak shear stress of the smooth-joint forces along the mean joint plane"),
+    "shear_displacement_at_peak": ("shear_displacement_at_peak_m", "m", "shear displacement at the grip peak"),
+    "peak_dilation_angle": ("peak_dilation_angle_deg", "degree",
+                            "largest dilation angle atan(du_n/du_s) over 5 % windows of the shear"),
+    "residual_shear_stress": ("residual_shear_stress_pa", "Pa",
+                              "mean grip shear stress over the last 10 % of the shear displacement"),
+    "grip_joint_mismatch": ("grip_joint_mismatch_pct", "percent",
+                            "grip-joint mismatch 100 (peak joint - peak grip) / peak grip (thesis table 5.1)"),
+    "particles": ("particles", "1", "particles in the sample"),
+    "run_steps": ("steps", "1", "DEM steps of the run (seating and shear)"),
+    "run_wall_seconds": ("wall_seconds", "s", "wall time of the shear test (seating and shear)"),
+    "genesis_wall_seconds": ("genesis_seconds", "s", "wall time of the sample genesis"),
+}
+_CURVES = {  # variable: (history variable, units, long_name)
+    "grip_shear_stress": ("grip_shear_stress", "Pa", "grip shear stress (history interpolated on the common grid)"),
+    "joint_shear_stress": ("joint_shear_stress", "Pa", "smooth-joint shear stress along the mean joint plane"),
+    "normal_displacement": ("normal_displacement", "m", "normal displacement of the top plate since seating "
+                                                         "(dilation positive)"),
+    "measured_normal_stress": ("normal_stress", "Pa", "measured normal stress on the top plate"),
+}
+
+
+def _roughness(plan):
+    from profiles.roughness import ROUGHNESS_ATTRS, ROUGHNESS_KEYS, profile_roughness
+
+    n_p, n_s = len(plan.profile_ids), plan.steps.size
+    values = {key: np.full((n_p, n_s), np.nan) for key in ROUGHNESS_KEYS}
+    for (p, s), (x, z) in plan.resampled.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # regression-step warnings: the attrs say which regression is used
+            row = profile_roughness(x, z, step=float(plan.steps[s]))
+        for key in ROUGHNESS_KEYS:
+            values[key][p, s] = row[key]
+    out = {}
+    for key in ROUGHNESS_KEYS:
+        units, long_name = ROUGHNESS_ATTRS[key]
+        out[f"roughness_{key}"] = (("profile", "step"), values[key],
+                                   {"units": units, "long_name": f"{long_name} of the profile at this step"})
+    return out
+
+
+def assemble(plan: StudyPlan, results: dict) -> xr.Dataset:
+    """One Dataset of a study from its run results.
+
+    Parameters
+    ----------
+    plan : StudyPlan
+    results : dict
+        ``spec.key`` -> history Dataset of :func:`run_one`, or ``{"status": "failed",
+        "error": text}``; a missing key is a run not (yet) done.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions ``profile, step, normal_stress, shear_displacement`` (+ ``profile_node``,
+        ``fine_node`` for the profiles). Every variable has ``units`` and ``long_name``.
+
+    References
+    ----------
+    .. [1] Patton, F.D. (1966). Multiple modes of shear failure in rock. Proc. 1st Congr. ISRM 1:509-513.
+    .. [2] Barton, N. & Choubey, V. (1977). The shear strength of rock joints in theory and practice.
+       Rock Mech. 10:1-54.
+    .. [3] Bandis, S., Lumsden, A.C. & Barton, N. (1981). Experimental studies of scale effects on the
+       shear behaviour of rock joints. Int. J. Rock Mech. Min. Sci. 18:1-21.
+    """
+    from profiles.criteria import barton_bandis_scale, barton_shear_strength, patton_shear_strength
+    from profiles.tables import jointlab_version
+
+    params = plan.parameters
+    n_p, n_s, n_n = len(plan.profile_ids), plan.steps.size, plan.normal_stresses.size
+    grid = np.linspace(0.0, params["shear_displacement_m"], params["curve_points"])
+    index = {(r.profile, float(r.step), float(r.normal_stress)): r for r in plan.runs}
+    step_pos = {float(s): k for k, s in enumerate(plan.steps)}
+    sigma_pos = {float(s): k for k, s in enumerate(plan.normal_stresses)}
+
+    shape3 = (n_p, n_s, n_n)
+    peaks = {name: np.full(shape3, np.nan) for name in _PEAKS}
+    curves = {name: np.full(shape3 + (grid.size,), np.nan) for name in _CURVES}
+    status = np.full(shape3, RUN_MISSING, dtype=np.int8)
+    errors = np.full(shape3, "", dtype=object)
+    sample_warnings = np.full(shape3, "", dtype=object)
+    keys = np.full(shape3, "", dtype=object)
+    for (p, step, sigma), spec in index.items():
+        at = (p, step_pos[step], sigma_pos[sigma])
+        keys[at] = spec.key
+        result = results.get(spec.key)
+        if result is None:
+            errors[at] = "not run"
+            continue
+        if isinstance(result, dict):
+            status[at] = RUN_FAILED
+            errors[at] = str(result.get("error", "failed"))
+            continue
+        status[at] = RUN_OK
+        for name, (attr, _, _) in _PEAKS.items():
+            peaks[name][at] = float(result.attrs.get(attr, np.nan))
+        u = result["shear_displacement"].values
+        for name, (source, _, _) in _CURVES.items():
+            curves[name][at] = np.interp(grid, u, result[source].values, left=np.nan, right=np.nan)
+        sample_warnings[at] = str(result.attrs.get("warnings", ""))
+
+    data = {}
+    data.update(_roughness(plan))
+    for name, (_, units, long_name) in _PEAKS.items():
+        data[name] = (("profile", "step", "normal_stress"), peaks[name], {"units": units, "long_name": long_name})
+    for name, (_, units, long_name) in _CURVES.items():
+        data[name] = (("profile", "step", "normal_stress", "shear_displacement"), curves[name],
+                      {"units": units, "long_name": long_name})
+    data["peak_friction_angle"] = (("profile", "step", "normal_stress"),
+                                   np.degrees(np.arctan(peaks["peak_shear_stress_grip"]
+                                                        / plan.normal_stresses[None, None, :])),
+                                   {"units": "degree", "long_name": "atan(peak grip shear stress / normal stress)"})
+    data["run_status"] = (("profile", "step", "normal_stress"), status,
+                          {"units": "1", "long_name": "run status", "flag_values": np.array([0, 1, 2], np.int8),
+                           "flag_meanings": "ok failed not_run"})
+    data["run_error"] = (("profile", "step", "normal_stress"), errors.astype(str),
+                         {"units": "1", "long_name": "error of a failed run (type: message), empty if ok"})
+    data["run_warnings"] = (("profile", "step", "normal_stress"), sample_warnings.astype(str),
+                            {"units": "1", "long_name": "warnings of the sample genesis"})
+    data["run_key"] = (("profile", "step", "normal_stress"), keys.astype(str),
+                       {"units": "1", "long_name": "cache key of the run (sha256 of its spec)"})
+
+    # ---- criteria (physics.md 9.7): phi_b of the smooth joints, i of the profile at each step
+    phi_b = float(plan.joint.basic_friction_deg)
+    imax = data["roughness_imax_deg"][1]
+    iavg = data["roughness_iavg_deg"][1]
+    sigma = plan.normal_stresses[None, None, :]
+    data["patton_imax"] = (("profile", "step", "normal_stress"),
+                           patton_shear_strength(sigma, phi_b, imax[:, :, None] * np.ones(shape3)),
+                           {"units": "Pa", "long_name": "Patton sigma_n tan(phi_b + i_max), i_max of the profile"})
+    data["patton_iavg"] = (("profile", "step", "normal_stress"),
+                           patton_shear_strength(sigma, phi_b, iavg[:, :, None] * np.ones(shape3)),
+                           {"units": "Pa", "long_name": "Patton sigma_n tan(phi_b + i_avg), i_avg of the profile"})
+    jrc0 = np.clip(data[f"roughness_jrc_{params['jrc_regression']}"][1], 0.0, None)  # < 0 (near-flat) -> 0
+    length = data["roughness_length_mm"][1] * 1e-3
+    jrc0_safe = np.where(np.isfinite(jrc0), jrc0, 0.0)
+    jrc_n, jcs_n = barton_bandis_scale(jrc0_safe, params["jcs_pa"], BARTON_REFERENCE_LENGTH, length)
+    jrc_n = np.where(np.isfinite(jrc0), jrc_n, np.nan)
+    jcs_n = np.where(np.isfinite(jrc0), jcs_n, np.nan)
+    data["jrc_0"] = (("profile", "step"), jrc0,
+                     {"units": "1", "long_name": f"JRC_0 at L_0 = 100 mm from Z2 ({params['jrc_regression']}), "
+                                                 f"negative values set to 0"})
+    data["jrc_scaled"] = (("profile", "step"), jrc_n,
+                          {"units": "1", "long_name": "JRC_n at the profile length (Barton-Bandis)"})
+    data["jcs_scaled"] = (("profile", "step"), jcs_n,
+                          {"units": "Pa", "long_name": "JCS_n at the profile length (Barton-Bandis)"})
+    barton = barton_shear_strength(sigma * np.ones(shape3), np.nan_to_num(jrc_n)[:, :, None] * np.ones(shape3),
+                                   np.where(np.isfinite(jcs_n), jcs_n, params["jcs_pa"])[:, :, None] * np.ones(shape3),
+                                   phi_b)
+    barton = np.where(np.isfinite(jrc_n)[:, :, None], barton, np.nan)
+    data["barton"] = (("profile", "step", "normal_stress"), barton,
+                      {"units": "Pa", "long_name": "Barton sigma_n tan(phi_b + JRC_n log10(JCS_n / sigma_n)), "
+                                                   "scale-corrected"})
+
+    # ---- the profiles
+    width = max(len(x) for x, _ in plan.resampled.values())
+    px = np.full((n_p, n_s, width), np.nan)
+    pz = np.full((n_p, n_s, width), np.nan)
+    for (p, s), (x, z) in plan.resampled.items():
+        px[p, s, :len(x)] = x
+        pz[p, s, :len(z)] = z
+    data["profile_x"] = (("profile", "step", "profile_node"), px,
+                         {"units": "m", "long_name": "resampled profile x (nan padding)"})
+    data["profile_z"] = (("profile", "step", "profile_node"), pz,
+                         {"units": "m", "long_name": "resampled profile height (nan padding)"})
+    fine = max(len(x) for x, _ in plan.fine_profiles)
+    fx = np.full((n_p, fine), np.nan)
+    fz = np.full((n_p, fine), np.nan)
+    for p, (x, z) in enumerate(plan.fine_profiles):
+        fx[p, :len(x)] = x
+        fz[p, :len(z)] = z
+    data["fine_profile_x"] = (("profile", "fine_node"), fx, {"units": "m", "long_name": "profile x as read"})
+    data["fine_profile_z"] = (("profile", "fine_node"), fz, {"units": "m", "long_name": "profile height as read"})
+
+    coords = {
+        "profile": ("profile", np.arange(n_p), {"units": "1", "long_name": "profile index in the study"}),
+        "profile_label": ("profile", np.array(plan.profile_ids, dtype=str),
+                          {"units": "1", "long_name": "profile label in its source"}),
+        "profile_y": ("profile", plan.profile_y, {"units": "m", "long_name": "profile y position in the scan"}),
+        "step": ("step", plan.steps, {"units": "m", "long_name": "profile sampling step"}),
+        "radius_min": ("step", np.array(params["radius_min_m"]), {"units": "m", "long_name": "minimum particle radius"}),
+        "normal_stress": ("normal_stress", plan.normal_stresses,
+                          {"units": "Pa", "long_name": "normal stress (compression positive)"}),
+        "shear_displacement": ("shear_displacement", grid,
+                               {"units": "m", "long_name": "shear (grip) displacement since seating"}),
+    }
+    attrs = {
+        "title": "jointlab resolution study",
+        "jointlab_version": jointlab_version(),
+        "source": plan.source,
+        "source_sha256": plan.source_sha256,
+        "seed": int(params["seed"]),
+        "parameters": json.dumps(params, sort_keys=True, default=str),
+        "basic_friction_angle_deg": phi_b,
+        "jcs_pa": float(params["jcs_pa"]),
+        "runs": len(plan.runs),
+        "runs_ok": int((status == RUN_OK).sum()),
+        "runs_failed": int((status == RUN_FAILED).sum()),
+        "runs_missing": int((status == RUN_MISSING).sum()),
+        "Conventions": "CF-1.8 (units, long_name)",
+    }
+    if params.get("lab_peak_shear_stress_pa") is not None:
+        attrs["lab_peak_shear_stress_pa"] = float(params["lab_peak_shear_stress_pa"])
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def write_study(ds: xr.Dataset, path) -> Path:
+    """Write a study Dataset to netCDF atomically (h5netcdf)."""
+    from profiles.atomic import atomic_path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+    return path
