@@ -1,0 +1,175 @@
+"""PNG figures of a study Dataset (:func:`studies.study.assemble`): mm and MPa on the axes.
+
+Every function takes the study Dataset and a profile index, writes one PNG atomically and
+returns its path. Failed or missing runs are left out of the curves (their values are nan).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_curves", "plot_dilation", "plot_peak_vs_step", "plot_envelope", "plot_profiles", "plot_all"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path) -> Path:
+    from profiles.atomic import atomic_path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def _colours(n):
+    plt = _pyplot()
+    cmap = plt.get_cmap("viridis")
+    return [cmap(k / max(n - 1, 1) * 0.9) for k in range(n)]
+
+
+def _panels(ds, height=3.0):
+    plt = _pyplot()
+    n = ds.sizes["normal_stress"]
+    fig, axes = plt.subplots(n, 1, figsize=(7.5, 1.0 + height * n), sharex=True, squeeze=False)
+    return fig, axes[:, 0]
+
+
+def plot_curves(ds, profile, path) -> Path:
+    """Shear stress vs shear displacement, one colour per step: grip (solid) and joint (dashed)."""
+    sel = ds.isel(profile=profile)
+    u = ds["shear_displacement"].values * 1e3
+    fig, axes = _panels(ds)
+    colours = _colours(ds.sizes["step"])
+    for k, ax in enumerate(axes):
+        for s in range(ds.sizes["step"]):
+            label = f"{ds['step'].values[s] * 1e3:g} mm"
+            ax.plot(u, sel["grip_shear_stress"].values[s, k] / 1e6, "-", color=colours[s], label=f"{label} grip")
+            ax.plot(u, sel["joint_shear_stress"].values[s, k] / 1e6, "--", color=colours[s], lw=0.9)
+        ax.set_ylabel("shear stress [MPa]")
+        ax.set_title(f"profile {profile}, σn = {ds['normal_stress'].values[k] / 1e6:g} MPa "
+                     "(solid: grip, dashed: smooth joints)", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[-1].set_xlabel("shear displacement [mm]")
+    return _save(fig, path)
+
+
+def plot_dilation(ds, profile, path) -> Path:
+    """Normal displacement (dilation positive) vs shear displacement, one colour per step."""
+    sel = ds.isel(profile=profile)
+    u = ds["shear_displacement"].values * 1e3
+    fig, axes = _panels(ds, height=2.6)
+    colours = _colours(ds.sizes["step"])
+    for k, ax in enumerate(axes):
+        for s in range(ds.sizes["step"]):
+            ax.plot(u, sel["normal_displacement"].values[s, k] * 1e3, "-", color=colours[s],
+                    label=f"{ds['step'].values[s] * 1e3:g} mm")
+        ax.set_ylabel("normal displacement [mm]")
+        ax.set_title(f"profile {profile}, σn = {ds['normal_stress'].values[k] / 1e6:g} MPa", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("shear displacement [mm]")
+    return _save(fig, path)
+
+
+def plot_peak_vs_step(ds, profile, path) -> Path:
+    """Peak shear stress vs profile step with the Patton bounds, Barton and the lab value
+    (the layout of the thesis' table 6.2)."""
+    sel = ds.isel(profile=profile)
+    steps = ds["step"].values * 1e3
+    fig, axes = _panels(ds, height=3.2)
+    for k, ax in enumerate(axes):
+        ax.plot(steps, sel["peak_shear_stress_grip"].values[:, k] / 1e6, "ko-", label="DEM peak (grip)")
+        ax.plot(steps, sel["peak_shear_stress_joint"].values[:, k] / 1e6, "s--", color="0.5", mfc="none",
+                label="DEM peak (joint)")
+        ax.plot(steps, sel["patton_imax"].values[:, k] / 1e6, "r^-", lw=0.8, label="Patton φb + i_max")
+        ax.plot(steps, sel["patton_iavg"].values[:, k] / 1e6, "bv-", lw=0.8, label="Patton φb + i_avg")
+        ax.plot(steps, sel["barton"].values[:, k] / 1e6, "g:", label="Barton JRC–JCS (scaled)")
+        if "lab_peak_shear_stress_pa" in ds.attrs:
+            ax.axhline(ds.attrs["lab_peak_shear_stress_pa"] / 1e6, color="m", ls="-.", label="laboratory peak")
+        if steps.size > 1 and steps.max() / steps.min() > 5:
+            ax.set_xscale("log")
+        ax.set_ylabel("peak shear stress [MPa]")
+        ax.set_title(f"profile {profile}, σn = {ds['normal_stress'].values[k] / 1e6:g} MPa", fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("profile step [mm]")
+    return _save(fig, path)
+
+
+def plot_envelope(ds, profile, path) -> Path:
+    """Failure envelope τ–σn: DEM peaks per step (markers), Patton i_max (dashed), Barton (solid)."""
+    plt = _pyplot()
+    sel = ds.isel(profile=profile)
+    sigma = ds["normal_stress"].values
+    line = np.linspace(0.0, sigma.max() * 1.1, 50)
+    phi_b = np.radians(ds.attrs["basic_friction_angle_deg"])
+    fig, ax = plt.subplots(figsize=(7, 5))
+    colours = _colours(ds.sizes["step"])
+    for s in range(ds.sizes["step"]):
+        c = colours[s]
+        label = f"{ds['step'].values[s] * 1e3:g} mm"
+        ax.plot(sigma / 1e6, sel["peak_shear_stress_grip"].values[s] / 1e6, "o", color=c, label=f"DEM {label}")
+        imax = np.radians(float(sel["roughness_imax_deg"].values[s]))
+        ax.plot(line / 1e6, line * np.tan(phi_b + imax) / 1e6, "--", color=c, lw=0.8)
+        jrc, jcs = float(sel["jrc_scaled"].values[s]), float(sel["jcs_scaled"].values[s])
+        if np.isfinite(jrc) and np.isfinite(jcs):
+            positive = line[1:]
+            angle = np.minimum(np.degrees(phi_b) + jrc * np.log10(jcs / positive), 70.0)
+            ax.plot(positive / 1e6, positive * np.tan(np.radians(angle)) / 1e6, "-", color=c, lw=0.8)
+    ax.plot(line / 1e6, line * np.tan(phi_b) / 1e6, "k:", lw=0.8, label="φb (planar)")
+    ax.set_xlabel("normal stress [MPa]")
+    ax.set_ylabel("peak shear stress [MPa]")
+    ax.set_title(f"profile {profile}: DEM (markers), Patton φb + i_max (dashed), Barton (solid)", fontsize=9)
+    ax.set_xlim(left=0)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_profiles(ds, profile, path) -> Path:
+    """The profile as read (grey) and resampled at each step (offset upwards)."""
+    plt = _pyplot()
+    sel = ds.isel(profile=profile)
+    fx, fz = sel["fine_profile_x"].values * 1e3, sel["fine_profile_z"].values * 1e3
+    ok = np.isfinite(fx)
+    span = np.nanmax(fz) - np.nanmin(fz) if ok.any() else 1.0
+    offset = 1.5 * (span if span > 0 else 1.0)
+    fig, ax = plt.subplots(figsize=(9, 1.5 + 0.8 * ds.sizes["step"]))
+    colours = _colours(ds.sizes["step"])
+    for s in range(ds.sizes["step"]):
+        x, z = sel["profile_x"].values[s] * 1e3, sel["profile_z"].values[s] * 1e3
+        keep = np.isfinite(x)
+        ax.plot(fx[ok], fz[ok] + s * offset, "-", color="0.75", lw=0.8)
+        ax.plot(x[keep], z[keep] + s * offset, ".-", color=colours[s], ms=3,
+                label=f"{ds['step'].values[s] * 1e3:g} mm: i_max {float(sel['roughness_imax_deg'].values[s]):.1f}°, "
+                      f"i_avg {float(sel['roughness_iavg_deg'].values[s]):.1f}°")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("z [mm] (offset per step)")
+    ax.set_title(f"profile {profile} at each step (grey: as read)", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_all(ds, folder) -> list:
+    """Every figure for every profile into ``folder``; returns the paths."""
+    folder = Path(folder)
+    paths = []
+    for p in range(ds.sizes["profile"]):
+        for name, function in (("shear_stress", plot_curves), ("dilation", plot_dilation),
+                               ("peak_vs_step", plot_peak_vs_step), ("envelope", plot_envelope),
+                               ("profiles", plot_profiles)):
+            paths.append(function(ds, p, folder / f"{name}_profile{p}.png"))
+    return paths

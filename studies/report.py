@@ -1,0 +1,110 @@
+"""A report folder for a study: the figures of :mod:`studies.plots` and a README.md summary table."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .study import RUN_FAILED, RUN_MISSING, RUN_OK
+
+__all__ = ["write_report", "summary_records", "summary_markdown"]
+
+
+def _number(value):
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def summary_records(ds) -> list:
+    """One dict per (profile, step, normal stress): peaks, criteria, roughness, status (SI)."""
+    names = {RUN_OK: "ok", RUN_FAILED: "failed", RUN_MISSING: "not run"}
+    records = []
+    for p in range(ds.sizes["profile"]):
+        for s in range(ds.sizes["step"]):
+            for k in range(ds.sizes["normal_stress"]):
+                at = dict(profile=p, step=s, normal_stress=k)
+                row = ds.isel(**at)
+                records.append({
+                    "profile": int(p),
+                    "step_m": float(ds["step"].values[s]),
+                    "normal_stress_pa": float(ds["normal_stress"].values[k]),
+                    "radius_min_m": float(ds["radius_min"].values[s]),
+                    "status": names[int(row["run_status"])],
+                    "error": str(row["run_error"].values),
+                    "particles": _number(row["particles"]),
+                    "peak_shear_stress_grip_pa": _number(row["peak_shear_stress_grip"]),
+                    "peak_shear_stress_joint_pa": _number(row["peak_shear_stress_joint"]),
+                    "shear_displacement_at_peak_m": _number(row["shear_displacement_at_peak"]),
+                    "peak_dilation_angle_deg": _number(row["peak_dilation_angle"]),
+                    "grip_joint_mismatch_pct": _number(row["grip_joint_mismatch"]),
+                    "patton_imax_pa": _number(row["patton_imax"]),
+                    "patton_iavg_pa": _number(row["patton_iavg"]),
+                    "barton_pa": _number(row["barton"]),
+                    "imax_deg": _number(row["roughness_imax_deg"]),
+                    "iavg_deg": _number(row["roughness_iavg_deg"]),
+                    "jrc_scaled": _number(row["jrc_scaled"]),
+                    "segments": _number(row["roughness_n_segments"]),
+                })
+    return records
+
+
+def _fmt(value, scale=1.0, digits=3):
+    return "–" if value is None else f"{value * scale:.{digits}g}"
+
+
+def summary_markdown(ds, figures=()) -> str:
+    """The README.md text of a report: provenance, the summary table, the figures."""
+    params = json.loads(ds.attrs["parameters"])
+    lines = ["# jointlab resolution study", "",
+             f"- source: {ds.attrs['source']} (sha256 `{ds.attrs['source_sha256'][:16]}…`)",
+             f"- jointlab {ds.attrs['jointlab_version']}, seed {ds.attrs['seed']}, genesis {params['genesis']}, "
+             f"sample height {params['height_m'] * 1e3:g} mm, shear displacement {params['shear_displacement_m'] * 1e3:g} mm",
+             f"- runs: {ds.attrs['runs']} ({ds.attrs['runs_ok']} ok, {ds.attrs['runs_failed']} failed, "
+             f"{ds.attrs['runs_missing']} not run)",
+             f"- Patton: σn tan(φb + i), φb = {ds.attrs['basic_friction_angle_deg']:.2f}° (smooth-joint friction), "
+             "i = i_max or i_avg of the profile segments facing the shear at each step",
+             f"- Barton: σn tan(φb + JRC_n log10(JCS_n/σn)), JRC_0 from Z2 ({params['jrc_regression']}) at L_0 = 100 mm, "
+             f"JCS_0 = {ds.attrs['jcs_pa'] / 1e6:g} MPa ({params['jcs_source']}), Barton–Bandis scaled to the profile length"]
+    if "lab_peak_shear_stress_pa" in ds.attrs:
+        lines.append(f"- laboratory peak shear stress: {ds.attrs['lab_peak_shear_stress_pa'] / 1e6:g} MPa")
+    lines += ["", "| profile | step [mm] | R_min [mm] | segments | i_max [°] | i_avg [°] | JRC_n | σn [MPa] | particles "
+              "| DEM peak grip [MPa] | DEM peak joint [MPa] | u at peak [mm] | mismatch [%] | Patton i_max [MPa] "
+              "| Patton i_avg [MPa] | Barton [MPa] | status |",
+              "|" + "---|" * 17]
+    for r in summary_records(ds):
+        status = r["status"] if r["status"] != "failed" else f"failed: {r['error'][:80]}"
+        lines.append(
+            f"| {r['profile']} | {r['step_m'] * 1e3:g} | {r['radius_min_m'] * 1e3:g} | {_fmt(r['segments'], digits=4)} "
+            f"| {_fmt(r['imax_deg'])} | {_fmt(r['iavg_deg'])} | {_fmt(r['jrc_scaled'])} "
+            f"| {r['normal_stress_pa'] / 1e6:g} | {_fmt(r['particles'], digits=6)} "
+            f"| {_fmt(r['peak_shear_stress_grip_pa'], 1e-6)} | {_fmt(r['peak_shear_stress_joint_pa'], 1e-6)} "
+            f"| {_fmt(r['shear_displacement_at_peak_m'], 1e3)} | {_fmt(r['grip_joint_mismatch_pct'], digits=2)} "
+            f"| {_fmt(r['patton_imax_pa'], 1e-6)} | {_fmt(r['patton_iavg_pa'], 1e-6)} | {_fmt(r['barton_pa'], 1e-6)} "
+            f"| {status} |")
+    lines += ["", "A DEM peak taken at the end of the shear displacement (u at peak = the last value) means the "
+              "curve was still rising: shear further for the true peak.", ""]
+    if figures:
+        lines += ["## Figures", ""]
+        for path in figures:
+            name = Path(path).name
+            lines += [f"![{name}]({name})", ""]
+    return "\n".join(lines)
+
+
+def write_report(ds, folder) -> list:
+    """Write the figures and README.md into ``folder`` (created); returns the paths written."""
+    from profiles.atomic import atomic_path
+
+    from .plots import plot_all
+
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"report: {folder} exists and is not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = plot_all(ds, folder)
+    readme = folder / "README.md"
+    with atomic_path(readme) as tmp:
+        Path(tmp).write_text(summary_markdown(ds, figures), encoding="utf-8")
+    return figures + [readme]
