@@ -15,6 +15,22 @@ Usage::
     python bench/shear.py --cases iso20 --halve    # one case and its half-speed rerun
     python bench/shear.py --genesis inserted --json
 
+Measured 2026-12-13 on this project's 2-core machine (shared, load average 2-5; one thread),
+two-block genesis, seed 1, default speed 1.25e-5 R_min per step (4.7 nm), 1 mm of shear:
+
+======== ========= ======== ======= ========= ========= ======= ====== ======
+case     particles steps    CPU s   peak grip peak jnt  Patton  err %  g-j %
+======== ========= ======== ======= ========= ========= ======= ====== ======
+planar   2091      235 930  64.1    0.6104    0.6100    0.6100  +0.07  -0.07
+iso10    2088      234 760  58.2    0.8853    0.8852    0.8811  +0.48  -0.02
+iso20    2084      233 850  55.3    1.2546    1.2539    1.2519  +0.21  -0.05
+right10  2093      235 060  56.9    0.8931    0.8829    0.8811  +1.36  -1.14
+right20  2089      234 290  63.3    1.2585    1.2545    1.2519  +0.53  -0.32
+======== ========= ======== ======= ========= ========= ======= ====== ======
+
+(MPa; CPU s of the test without the genesis, ~12-16 s CPU per sample; iso20 at half speed,
+447 180 steps, 97 s CPU: peak 1.2540 MPa, -0.04 % against full speed.)
+
 Samples are cached in ``--cache`` (default /tmp/jointlab_shear_cache) by case, genesis, R_min
 and seed, so that the test timing can be rerun without the genesis.
 """

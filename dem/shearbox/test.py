@@ -1,4 +1,4 @@
-"""Virtual direct shear test: box walls, seating, CNL / CNS servo, grip, shearing, histories.
+"""Virtual direct shear test: box walls, seating, CNL / CNS loading, grip, shearing, histories.
 
 Boundaries (physics.md §7.1). All walls are frictionless segments whose spring is
 ``wall_stiffness_factor`` × the ball spring (series: as in :mod:`dem.genesis`).
@@ -7,22 +7,23 @@ Boundaries (physics.md §7.1). All walls are frictionless segments whose spring 
   ``x = L`` reaching up to ``gap`` below the joint's end heights. It holds the lower block.
 * Upper box: top plate at ``y = H/2`` and two side walls from ``gap`` above the joint's end
   heights upwards. The left side wall is the **grip**. The whole upper box moves rigidly:
-  horizontally with the grip velocity, vertically with the top plate's servo velocity (so the
-  gap at joint level is kept while the sample dilates). The boxes never touch: the box
+  horizontally with the grip velocity, vertically with the top plate (so the gap at joint
+  level is kept while the sample dilates). The boxes do not touch each other: the box
   itself carries no shear.
-* Normal load: the top plate is servo-controlled (:class:`dem.servo.WallServo`, PFC classic
-  servo, physics.md §6.1) to σ_n (CNL), or to ``σ_n + k_cns u_n`` with the dilation u_n since
-  seating (CNS, boundary stiffness ``k_cns`` in Pa/m).
+* Normal load: the top plate is a stress-controlled loading plate (:class:`LoadingPlate`: a
+  plate with mass driven by the target force — why not the PFC velocity servo of
+  :mod:`dem.servo` is explained there) at σ_n (CNL), or at ``σ_n + k_cns u_n`` with the
+  dilation u_n since seating (CNS, boundary stiffness ``k_cns`` in Pa/m).
 
 Procedure (physics.md §7.2).
 
-1. **Seat**: grip and box walls fixed, top-plate servo on; cycle until the top-plate stress is
+1. **Seat**: grip and box walls fixed, loading plate on; cycle until the top-plate stress is
    within ``seating_tolerance`` (0.5 %) of σ_n for three consecutive checks and the
    unbalanced-force ratio is below ``seating_ratio``. The top-plate and grip positions at
    the end are the zero of the normal and shear displacements (seating displacement
    recorded and subtracted).
 2. **Ramp** the grip velocity linearly from 0 to ``v_s`` over ``ramp_steps``.
-3. **Shear** at ``v_s`` to the target shear displacement, servo on.
+3. **Shear** at ``v_s`` to the target shear displacement, loading plate on.
 
 Quasi-static loading. The run uses density scaling (physics.md §4.4; fictitious
 inertia, the test ends in — and passes through — quasi-static states) at the
@@ -262,8 +263,12 @@ class LoadingPlate:
     Integration every ``every`` steps (``h = every dt``), velocity held in between:
     ``v += (F_target − F_up + F_d) h / M`` with PFC-style local damping ``F_d = −α |F| sign v``.
     ``M = K_max h²`` with ``K_max`` = every top ball touching the plate (``L / 2 R_min`` contacts
-    of the wall–ball series stiffness) keeps ``ω h ≤ 1`` for the fastest plate–contact mode,
-    so the explicit update is stable. A viscous damper ``c = ζ 2 √(K_col M)`` (``ζ`` =
+    of the plate–ball series stiffness) keeps ``ω h ≤ 1`` for the fastest plate–contact mode,
+    so the explicit update is stable. The plate contacts are soft
+    (``ShearTestConfig.plate_stiffness_factor``, still ~100 × the joint), which makes the plate
+    light and its oscillation on the column short (~10³ steps on the thesis box) against the
+    rise of dilation (~10⁵ steps); with stiff plate contacts the plate lagged the onset of
+    dilation and σ_n overshot by 4 % (measured). A viscous damper ``c = ζ 2 √(K_col M)`` (``ζ`` =
     ``damping_ratio`` 0.3 of critical, for the plate on the column ``K_col`` = series of the
     joint — active smooth joints' ``k_n A`` and touching linear contacts across it — and the
     two block columns, an upper estimate) removes the slow plate-on-column oscillation. While
