@@ -56,7 +56,10 @@ from ..errors import DEMInputError
 from ..genesis import rectangle_vessel
 from ..laws.registry import BONDED
 from ..material import Material
-from .tests import _prepare, engine_threads, make_specimen, resolution_radius
+from .tests import _prepare, engine_threads, make_specimen, resolution_radius, scale_density
+
+#: Safety factor of the density scaling in the planar-joint test.
+DENSITY_SAFETY = 0.5
 
 __all__ = ["joint_pairs", "length_ratio", "install_planar_joint", "smooth_joint_properties", "load_planar_lab",
            "planar_joint_test", "calibrate_joint"]
@@ -236,7 +239,10 @@ def planar_joint_test(sim, level, *, normal_stress=1e6, expected_normal_stiffnes
     grip = sim.add_wall((lo[0], hi[1] + height), (lo[0], level), kn=kn_wall, ks=ks_wall, friction=0.0)
     initial_step = sim.state.step
     with engine_threads(len(b.radius)):
-        dt = _prepare(sim)
+        # density scaling with safety 0.5 (critical step 2 dt): an edge ball of the upper block
+        # that meets the grip or a new joint contact between re-scalings can double its stiffness
+        # (an instability was seen with 0.8)
+        dt = _prepare(sim, DENSITY_SAFETY)
         reference = b.position.copy()
         top_y0 = float(sim.state.walls.p0[top, 1])
         grip_x0 = float(sim.state.walls.p0[grip, 0])
@@ -256,11 +262,14 @@ def planar_joint_test(sim, level, *, normal_stress=1e6, expected_normal_stiffnes
 
         # normal loading at constant speed: sigma_n in about normal_steps steps
         speed = normal_stress / expected_normal_stiffness / normal_steps / dt
-        sim.set_wall_velocity(top, (0.0, -speed))
+        # the speed ramps up over a quarter of the loading: a sudden start hits the flat top layer
+        # (tens of balls at once) and the impact stress rho* c v alone reached ~sigma_n
+        ramp = max(1, normal_steps // 4 // record_every)
         normal_rows = []
-        for _ in range(20 * normal_steps // record_every):
+        for record in range(20 * normal_steps // record_every):
+            sim.set_wall_velocity(top, (0.0, -speed * min(1.0, (record + 1) / ramp)))
             sim.run(record_every)
-            sim.scale_density(dt)
+            scale_density(sim, dt, DENSITY_SAFETY)
             row = measure()
             normal_rows.append(row)
             if row[1] >= normal_stress:
@@ -269,8 +278,11 @@ def planar_joint_test(sim, level, *, normal_stress=1e6, expected_normal_stiffnes
             raise RuntimeError(f"planar_joint_test: normal stress {normal_stress:.4g} Pa not reached")
         normal = np.array(normal_rows)
         sel = normal[:, 1] >= 0.25 * normal_stress
+        if np.count_nonzero(sel) < 3:
+            raise RuntimeError(f"planar_joint_test: sigma_n reached in {np.count_nonzero(sel)} records "
+                               f"after 25 % of it; load more slowly (normal_steps)")
         kn_boundary = _slope(normal[sel, 5], normal[sel, 1])
-        kn_gauge = _slope(normal[sel, 7], normal[sel, 1])
+        kn_gauge = _slope(normal[sel, 7], normal[sel, 4])  # joint stress against closure across it
         # servo on the top wall with the measured system stiffness (physics.md §6.1 gain, K = kn L t)
         system = kn_boundary * length * t
         every = 10
@@ -301,7 +313,7 @@ def planar_joint_test(sim, level, *, normal_stress=1e6, expected_normal_stiffnes
                 servo()
                 sim.run(every)
             done += record_every
-            sim.scale_density(dt)
+            scale_density(sim, dt, DENSITY_SAFETY)
             shear_rows.append(measure())
         sim.set_wall_velocity(grip, (0.0, 0.0))
         sim.set_wall_velocity(top, (0.0, 0.0))

@@ -293,11 +293,25 @@ def _extent(sim):
     return lo, hi
 
 
-def _prepare(sim):
-    """True masses, critical timestep, then density scaling to it (physics.md §4.4)."""
+def scale_density(sim, dt, safety=0.8):
+    """Engine density scaling (physics.md §4.4), with a floor: no ball lighter than if it had two
+    ball–ball contacts (``k_n + k_s`` each, series springs). A ball held only by soft smooth joints
+    (or by nothing) would otherwise get a tiny inertial mass and go unstable at the first stiff
+    contact that forms before the next re-scaling."""
+    sim.scale_density(dt, safety)
+    b = sim.state.balls
+    k_floor = 2.0 * 0.5 * (b.kn + b.ks)
+    m_floor = k_floor * (dt / safety) ** 2
+    np.maximum(b.inertial_mass, m_floor, out=b.inertial_mass)
+    np.maximum(b.inertial_inertia, 0.5 * m_floor * b.radius ** 2, out=b.inertial_inertia)
+
+
+def _prepare(sim, safety=0.8):
+    """True masses, critical timestep, then density scaling to it (:func:`scale_density`) with
+    ``safety`` (a smaller one leaves room for contacts that form between re-scalings)."""
     sim.reset_density()
     dt = sim.set_timestep(None)
-    sim.scale_density(dt)
+    scale_density(sim, dt, safety)
     return dt
 
 
@@ -328,7 +342,7 @@ def _run_loading(sim, *, platens, height0, strain_per_step, record_every, stop_d
         else:
             sim.run(record_every)
         steps += record_every
-        sim.scale_density(dt)  # contacts with the platens change the stiffness of boundary balls
+        scale_density(sim, dt)  # contacts with the platens change the stiffness of boundary balls
         f = sim.wall_forces()
         stress = (f[top, 1] - f[bottom, 1]) / (2.0 * width * t)
         w = sim.state.walls
@@ -419,7 +433,7 @@ def _compression(sim, *, confinement, strain_per_step, record_every, stop_drop, 
         ok = ServoController(sim, servos + platen_servos).run_until(tolerance=0.01, max_steps=200_000, ratio=1e-3)
         if not ok:
             raise RuntimeError(f"biaxial test: confinement {confinement:.4g} Pa not reached within 200000 steps")
-        sim.scale_density(dt)
+        scale_density(sim, dt)
     lo2, hi2 = _extent(sim)
     height0 = float(sim.state.walls.p0[top, 1] - sim.state.walls.p0[bottom, 1])
     width0 = width if servos is None else float(sim.state.walls.p0[right, 0] - sim.state.walls.p0[left, 0])
