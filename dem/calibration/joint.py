@@ -26,8 +26,21 @@ Stiffness measures
   and ``τ`` against the grip displacement; they include the upper block and the wall contacts in
   series with the joint, so the same test is run on the same sample *without* the joint and the
   block compliance is removed in series: ``1/K_joint = 1/K_with_joint − 1/K_without``;
-* **gauge**: ``σ_n`` and ``τ`` against the mean displacement of the upper-block balls within
+* **gauge**: the joint's own normal and shear stress (the force that the fixed lower block
+  receives, over ``L t``) against the mean displacement of the upper-block balls within
   ``2 R_max`` of the joint (the lower block is fixed), i.e. across the joint only.
+
+Friction: ``μ`` is the ratio of the joint stresses in sliding (gauge). The boundary ratio
+``τ_grip/σ_top`` is reported too (``friction_coefficient_boundary``) but is biased: while the
+upper block drifts steadily, PFC local damping (α = 0.7, it opposes the velocity sign with a
+fraction of the unbalanced force) absorbs part of the grip force, so the wall stresses differ
+from the joint's (measured at R_min 0.75 mm: τ_grip ≈ 1.3 τ_joint, and σ_top ≈ 0.84 σ_joint — the
+latter not understood yet); lower damping (0.1) reduced the τ bias to ≈ 1.1.
+
+Effective length ratio: contacts that close under σ_n (the joint closes σ_n/K_n ≈ 33 µm at
+1 MPa) become smooth joints as well, and some installed ones carry nothing, so the measured
+``K_n/k_n`` differs from LR at installation; :func:`calibrate_joint` therefore rescales ``k_n, k_s``
+by target/measured and repeats the test (one correction was enough in every case tried).
 
 Slopes are least-squares fits over 25–100 % of ``σ_n`` (normal) and 10–50 % of the peak ``τ``
 (shear); ``μ`` is the mean ``τ/σ_n`` over the last 30 % of the shear displacement (sliding, from
