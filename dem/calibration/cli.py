@@ -181,7 +181,9 @@ def _common(parser, *, width=None, height=None):
                         help=f"specimen width (Brazilian: diameter) in m (default {width or 'rock 0.07, joint 0.06'})")
     parser.add_argument("--height", type=float, default=height,
                         help=f"specimen height in m (default {height or 'rock 0.07, joint 0.03'})")
-    parser.add_argument("--rmin", type=float, default=None, help="minimum particle radius in m")
+    parser.add_argument("--rmin", type=float, default=None,
+                        help="minimum particle radius in m (default: the material's radius_min; calibrate rock: "
+                             "resolution 15)")
     parser.add_argument("--resolution", type=float, default=None,
                         help="particles across the shorter edge (thesis definition), instead of --rmin")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
