@@ -13,7 +13,7 @@ import importlib.util
 import sys
 
 #: Modules that contribute sub-commands (each has ``register(subparsers)``).
-COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli")
+COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli", "studies.study_cli")
 
 EXIT_BAD_INPUT = 2
 

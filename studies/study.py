@@ -512,8 +512,14 @@ def assemble(plan: StudyPlan, results: dict) -> xr.Dataset:
         for name, (attr, _, _) in _PEAKS.items():
             peaks[name][at] = float(result.attrs.get(attr, np.nan))
         u = result["shear_displacement"].values
+        # a history ending (or starting) within rounding of the grid's end keeps its end value;
+        # beyond that the curve is nan (a run that stopped short is not extrapolated)
+        rounding = 1e-6 * (grid[-1] - grid[0])
         for name, (source, _, _) in _CURVES.items():
-            curves[name][at] = np.interp(grid, u, result[source].values, left=np.nan, right=np.nan)
+            values = result[source].values
+            left = values[0] if u[0] - grid[0] <= rounding else np.nan
+            right = values[-1] if grid[-1] - u[-1] <= rounding else np.nan
+            curves[name][at] = np.interp(grid, u, values, left=left, right=right)
         sample_warnings[at] = str(result.attrs.get("warnings", ""))
 
     data = {}

@@ -1,0 +1,188 @@
+"""Sub-commands ``jointlab study`` (a resolution study of a scan or profile) and ``jointlab demo``.
+
+``jointlab study SCAN --steps MM [MM ...] --normal-stress PA [PA ...] --out STUDY.nc [--report DIR]
+[--scheduler ADDRESS|local|synchronous] [--workers N] [--genesis two-block|inserted]
+[--n-profiles N] [--profile-index I] [--rmin M] [--height M] [--shear-displacement M] [--seed N]
+[--displacement-per-step M] [--ramp-steps N] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--cache DIR] [--json]``
+
+SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
+(``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
+cached in ``--cache`` (default ``STUDY.cache/`` beside ``--out``): re-running the same command
+skips them, and an interrupted study resumes. ``--json`` prints per profile, step and normal
+stress the DEM peaks and the Patton and Barton values on stdout. Bad input: exit 2, one line.
+
+``jointlab demo [--out-dir out/demo] [--workers N]``: the bundled scan
+(data/synthetic_joint_scan.txt), its mid profile at steps 1.5, 3 and 10 mm, σn = 1 MPa, coarse
+particles (R_min 0.375 mm, 20 mm high box, 1 mm shear): ``study.nc`` and ``report/``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from dem.errors import DEMInputError
+
+__all__ = ["register", "DEMO_SETTINGS", "JSON_KEYS"]
+
+DATA_FOLDER = Path(__file__).resolve().parent.parent / "data"
+
+#: Keys of each record printed by ``--json``.
+JSON_KEYS = ("profile", "step_m", "normal_stress_pa", "status", "peak_shear_stress_grip_pa",
+             "peak_shear_stress_joint_pa", "patton_imax_pa", "patton_iavg_pa", "barton_pa")
+
+#: Settings of ``jointlab demo`` (coarse, so that it ends in minutes on 2 cores).
+DEMO_SETTINGS = {"steps": [1.5e-3, 3e-3, 10e-3], "normal_stresses": [1e6], "n_profiles": 1,
+                 "radius_min": 0.375e-3, "height": 0.020, "shear_displacement": 1.0e-3, "seed": 1}
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("study", help="resolution study: shear tests at many steps and normal stresses",
+                                   description=__doc__.splitlines()[0])
+    parser.add_argument("scan", metavar="SCAN", help="scan file (mm) or profile CSV (x, z in mm)")
+    parser.add_argument("--steps", type=float, nargs="+", required=True, metavar="MM",
+                        help="profile sampling steps (mm)")
+    parser.add_argument("--normal-stress", type=float, nargs="+", required=True, metavar="PA",
+                        help="normal stresses (Pa)")
+    parser.add_argument("--out", required=True, metavar="STUDY.nc")
+    parser.add_argument("--report", metavar="DIR", help="write the report (figures + README.md) into DIR")
+    _common(parser)
+    parser.add_argument("--genesis", choices=["two-block", "inserted"], default="two-block")
+    parser.add_argument("--n-profiles", type=int, default=None, metavar="N",
+                        help="profiles cut from a scan (default 1, the mid profile; 5 with --profile-index)")
+    parser.add_argument("--profile-index", type=int, default=None, metavar="I", help="keep only profile I")
+    parser.add_argument("--rmin", type=float, default=None, metavar="M",
+                        help="minimum particle radius (m) for every step (default: min(0.375 mm, max(0.1 mm, step/6)))")
+    parser.add_argument("--height", type=float, default=0.030, metavar="M", help="sample height (m)")
+    parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
+    parser.add_argument("--displacement-per-step", type=float, default=None, metavar="M",
+                        help="grip advance per DEM step at full speed (m; default 1.25e-5 R_min)")
+    parser.add_argument("--ramp-steps", type=int, default=None, metavar="N", help="steps of the grip velocity ramp")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
+    parser.add_argument("--jcs", type=float, default=None, metavar="PA", help="JCS for Barton (default lab UCS)")
+    parser.add_argument("--lab-peak", type=float, default=None, metavar="PA", help="laboratory peak shear stress")
+    parser.add_argument("--cache", metavar="DIR", help="run cache folder (default STUDY.cache beside --out)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    parser.set_defaults(func=run_study_command)
+
+    demo = subparsers.add_parser("demo", help="the bundled scan through the whole chain (a few minutes)",
+                                 description="jointlab demo: bundled scan -> mid profile -> 3 steps x 1 MPa -> "
+                                             "study.nc + report/")
+    demo.add_argument("--out-dir", default="out/demo", metavar="DIR", help="output folder (out/demo)")
+    _common(demo)
+    demo.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    demo.set_defaults(func=run_demo_command)
+
+
+def _common(parser) -> None:
+    parser.add_argument("--scheduler", default="local", metavar="ADDRESS",
+                        help="dask.distributed scheduler address, or 'local' (a LocalCluster, default) or "
+                             "'synchronous' (no cluster)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="LocalCluster worker processes (default: the machine's cores)")
+
+
+def _check_outputs(out, report):
+    out = Path(out)
+    if out.suffix != ".nc":
+        raise DEMInputError(f"--out: expected a .nc file name, found {str(out)!r}")
+    if not out.parent.resolve().is_dir():
+        raise FileNotFoundError(f"--out: folder {out.parent} does not exist")
+    if out.is_dir():
+        raise IsADirectoryError(f"--out: {out} is a folder, expected a file name")
+    if report is not None:
+        report = Path(report)
+        if report.exists() and not report.is_dir():
+            raise NotADirectoryError(f"--report: {report} exists and is not a folder")
+        if not report.parent.resolve().is_dir():
+            raise FileNotFoundError(f"--report: folder {report.parent} does not exist")
+    return out, (None if report is None else Path(report))
+
+
+def _check_workers(workers):
+    if workers is not None and workers < 1:
+        raise DEMInputError(f"--workers: expected an integer >= 1, found {workers!r}")
+
+
+def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label):
+    from .report import summary_records, write_report
+    from .runner import run_study
+    from .study import assemble, write_study
+
+    clock = time.perf_counter()
+    print(f"jointlab {label}: {len(plan)} runs ({plan.source}); cache {cache}", file=sys.stderr, flush=True)
+    results = run_study(plan, cache_dir=cache, scheduler=scheduler, workers=workers, progress=True)
+    ds = assemble(plan, results)
+    ds.attrs["command"] = " ".join(["jointlab"] + sys.argv[1:])
+    write_study(ds, out)
+    if report is not None:
+        write_report(ds, report)
+    wall = time.perf_counter() - clock
+    records = summary_records(ds)
+    if as_json:
+        summary = {"out": str(out), "report": None if report is None else str(report), "runs": ds.attrs["runs"],
+                   "runs_ok": ds.attrs["runs_ok"], "runs_failed": ds.attrs["runs_failed"], "wall_seconds": wall,
+                   "results": [{key: r[key] for key in JSON_KEYS} | {"error": r["error"]} for r in records]}
+        print(json.dumps(summary, indent=1))
+    else:
+        for r in records:
+            peak = r["peak_shear_stress_grip_pa"]
+            print(f"profile {r['profile']} step {r['step_m'] * 1e3:g} mm sigma_n {r['normal_stress_pa'] / 1e6:g} MPa: "
+                  + (f"DEM peak {peak / 1e6:.3f} MPa (grip), " if peak is not None else f"{r['status']}, ")
+                  + f"Patton {r['patton_imax_pa'] / 1e6:.3f} / {r['patton_iavg_pa'] / 1e6:.3f} MPa (i_max / i_avg)")
+        print(f"{ds.attrs['runs_ok']}/{ds.attrs['runs']} runs ok, {wall:.0f} s -> {out}"
+              + ("" if report is None else f", report {report}"))
+    return 0 if ds.attrs["runs_failed"] == 0 else 1
+
+
+def run_study_command(args) -> int:
+    from .study import plan_study
+
+    out, report = _check_outputs(args.out, args.report)
+    _check_workers(args.workers)
+    for name in ("height", "shear_displacement"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            raise DEMInputError(f"--{name.replace('_', '-')}: expected a finite value > 0 m, found {value!r}")
+    if args.rmin is not None and not (math.isfinite(args.rmin) and args.rmin > 0):
+        raise DEMInputError(f"--rmin: expected a finite radius > 0 m, found {args.rmin!r}")
+    for value in args.steps:
+        if not (math.isfinite(value) and value > 0):
+            raise DEMInputError(f"--steps: expected finite steps > 0 mm, found {value!r}")
+    for value in args.normal_stress:
+        if not (math.isfinite(value) and value > 0):
+            raise DEMInputError(f"--normal-stress: expected finite values > 0 Pa, found {value!r}")
+    if args.n_profiles is not None and args.n_profiles < 1:
+        raise DEMInputError(f"--n-profiles: expected an integer >= 1, found {args.n_profiles!r}")
+    config = {}
+    if args.displacement_per_step is not None:
+        config["displacement_per_step"] = args.displacement_per_step
+    if args.ramp_steps is not None:
+        config["ramp_steps"] = args.ramp_steps
+    n_profiles = args.n_profiles or (5 if args.profile_index is not None else 1)
+    plan = plan_study(args.scan, steps=[s * 1e-3 for s in args.steps], normal_stresses=args.normal_stress,
+                      n_profiles=n_profiles, profile_index=args.profile_index, genesis=args.genesis,
+                      radius_min=args.rmin, height=args.height, shear_displacement=args.shear_displacement,
+                      seed=args.seed, strong_bonds=args.strong_bonds, jcs=args.jcs,
+                      lab_peak_shear_stress=args.lab_peak, config=config)
+    cache = Path(args.cache) if args.cache else out.with_suffix(".cache")
+    return _execute(plan, out=out, report=report, cache=cache, scheduler=args.scheduler, workers=args.workers,
+                    as_json=args.json, label="study")
+
+
+def run_demo_command(args) -> int:
+    from .study import plan_study
+
+    _check_workers(args.workers)
+    folder = Path(args.out_dir)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"--out-dir: {folder} exists and is not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    settings = dict(DEMO_SETTINGS)
+    plan = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=settings.pop("steps"),
+                      normal_stresses=settings.pop("normal_stresses"), **settings)
+    return _execute(plan, out=folder / "study.nc", report=folder / "report", cache=folder / "cache",
+                    scheduler=args.scheduler, workers=args.workers, as_json=args.json, label="demo")

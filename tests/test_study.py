@@ -1,0 +1,217 @@
+"""studies.study + studies.runner: a small study through a real LocalCluster (2 workers), the
+single-run API, failures, the disk cache and resuming an interrupted study.
+
+Small on purpose: 12 mm profiles, a 10 mm high box, R_min 0.3 mm (~200 disks), 0.1 mm of shear
+with a short ramp, two steps x two normal stresses. The DEM peaks are then *not* the joint's
+strength (the curves are still rising); the tests check bookkeeping and consistency with the
+single-run API, and the criteria against their closed forms.
+"""
+import math
+import warnings
+
+import numba
+import numpy as np
+import pytest
+import xarray as xr
+
+from dem.shearbox.sample import build_sample, default_material, sawtooth_profile, thesis_joint_properties
+from dem.shearbox.test import ShearTestConfig, run_shear_test
+from profiles.tables import read_profile_csv, write_profile_csv
+from studies import runner, study
+
+SETTINGS = dict(steps=[1e-3, 3e-3], normal_stresses=[0.5e6, 1e6], radius_min=0.3e-3, height=0.010,
+                shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
+ANGLE = 10.0  # saw-tooth facet angle (deg)
+DEM_VARIABLES = ["peak_shear_stress_grip", "peak_shear_stress_joint", "shear_displacement_at_peak",
+                 "peak_dilation_angle", "residual_shear_stress", "grip_joint_mismatch", "particles", "run_steps",
+                 "grip_shear_stress", "joint_shear_stress", "normal_displacement", "measured_normal_stress",
+                 "run_status", "run_error", "run_key", "patton_imax", "patton_iavg", "barton"]
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def profile_files(tmp_path_factory):
+    """A saw-tooth CSV (2 isosceles teeth of 10 deg over 12 mm), a 12 mm piece of the bundled
+    scan's mid profile, and a profile too tall for the 10 mm box (its runs must fail)."""
+    from profiles.extract import profiles_from_scan
+
+    folder = tmp_path_factory.mktemp("profiles")
+    x, z = sawtooth_profile("isosceles", ANGLE, n_teeth=2, length=0.012)
+    write_profile_csv(folder / "sawtooth.csv", x, z)
+    _, profiles = profiles_from_scan(study.DATA_FOLDER / "synthetic_joint_scan.txt", n_profiles=1)
+    px, pz = profiles[0]["x"].values, profiles[0].values
+    keep = (px >= 0.020 - 1e-9) & (px <= 0.032 + 1e-9)
+    write_profile_csv(folder / "real.csv", px[keep] - px[keep][0], pz[keep] - pz[keep].mean())
+    write_profile_csv(folder / "tall.csv", [0.0, 0.006, 0.012], [0.0, 0.006, 0.0])
+    return {name: folder / f"{name}.csv" for name in ("sawtooth", "real", "tall")}
+
+
+def _source(files, names):
+    return [read_profile_csv(files[name]) for name in names]
+
+
+@pytest.fixture(scope="module")
+def reference(profile_files, tmp_path_factory):
+    """The small study through a LocalCluster of 2 worker processes."""
+    cache = tmp_path_factory.mktemp("cache")
+    plan = study.plan_study(_source(profile_files, ["sawtooth", "real", "tall"]), **SETTINGS)
+    results = runner.run_study(plan, cache_dir=cache, scheduler="local", workers=2, progress=True)
+    ds = study.assemble(plan, results)
+    path = study.write_study(ds, cache.parent / "study.nc")
+    with xr.open_dataset(path, engine="h5netcdf") as stored:
+        return plan, stored.load(), cache
+
+
+def test_plan_has_one_hashable_spec_per_run_and_the_radius_rule():
+    x, z = sawtooth_profile("isosceles", ANGLE, n_teeth=2, length=0.012)
+    plan = study.plan_study([(x, z), (x, 2 * z)], steps=[3e-3, 0.5e-3], normal_stresses=[1e6, 2e6, 3e6])
+    assert len(plan) == 2 * 2 * 3
+    assert len({spec.key for spec in plan}) == 12 and len(set(plan.runs)) == 12  # hashable, distinct
+    assert list(plan.steps) == [0.5e-3, 3e-3]
+    # rule: min(0.375 mm, max(0.1 mm, step / 6)): 0.5 mm -> floor 0.1 mm, 3 mm -> cap 0.375 mm
+    assert [spec.radius_min for spec in plan if spec.profile == 0 and spec.normal_stress == 1e6] == [0.1e-3, 0.375e-3]
+    assert study.radius_for_step(1.5e-3) == pytest.approx(0.25e-3, rel=1e-15)
+    # the key names the computation, not the place in the study
+    again = study.plan_study([(x, 2 * z)], steps=[0.5e-3], normal_stresses=[1e6])
+    assert again[0].key == next(s.key for s in plan if s.profile == 1 and s.step == 0.5e-3 and s.normal_stress == 1e6)
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"steps": [0.0]}, "steps"), ({"steps": [1e-3, 1e-3]}, "repeated"), ({"steps": [0.02]}, "shorter"),
+    ({"normal_stresses": [-1e6]}, "normal_stresses"), ({"genesis": "glued"}, "genesis"),
+    ({"radius_min": [1e-4, 2e-4, 3e-4]}, "radius_min"), ({"config": {"speed": 1}}, "speed"),
+    ({"config": {"ramp_steps": 0}}, "ramp_steps"), ({"shear_displacement": float("nan")}, "shear_displacement"),
+])
+def test_plan_rejects_bad_input_by_name(changes, message):
+    x, z = sawtooth_profile("isosceles", ANGLE, n_teeth=2, length=0.012)
+    settings = dict(steps=[1e-3], normal_stresses=[1e6]) | changes
+    with pytest.raises(ValueError, match=message):
+        study.plan_study([(x, z)], **settings)
+
+
+def test_dataset_dimensions_coordinates_units_and_provenance(reference):
+    plan, ds, _ = reference
+    assert ds["peak_shear_stress_grip"].dims == ("profile", "step", "normal_stress")
+    assert ds["grip_shear_stress"].dims == ("profile", "step", "normal_stress", "shear_displacement")
+    assert ds["roughness_imax_deg"].dims == ("profile", "step")
+    assert ds.sizes["profile"] == 3 and ds.sizes["step"] == 2 and ds.sizes["normal_stress"] == 2
+    np.testing.assert_array_equal(ds["step"].values, [1e-3, 3e-3])
+    np.testing.assert_array_equal(ds["normal_stress"].values, [0.5e6, 1e6])
+    assert ds["shear_displacement"].values[0] == 0.0
+    assert ds["shear_displacement"].values[-1] == pytest.approx(SETTINGS["shear_displacement"], rel=1e-15)
+    for name in list(ds.data_vars) + list(ds.coords):
+        assert "units" in ds[name].attrs and "long_name" in ds[name].attrs, name
+    assert ds["peak_shear_stress_grip"].attrs["units"] == "Pa" and ds["step"].attrs["units"] == "m"
+    parameters = __import__("json").loads(ds.attrs["parameters"])
+    assert parameters["steps_m"] == [1e-3, 3e-3] and parameters["seed"] == 1
+    assert parameters["config"] == SETTINGS["config"]
+    assert ds.attrs["seed"] == 1 and ds.attrs["jointlab_version"] and len(ds.attrs["source_sha256"]) == 64
+    assert ds.attrs["source_sha256"] == plan.source_sha256
+
+
+def test_a_failing_run_is_recorded_and_the_others_complete(reference):
+    _, ds, _ = reference
+    status = ds["run_status"].values
+    assert (status[:2] == study.RUN_OK).all()            # saw-tooth and real piece: every run done
+    assert (status[2] == study.RUN_FAILED).all()         # the tall profile does not fit the 10 mm box
+    assert all("DEMInputError" in text for text in ds["run_error"].values[2].ravel())
+    assert np.isnan(ds["peak_shear_stress_grip"].values[2]).all()
+    assert np.isfinite(ds["peak_shear_stress_grip"].values[:2]).all()
+    assert ds.attrs["runs_ok"] == 8 and ds.attrs["runs_failed"] == 4
+
+
+def test_values_equal_the_single_run_api(reference, profile_files):
+    """The study's numbers for (saw-tooth, 3 mm, 1 MPa) equal a direct build_sample +
+    run_shear_test with the same settings, bit for bit (one seed in, identical results out,
+    whether run in a Dask worker or here)."""
+    _, ds, _ = reference
+    x, z = read_profile_csv(profile_files["sawtooth"])
+    # 3 mm point sampling of 2 teeth of 6 mm: the tooth vertices 0, 3, 6, 9, 12 mm
+    xs = np.arange(5) * 3e-3
+    zs = np.interp(xs, x, z)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sample = build_sample(xs, zs, height=0.010, material=default_material(0.3e-3),
+                              joint=thesis_joint_properties(), seed=1)
+    direct = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.1e-3,
+                                                    **SETTINGS["config"]))
+    row = ds.sel(profile=0, step=3e-3, normal_stress=1e6)
+    assert float(row["peak_shear_stress_grip"]) == direct.attrs["peak_shear_stress_grip_pa"]
+    assert float(row["peak_shear_stress_joint"]) == direct.attrs["peak_shear_stress_joint_pa"]
+    assert float(row["shear_displacement_at_peak"]) == direct.attrs["shear_displacement_at_peak_m"]
+    assert float(row["peak_dilation_angle"]) == direct.attrs["peak_dilation_angle_deg"]
+    assert float(row["grip_joint_mismatch"]) == direct.attrs["grip_joint_mismatch_pct"]
+    expected = np.interp(ds["shear_displacement"].values, direct["shear_displacement"].values,
+                         direct["grip_shear_stress"].values)
+    np.testing.assert_array_equal(row["grip_shear_stress"].values, expected)
+
+
+def test_criteria_match_their_closed_forms(reference):
+    """Saw-tooth of 10 deg sampled on its vertices: i_max = i_avg = 10 deg, Z2 = tan 10 deg.
+    Tolerance 1e-9 relative: only rounding separates the code path from the formulas."""
+    _, ds, _ = reference
+    phi_b = math.degrees(math.atan(0.61))  # thesis smooth-joint friction
+    saw = ds.isel(profile=0)
+    z2 = math.tan(math.radians(ANGLE))
+    jrc0 = 32.2 + 32.47 * math.log10(z2)  # Tse & Cruden (1979)
+    ratio = 0.012 / 0.100                 # profile length / Barton-Choubey's 100 mm
+    jrc_n = jrc0 * ratio ** (-0.02 * jrc0)
+    jcs_n = 197e6 * ratio ** (-0.03 * jrc0)
+    for k, sigma in enumerate(ds["normal_stress"].values):
+        patton = sigma * math.tan(math.radians(phi_b + ANGLE))
+        barton = sigma * math.tan(math.radians(min(phi_b + jrc_n * math.log10(jcs_n / sigma), 70.0)))
+        for s in range(2):
+            assert saw["patton_imax"].values[s, k] == pytest.approx(patton, rel=1e-9)
+            assert saw["patton_iavg"].values[s, k] == pytest.approx(patton, rel=1e-9)
+            assert saw["barton"].values[s, k] == pytest.approx(barton, rel=1e-9)
+    assert saw["jrc_scaled"].values == pytest.approx([jrc_n, jrc_n], rel=1e-9)
+    # the real piece is rougher at 1 mm than at 3 mm (a coarse step skips the small steep facets)
+    real = ds.isel(profile=1)
+    assert real["roughness_imax_deg"].values[0] >= real["roughness_imax_deg"].values[1]
+
+
+def test_interrupted_study_resumes_without_recomputing(reference, profile_files, tmp_path, monkeypatch):
+    """Interrupt a synchronous study of the saw-tooth at its 2nd run, re-run it: only the runs
+    not finished are computed, and the result equals the uninterrupted (cluster) study."""
+    _, ref, _ = reference
+    plan = study.plan_study(_source(profile_files, ["sawtooth"]), **SETTINGS)
+    real_run_one = study.run_one
+    calls = []
+
+    def interrupted(spec):
+        calls.append(spec.key)
+        if len(calls) == 2:
+            raise KeyboardInterrupt("simulated Ctrl-C in the 2nd run")
+        return real_run_one(spec)
+
+    monkeypatch.setattr(study, "run_one", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+    cached = sorted(p.name for p in tmp_path.glob("run-*.nc"))
+    assert cached == [f"run-{calls[0]}.nc"]
+    assert not list(tmp_path.glob(".*tmp"))  # no half-written file left
+
+    calls.clear()
+
+    def counted(spec):
+        calls.append(spec.key)
+        return real_run_one(spec)
+
+    monkeypatch.setattr(study, "run_one", counted)
+    results = runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+    assert len(calls) == 3 and f"run-{calls[0]}.nc" not in cached
+    ds = study.assemble(plan, results)
+    expected = ref.isel(profile=[0])
+    xr.testing.assert_identical(ds[DEM_VARIABLES].drop_vars(["profile_label", "profile_y"]),
+                                expected[DEM_VARIABLES].drop_vars(["profile_label", "profile_y"]))
+    # a third pass computes nothing
+    calls.clear()
+    runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+    assert calls == []
