@@ -166,6 +166,30 @@ def test_cns_normal_stress_grows_with_dilation(sample_files):
     assert sigma[-1] > 1.1e6
 
 
+def test_two_block_no_interlocking_beyond_a_particle_diameter_inserted_locks(sample_files):
+    # physics.md 10.3, the key regression test of section 8: a planar joint made by the
+    # two-block genesis keeps tau / sigma_n = mu beyond one mean particle diameter
+    # (0.66 mm here) of shear; the inserted (standard) joint does not (2 % as above; grip
+    # advance 6 nm per step, 1.9x the default, to keep the run short)
+    sample = load_sample(sample_files["planar"])
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.8e-3,
+                                                displacement_per_step=6e-9))
+    u = ds["shear_displacement"].values
+    ratio = ds["grip_shear_stress"].values / ds["normal_stress"].values
+    late = u > 0.66e-3
+    np.testing.assert_allclose(ratio[late], sample.joint.friction, rtol=0.02)
+    assert np.all(ds["cross_joint_linear_contacts"].values == 0)
+    # inserted joint, same box: balls whose centres lie below the joint but whose bodies cross
+    # it meet upper-block balls in new (linear, mu_ball = 2.5) contacts; with unbreakable
+    # bonds the blocks lock at once (measured: tau / sigma_n > 20 within 0.1 mm)
+    inserted = build_sample([0.0, 0.012], [0.0, 0.0], genesis="inserted", height=0.008, radius_min=0.25e-3,
+                            seed=3, strong_bonds=True)
+    locked = run_shear_test(inserted, ShearTestConfig(normal_stress=1e6, shear_displacement=0.1e-3,
+                                                      displacement_per_step=6e-9))
+    assert locked.attrs["peak_shear_stress_grip_pa"] > 3 * sample.joint.friction * 1e6
+    assert locked["cross_joint_linear_contacts"].values.max() > 0
+
+
 def test_bad_settings_are_rejected(sample_files):
     with pytest.raises(DEMInputError, match="normal_stress"):
         ShearTestConfig(normal_stress=-1.0).validate()
