@@ -98,7 +98,12 @@ def plot_peak_vs_step(ds, profile, path) -> Path:
         if "lab_peak_shear_stress_pa" in ds.attrs:
             ax.axhline(ds.attrs["lab_peak_shear_stress_pa"] / 1e6, color="m", ls="-.", label="laboratory peak")
         if steps.size > 1 and steps.max() / steps.min() > 5:
+            from matplotlib.ticker import NullFormatter, ScalarFormatter
+
             ax.set_xscale("log")
+            ax.set_xticks(steps)
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_ylabel("peak shear stress [MPa]")
         ax.set_title(f"profile {profile}, σn = {ds['normal_stress'].values[k] / 1e6:g} MPa", fontsize=9)
         ax.grid(alpha=0.3, which="both")

@@ -1,0 +1,110 @@
+"""``jointlab study`` / ``jointlab demo``: bad input leaves with status 2 and writes nothing; a
+one-run study (synchronous) writes the Dataset, the report and a JSON summary that agree."""
+import hashlib
+import json
+
+import numba
+import numpy as np
+import pytest
+import xarray as xr
+
+from dem.shearbox.sample import sawtooth_profile
+from profiles.tables import write_profile_csv
+from studies.cli import main
+
+COARSE = ["--rmin", "0.3e-3", "--height", "0.010", "--shear-displacement", "0.1e-3", "--ramp-steps", "2000",
+          "--displacement-per-step", "1e-8", "--scheduler", "synchronous"]
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(previous)
+
+
+@pytest.fixture()
+def sawtooth_csv(tmp_path):
+    x, z = sawtooth_profile("isosceles", 10.0, n_teeth=2, length=0.012)
+    path = tmp_path / "saw.csv"
+    write_profile_csv(path, x, z)
+    return path
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--steps", "0", "--normal-stress", "1e6"], "--steps"),
+    (["--steps", "20", "--normal-stress", "1e6"], "shorter"),          # 20 mm step on a 12 mm profile
+    (["--steps", "3", "--normal-stress=-1e6"], "--normal-stress"),
+    (["--steps", "3", "--normal-stress", "1e6", "--rmin", "0"], "--rmin"),
+    (["--steps", "3", "--normal-stress", "1e6", "--workers", "0"], "--workers"),
+    (["--steps", "3", "--normal-stress", "1e6", "--profile-index", "1"], "profile_index"),
+    (["--steps", "3", "--normal-stress", "1e6", "--ramp-steps", "0"], "ramp_steps"),
+])
+def test_bad_options_exit_2_with_one_line_and_write_nothing(argv, message, sawtooth_csv, tmp_path, capsys):
+    out = tmp_path / "study.nc"
+    code, _, stderr = _run(["study", str(sawtooth_csv)] + argv + ["--out", str(out), "--report",
+                                                                   str(tmp_path / "report")], capsys)
+    assert code == 2
+    assert message in stderr and stderr.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["saw.csv"]
+
+
+def test_bad_files_exit_2(sawtooth_csv, tmp_path, capsys):
+    code, _, stderr = _run(["study", str(tmp_path / "none.txt"), "--steps", "1", "--normal-stress", "1e6",
+                            "--out", str(tmp_path / "s.nc")], capsys)
+    assert code == 2 and "none.txt" in stderr
+    code, _, stderr = _run(["study", str(sawtooth_csv), "--steps", "1", "--normal-stress", "1e6",
+                            "--out", str(tmp_path / "s.txt")], capsys)
+    assert code == 2 and ".nc" in stderr
+    code, _, stderr = _run(["study", str(sawtooth_csv), "--steps", "1", "--normal-stress", "1e6",
+                            "--out", str(tmp_path / "missing" / "s.nc")], capsys)
+    assert code == 2 and "missing" in stderr
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x_mm,z_mm\n0,0\n1,abc\n2,0\n")
+    code, _, stderr = _run(["study", str(bad), "--steps", "1", "--normal-stress", "1e6",
+                            "--out", str(tmp_path / "s.nc")], capsys)
+    assert code == 2 and "bad.csv:3" in stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "saw.csv"]
+
+
+def test_demo_is_registered_and_rejects_bad_workers(capsys, tmp_path):
+    code, _, stderr = _run(["demo", "--out-dir", str(tmp_path / "demo"), "--workers", "0"], capsys)
+    assert code == 2 and "--workers" in stderr
+    assert not (tmp_path / "demo").exists()
+
+
+def test_one_run_study_writes_dataset_report_and_json(sawtooth_csv, tmp_path, capsys):
+    out = tmp_path / "study.nc"
+    report = tmp_path / "report"
+    code, stdout, stderr = _run(["study", str(sawtooth_csv), "--steps", "3", "--normal-stress", "1e6", "--out",
+                                 str(out), "--report", str(report), "--json"] + COARSE, capsys)
+    assert code == 0, stderr
+    assert "runs" in stderr  # progress bar on stderr
+    summary = json.loads(stdout)
+    assert summary["runs"] == 1 and summary["runs_ok"] == 1
+    (record,) = summary["results"]
+    assert record["step_m"] == 3e-3 and record["normal_stress_pa"] == 1e6 and record["status"] == "ok"
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert record["peak_shear_stress_grip_pa"] == float(ds["peak_shear_stress_grip"].values.ravel()[0])
+        assert record["patton_imax_pa"] == float(ds["patton_imax"].values.ravel()[0])
+        # Patton of a 10-degree saw-tooth with phi_b = atan 0.61: 1e6 tan(phi_b + 10 deg), 1e-9 relative
+        assert record["patton_imax_pa"] == pytest.approx(1e6 * np.tan(np.arctan(0.61) + np.radians(10.0)), rel=1e-9)
+        assert ds.attrs["source_sha256"] == hashlib.sha256(sawtooth_csv.read_bytes()).hexdigest()
+    names = {p.name for p in report.iterdir()}
+    assert {"README.md", "shear_stress_profile0.png", "dilation_profile0.png", "peak_vs_step_profile0.png",
+            "envelope_profile0.png", "profiles_profile0.png"} <= names
+    text = (report / "README.md").read_text()
+    assert "| 0 | 3 | 0.3 |" in text and "Patton" in text
+    assert len(list((tmp_path / "study.cache").glob("run-*.nc"))) == 1
+    # same command again: the run comes from the cache
+    code, stdout, stderr = _run(["study", str(sawtooth_csv), "--steps", "3", "--normal-stress", "1e6", "--out",
+                                 str(out), "--json"] + COARSE, capsys)
+    assert code == 0 and "1 cached" in stderr
+    assert json.loads(stdout)["results"][0] == record
