@@ -19,6 +19,7 @@ are not cached, so re-running a study retries them. A progress bar goes to stder
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 import time
@@ -154,6 +155,13 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, progress=True
     try:
         if not todo:
             return results
+        if scheduler in (None, "local") and importlib.util.find_spec("distributed") is None:
+            # without the [dask] extra a local study still runs, one run after another
+            if progress:
+                (sys.stderr if stream is None else stream).write(
+                    "\nstudy: dask.distributed is not installed (pip install jointlab[dask]); running the runs "
+                    "one after another in this process\n")
+            scheduler = "synchronous"
         if scheduler == "synchronous":
             for spec in todo:
                 finish(spec, _execute(spec))

@@ -1,0 +1,87 @@
+"""Benchmark of a resolution study (issue 6): the bundled scan's mid profile at several steps,
+σ_n = 1 MPa, run through a LocalCluster with 1 and with 2 worker processes; prints wall times.
+
+Full study (the issue's target: <= 15 min on 2 cores)::
+
+    python bench/study.py                      # steps 0.5 1 1.5 3 10 mm, R_min rule, 30 mm box, 1 mm shear
+
+R_min per step is :func:`studies.study.radius_for_step` (min(0.375 mm, max(0.1 mm, step/6))):
+0.1 mm at 0.5 mm, 0.167 mm at 1 mm, 0.25 mm at 1.5 mm, 0.375 mm at 3 and 10 mm.
+
+A reduced run (fixed coarse R_min, a lower box, less shear) for a quick figure::
+
+    python bench/study.py --steps 3 10 --rmin 0.375e-3 --height 0.02 --shear-displacement 0.3e-3
+
+Each worker count starts from an empty cache (a temporary folder), so every run is computed.
+Wall times include the cluster start, the scan reading and the report-free assembling.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=float, nargs="+", default=[0.5, 1.0, 1.5, 3.0, 10.0], metavar="MM")
+    parser.add_argument("--normal-stress", type=float, default=1e6, metavar="PA")
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--rmin", type=float, default=None, metavar="M", help="fixed R_min (default: the rule)")
+    parser.add_argument("--height", type=float, default=0.030, metavar="M")
+    parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+
+    from studies.runner import run_study
+    from studies.study import DATA_FOLDER, assemble, plan_study
+
+    clock = time.perf_counter()
+    plan = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[s * 1e-3 for s in args.steps],
+                      normal_stresses=[args.normal_stress], radius_min=args.rmin, height=args.height,
+                      shear_displacement=args.shear_displacement, seed=args.seed)
+    plan_seconds = time.perf_counter() - clock
+    rows = []
+    peaks = None
+    for workers in args.workers:
+        with tempfile.TemporaryDirectory(prefix="jointlab_bench_study_") as cache:
+            start = time.perf_counter()
+            cpu = time.process_time()
+            results = run_study(plan, cache_dir=cache, scheduler="local", workers=workers, progress=True)
+            ds = assemble(plan, results)
+            wall = time.perf_counter() - start
+        run_wall = ds["run_wall_seconds"].values.ravel() + ds["genesis_wall_seconds"].values.ravel()
+        these = ds["peak_shear_stress_grip"].values.ravel().tolist()
+        rows.append({"workers": workers, "wall_seconds": wall, "client_cpu_seconds": time.process_time() - cpu,
+                     "sum_run_wall_seconds": float(run_wall.sum()), "runs_ok": int(ds.attrs["runs_ok"]),
+                     "runs": int(ds.attrs["runs"]), "peaks_pa": these,
+                     "identical_to_first": None if peaks is None else these == peaks})
+        peaks = these if peaks is None else peaks
+    particles = ds["particles"].values.ravel().tolist()
+    info = {"steps_mm": args.steps, "radius_min_m": ds["radius_min"].values.tolist(), "particles": particles,
+            "height_m": args.height, "shear_displacement_m": args.shear_displacement,
+            "plan_seconds": plan_seconds, "cpu_count": os.cpu_count(),
+            "load_average": os.getloadavg(), "rows": rows}
+    if args.json:
+        print(json.dumps(info, indent=1))
+        return 0
+    print(f"steps {args.steps} mm, R_min {[round(r * 1e3, 3) for r in info['radius_min_m']]} mm, "
+          f"particles {particles}, box height {args.height * 1e3:g} mm, shear {args.shear_displacement * 1e3:g} mm; "
+          f"scan + plan {plan_seconds:.1f} s; load average {info['load_average'][0]:.1f} on {os.cpu_count()} cores")
+    print(f"{'workers':>7} {'wall s':>8} {'sum of run walls s':>18} {'runs ok':>8}  peaks [MPa]  same as 1st")
+    for row in rows:
+        peaks_text = " ".join(f"{p / 1e6:.3f}" for p in row["peaks_pa"])
+        print(f"{row['workers']:>7} {row['wall_seconds']:>8.1f} {row['sum_run_wall_seconds']:>18.1f} "
+              f"{row['runs_ok']:>4}/{row['runs']:<3}  {peaks_text}  {row['identical_to_first']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
