@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_curves", "plot_dilation", "plot_peak_vs_step", "plot_envelope", "plot_profiles", "plot_all"]
+__all__ = ["plot_curves", "plot_dilation", "plot_peak_vs_step", "plot_envelope", "plot_profiles", "plot_all",
+           "plot_contact_forces"]
 
 
 def _pyplot():
@@ -178,3 +179,30 @@ def plot_all(ds, folder) -> list:
                                ("profiles", plot_profiles)):
             paths.append(function(ds, p, folder / f"{name}_profile{p}.png"))
     return paths
+
+
+def plot_contact_forces(run, path, title="") -> Path:
+    """Contact-force chains of one run (its history Dataset, :func:`studies.study.run_one`) at
+    seating and at the peak: particles in grey (upper block darker), contact forces as dots of
+    area proportional to the force (largest of both instants = the biggest dot)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7.5), sharex=True)
+    forces = {}
+    for snapshot in ("seating", "peak"):
+        sel = run.sel(snapshot=snapshot)
+        forces[snapshot] = np.hypot(sel["contact_force_x"].values, sel["contact_force_y"].values)
+    largest = max(float(np.nanmax(f)) if np.isfinite(f).any() else 0.0 for f in forces.values()) or 1.0
+    block = run["ball_block"].values
+    for ax, snapshot in zip(axes, ("seating", "peak")):
+        sel = run.sel(snapshot=snapshot)
+        ax.scatter(sel["ball_x"].values * 1e3, sel["ball_y"].values * 1e3, s=1.5,
+                   c=np.where(block == 1, "0.6", "0.82"), linewidths=0)
+        force = forces[snapshot]
+        ok = np.isfinite(force) & (force > 0)
+        ax.scatter(sel["contact_x"].values[ok] * 1e3, sel["contact_y"].values[ok] * 1e3,
+                   s=25 * force[ok] / largest, c="k", linewidths=0)
+        ax.set_aspect("equal")
+        ax.set_ylabel("y [mm]")
+        ax.set_title(f"{title} contact forces at {snapshot} (dot area ~ force, max {largest:.3g} N)", fontsize=9)
+    axes[-1].set_xlabel("x [mm]")
+    return _save(fig, path)

@@ -93,17 +93,52 @@ def summary_markdown(ds, figures=()) -> str:
     return "\n".join(lines)
 
 
-def write_report(ds, folder) -> list:
-    """Write the figures and README.md into ``folder`` (created); returns the paths written."""
+def write_report(ds, folder, *, surface=None, runs=None) -> list:
+    """Write the figures and README.md into ``folder`` (created); returns the paths written.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The study Dataset (:func:`studies.study.assemble`).
+    folder : path-like
+    surface : xarray.DataArray, optional
+        The gridded scan (``StudyPlan.surface``): a map with the profile positions.
+    runs : dict, optional
+        ``run_key`` -> run Dataset (the results of :func:`studies.runner.run_study`): contact-force
+        pictures at seating and peak for every finished run.
+    """
     from profiles.atomic import atomic_path
 
-    from .plots import plot_all
+    from .plots import plot_all, plot_contact_forces
 
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise NotADirectoryError(f"report: {folder} exists and is not a folder")
     folder.mkdir(parents=True, exist_ok=True)
-    figures = plot_all(ds, folder)
+    figures = []
+    if surface is not None:
+        from profiles.plots import plot_surface_map
+
+        import matplotlib.pyplot as plt
+
+        path = folder / "scan_surface.png"
+        y = ds["profile_y"].values
+        fig = plot_surface_map(surface, path, profile_y=y[np.isfinite(y)] if np.isfinite(y).any() else None,
+                               title="scan surface and the studied profiles")
+        plt.close(fig)
+        figures.append(path)
+    figures += plot_all(ds, folder)
+    for p in range(ds.sizes["profile"]):
+        for s in range(ds.sizes["step"]):
+            for k in range(ds.sizes["normal_stress"]):
+                key = str(ds["run_key"].values[p, s, k])
+                run = (runs or {}).get(key)
+                if run is None or isinstance(run, dict) or "snapshot" not in run.dims:
+                    continue
+                label = (f"profile{p}_step{ds['step'].values[s] * 1e3:g}mm_"
+                         f"sigma{ds['normal_stress'].values[k] / 1e6:g}MPa")
+                figures.append(plot_contact_forces(run, folder / f"contact_forces_{label}.png",
+                                                   title=label.replace("_", " ")))
     readme = folder / "README.md"
     with atomic_path(readme) as tmp:
         Path(tmp).write_text(summary_markdown(ds, figures), encoding="utf-8")

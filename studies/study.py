@@ -149,6 +149,7 @@ class StudyPlan:
     source: str
     source_sha256: str
     joint: object              # JointProperties
+    surface: object = None     # the gridded scan z(y, x) (DataArray) when the source is a scan
 
     def __iter__(self):
         return iter(self.runs)
@@ -183,13 +184,13 @@ def _read_source(source, *, units, grid_step, n_profiles, profile_index):
             if profile_index not in (None, 0):
                 raise DEMInputError(f"profile_index: a profile CSV holds one profile (index 0), found {profile_index!r}")
             x, z = read_profile_csv(path)
-            return [("0", math.nan, x, z)], f"profile CSV {path}", sha
+            return [("0", math.nan, x, z)], f"profile CSV {path}", sha, None
         from profiles.extract import profiles_from_scan
 
         count = int(n_profiles)
         if count < 1:
             raise DEMInputError(f"n_profiles: expected an integer >= 1, found {n_profiles!r}")
-        _, profiles = profiles_from_scan(path, units=units, grid_step=grid_step, n_profiles=count)
+        surface, profiles = profiles_from_scan(path, units=units, grid_step=grid_step, n_profiles=count)
         items = []
         for k, profile in enumerate(profiles):
             x = np.asarray(profile[profile.dims[0]].values, float)
@@ -201,7 +202,7 @@ def _read_source(source, *, units, grid_step, n_profiles, profile_index):
                 raise DEMInputError(f"profile_index: expected 0 <= index < {len(items)} (profiles cut from "
                                     f"{path}), found {profile_index!r}")
             items = [items[int(profile_index)]]
-        return items, f"scan {path}", sha
+        return items, f"scan {path}", sha, surface
     # a sequence of (x, z) arrays in m
     try:
         pairs = [(np.asarray(x, float), np.asarray(z, float)) for x, z in source]
@@ -218,7 +219,7 @@ def _read_source(source, *, units, grid_step, n_profiles, profile_index):
         if not (0 <= int(profile_index) < len(items)):
             raise DEMInputError(f"profile_index: expected 0 <= index < {len(items)}, found {profile_index!r}")
         items = [items[int(profile_index)]]
-    return items, f"{len(pairs)} profile array(s)", digest.hexdigest()
+    return items, f"{len(pairs)} profile array(s)", digest.hexdigest(), None
 
 
 def _sorted_unique(name, values, unit):
@@ -341,7 +342,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     if lab_peak_shear_stress is not None:
         lab_peak_shear_stress = _positive("lab_peak_shear_stress", lab_peak_shear_stress)
 
-    items, description, sha = _read_source(source, units=units, grid_step=grid_step, n_profiles=n_profiles,
+    items, description, sha, surface = _read_source(source, units=units, grid_step=grid_step, n_profiles=n_profiles,
                                            profile_index=profile_index)
     resampled = {}
     for p, (label, _, x, z) in enumerate(items):
@@ -380,7 +381,8 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     return StudyPlan(runs=runs, profile_ids=[item[0] for item in items],
                      profile_y=np.array([item[1] for item in items]),
                      fine_profiles=[(item[2], item[3]) for item in items], steps=steps, normal_stresses=sigmas,
-                     resampled=resampled, parameters=parameters, source=description, source_sha256=sha, joint=joint)
+                     resampled=resampled, parameters=parameters, source=description, source_sha256=sha, joint=joint,
+                     surface=surface)
 
 
 # ---------------------------------------------------------------------------- one run

@@ -119,7 +119,7 @@ def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label):
     ds.attrs["command"] = " ".join(["jointlab"] + sys.argv[1:])
     write_study(ds, out)
     if report is not None:
-        write_report(ds, report)
+        write_report(ds, report, surface=plan.surface, runs=results)
     wall = time.perf_counter() - clock
     records = summary_records(ds)
     if as_json:

@@ -209,8 +209,10 @@ def test_interrupted_study_resumes_without_recomputing(reference, profile_files,
     assert len(calls) == 3 and f"run-{calls[0]}.nc" not in cached
     ds = study.assemble(plan, results)
     expected = ref.isel(profile=[0])
-    xr.testing.assert_identical(ds[DEM_VARIABLES].drop_vars(["profile_label", "profile_y"]),
-                                expected[DEM_VARIABLES].drop_vars(["profile_label", "profile_y"]))
+    left = ds[DEM_VARIABLES].drop_vars(["profile_label", "profile_y"])
+    right = expected[DEM_VARIABLES].drop_vars(["profile_label", "profile_y"])
+    left.attrs, right.attrs = {}, {}  # the study-level attrs differ (other source, other run counts)
+    xr.testing.assert_identical(left, right)  # values, coordinates and variable attrs
     # a third pass computes nothing
     calls.clear()
     runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)

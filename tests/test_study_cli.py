@@ -99,7 +99,8 @@ def test_one_run_study_writes_dataset_report_and_json(sawtooth_csv, tmp_path, ca
         assert ds.attrs["source_sha256"] == hashlib.sha256(sawtooth_csv.read_bytes()).hexdigest()
     names = {p.name for p in report.iterdir()}
     assert {"README.md", "shear_stress_profile0.png", "dilation_profile0.png", "peak_vs_step_profile0.png",
-            "envelope_profile0.png", "profiles_profile0.png"} <= names
+            "envelope_profile0.png", "profiles_profile0.png", "contact_forces_profile0_step3mm_sigma1MPa.png"} <= names
+    assert "scan_surface.png" not in names  # a profile CSV has no scan surface
     text = (report / "README.md").read_text()
     assert "| 0 | 3 | 0.3 |" in text and "Patton" in text
     assert len(list((tmp_path / "study.cache").glob("run-*.nc"))) == 1
