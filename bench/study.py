@@ -12,6 +12,22 @@ A reduced run (fixed coarse R_min, a lower box, less shear) for a quick figure::
 
     python bench/study.py --steps 3 10 --rmin 0.375e-3 --height 0.02 --shear-displacement 0.3e-3
 
+Measured 2026-12-13 on this project's 2-core machine, shared with other jobs (load average ~5):
+reduced study (steps 3 and 10 mm, R_min 0.375 mm, 20 mm box, 0.3 mm shear; 1326 and 1165 disks):
+
+======= ====== ===================
+workers wall s sum of run walls s
+======= ====== ===================
+1       75.2   69.8
+2       52.9   89.3
+======= ====== ===================
+
+(peaks 0.700 and 0.719 MPa, bit-identical with 1 and 2 workers). The full study was *not* run.
+Estimate from bench/shear.py (R_min 0.375 mm, 30 mm box, 1 mm shear: ~2090 disks, ~235 k steps,
+~78 s CPU with the genesis) and cost ∝ disks × steps ∝ R_min^-3: 3 and 10 mm ~80 s each, 1.5 mm
+(0.25 mm) ~270 s, 1 mm (0.167 mm) ~900 s, 0.5 mm (0.1 mm) ~4100 s CPU, i.e. about 70 min wall on
+2 workers, bounded by the 0.5 mm run alone: the issue's 15 min target is not met at R_min 0.1 mm.
+
 Each worker count starts from an empty cache (a temporary folder), so every run is computed.
 Wall times include the cluster start, the scan reading and the report-free assembling.
 """

@@ -198,7 +198,13 @@ def _run_distributed(todo, scheduler, workers, finish) -> None:
                 os.environ["NUMBA_NUM_THREADS"] = previous
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout="15s")
+        except (OSError, ValueError, TypeError) as error:  # refused, timed out, malformed address
+            from dem.errors import DEMInputError
+
+            raise DEMInputError(f"scheduler: cannot connect to {scheduler!r}: {type(error).__name__}: "
+                                f"{error}".replace("\n", " ")) from None
     try:
         client.run(_worker_setup)
         futures = {}
