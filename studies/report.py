@@ -9,7 +9,7 @@ import numpy as np
 
 from .study import RUN_FAILED, RUN_MISSING, RUN_OK
 
-__all__ = ["write_report", "summary_records", "summary_markdown"]
+__all__ = ["write_report", "summary_records", "summary_markdown", "export_vtk"]
 
 
 def _number(value):
@@ -93,7 +93,63 @@ def summary_markdown(ds, figures=()) -> str:
     return "\n".join(lines)
 
 
-def write_report(ds, folder, *, surface=None, runs=None) -> list:
+def export_vtk(run, folder, label, snapshots=("seating", "peak", "end")) -> list:
+    """VTK PolyData files (``.vtp``, for ParaView) of one run at the chosen instants.
+
+    ``<label>_<snapshot>_particles.vtp``: ball centres (z = 0) with point data ``radius`` [m] and
+    ``block`` (0 lower, 1 upper); glyph them with spheres scaled by ``radius``.
+    ``<label>_<snapshot>_contacts.vtp``: contact points with ``force`` (N, vector on ball B),
+    ``normal_force``, ``shear_force`` [N] and ``kind`` (0 linear, 1 bonded, 2 smooth joint).
+    Each file is written under a temporary name and renamed.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run's history Dataset (:func:`studies.study.run_one`).
+    folder : path-like
+        Existing folder.
+    label : str
+        File name prefix.
+    snapshots : sequence of str
+        Instants among the run's ``snapshot`` coordinate.
+    """
+    import os
+
+    import pyvista as pv
+
+    folder = Path(folder)
+    paths = []
+    radius = run["ball_radius"].values
+    block = run["ball_block"].values.astype(np.int32)
+    for snapshot in snapshots:
+        sel = run.sel(snapshot=snapshot)
+        balls = pv.PolyData(np.column_stack([sel["ball_x"].values, sel["ball_y"].values, np.zeros(radius.size)]))
+        balls.point_data["radius"] = radius
+        balls.point_data["block"] = block
+        kind = sel["contact_kind"].values
+        keep = kind >= 0  # drop the padding
+        contacts = pv.PolyData(np.column_stack([sel["contact_x"].values[keep], sel["contact_y"].values[keep],
+                                                np.zeros(int(keep.sum()))]))
+        contacts.point_data["force"] = np.column_stack([sel["contact_force_x"].values[keep],
+                                                        sel["contact_force_y"].values[keep],
+                                                        np.zeros(int(keep.sum()))])
+        contacts.point_data["normal_force"] = sel["contact_normal_force"].values[keep]
+        contacts.point_data["shear_force"] = sel["contact_shear_force"].values[keep]
+        contacts.point_data["kind"] = kind[keep].astype(np.int32)
+        for name, mesh in (("particles", balls), ("contacts", contacts)):
+            path = folder / f"{label}_{snapshot}_{name}.vtp"
+            tmp = folder / f".{path.stem}.partial.vtp"
+            try:
+                mesh.save(tmp)
+                os.replace(tmp, path)
+            finally:
+                if tmp.exists():
+                    tmp.unlink()
+            paths.append(path)
+    return paths
+
+
+def write_report(ds, folder, *, surface=None, runs=None, vtk=False, render_3d=True) -> list:
     """Write the figures and README.md into ``folder`` (created); returns the paths written.
 
     Parameters
@@ -106,6 +162,12 @@ def write_report(ds, folder, *, surface=None, runs=None) -> list:
     runs : dict, optional
         ``run_key`` -> run Dataset (the results of :func:`studies.runner.run_study`): contact-force
         pictures at seating and peak for every finished run.
+    vtk : bool
+        Also export particles and contact forces of every finished run to ``folder/vtk``
+        (:func:`export_vtk`).
+    render_3d : bool
+        With ``surface``: also a 3-D off-screen rendering (:func:`profiles.render.render_surface`;
+        skipped with a note on stderr where no off-screen back end works).
     """
     from profiles.atomic import atomic_path
 
@@ -127,6 +189,12 @@ def write_report(ds, folder, *, surface=None, runs=None) -> list:
                                title="scan surface and the studied profiles")
         plt.close(fig)
         figures.append(path)
+        if render_3d:
+            from profiles.render import render_surface
+
+            rendered = render_surface(surface, folder / "scan_surface_3d.png", quiet=False)
+            if rendered is not None:
+                figures.append(Path(rendered))
     figures += plot_all(ds, folder)
     for p in range(ds.sizes["profile"]):
         for s in range(ds.sizes["step"]):
@@ -139,6 +207,9 @@ def write_report(ds, folder, *, surface=None, runs=None) -> list:
                          f"sigma{ds['normal_stress'].values[k] / 1e6:g}MPa")
                 figures.append(plot_contact_forces(run, folder / f"contact_forces_{label}.png",
                                                    title=label.replace("_", " ")))
+                if vtk:
+                    (folder / "vtk").mkdir(exist_ok=True)
+                    export_vtk(run, folder / "vtk", label)
     readme = folder / "README.md"
     with atomic_path(readme) as tmp:
         Path(tmp).write_text(summary_markdown(ds, figures), encoding="utf-8")

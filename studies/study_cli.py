@@ -3,7 +3,7 @@
 ``jointlab study SCAN --steps MM [MM ...] --normal-stress PA [PA ...] --out STUDY.nc [--report DIR]
 [--scheduler ADDRESS|local|synchronous] [--workers N] [--genesis two-block|inserted]
 [--n-profiles N] [--profile-index I] [--rmin M] [--height M] [--shear-displacement M] [--seed N]
-[--displacement-per-step M] [--ramp-steps N] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--cache DIR] [--json]``
+[--displacement-per-step M] [--ramp-steps N] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--vtk] [--cache DIR] [--json]``
 
 SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
 (``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
@@ -64,6 +64,9 @@ def register(subparsers) -> None:
     parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
     parser.add_argument("--jcs", type=float, default=None, metavar="PA", help="JCS for Barton (default lab UCS)")
     parser.add_argument("--lab-peak", type=float, default=None, metavar="PA", help="laboratory peak shear stress")
+    parser.add_argument("--vtk", action="store_true",
+                        help="with --report: particles and contact forces of every run at seating, peak and end "
+                             "as VTK files (DIR/vtk/*.vtp) for ParaView")
     parser.add_argument("--cache", metavar="DIR", help="run cache folder (default STUDY.cache beside --out)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     parser.set_defaults(func=run_study_command)
@@ -107,7 +110,7 @@ def _check_workers(workers):
         raise DEMInputError(f"--workers: expected an integer >= 1, found {workers!r}")
 
 
-def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label):
+def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vtk=False):
     from .report import summary_records, write_report
     from .runner import run_study
     from .study import assemble, write_study
@@ -119,7 +122,7 @@ def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label):
     ds.attrs["command"] = " ".join(["jointlab"] + sys.argv[1:])
     write_study(ds, out)
     if report is not None:
-        write_report(ds, report, surface=plan.surface, runs=results)
+        write_report(ds, report, surface=plan.surface, runs=results, vtk=vtk)
     wall = time.perf_counter() - clock
     records = summary_records(ds)
     if as_json:
@@ -169,8 +172,10 @@ def run_study_command(args) -> int:
                       seed=args.seed, strong_bonds=args.strong_bonds, jcs=args.jcs,
                       lab_peak_shear_stress=args.lab_peak, config=config)
     cache = Path(args.cache) if args.cache else out.with_suffix(".cache")
+    if args.vtk and report is None:
+        raise DEMInputError("--vtk: needs --report DIR (the VTK files go to DIR/vtk)")
     return _execute(plan, out=out, report=report, cache=cache, scheduler=args.scheduler, workers=args.workers,
-                    as_json=args.json, label="study")
+                    as_json=args.json, label="study", vtk=args.vtk)
 
 
 def run_demo_command(args) -> int:

@@ -32,6 +32,11 @@ def sawtooth_csv(tmp_path):
     return path
 
 
+def record_particles(summary, out):
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        return int(ds["particles"].values.ravel()[0])
+
+
 def _run(argv, capsys):
     code = main(argv)
     captured = capsys.readouterr()
@@ -71,6 +76,9 @@ def test_bad_files_exit_2(sawtooth_csv, tmp_path, capsys):
     code, _, stderr = _run(["study", str(bad), "--steps", "1", "--normal-stress", "1e6",
                             "--out", str(tmp_path / "s.nc")], capsys)
     assert code == 2 and "bad.csv:3" in stderr
+    code, _, stderr = _run(["study", str(sawtooth_csv), "--steps", "1", "--normal-stress", "1e6", "--vtk",
+                            "--out", str(tmp_path / "s.nc")], capsys)
+    assert code == 2 and "--vtk" in stderr and "--report" in stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "saw.csv"]
 
 
@@ -84,7 +92,7 @@ def test_one_run_study_writes_dataset_report_and_json(sawtooth_csv, tmp_path, ca
     out = tmp_path / "study.nc"
     report = tmp_path / "report"
     code, stdout, stderr = _run(["study", str(sawtooth_csv), "--steps", "3", "--normal-stress", "1e6", "--out",
-                                 str(out), "--report", str(report), "--json"] + COARSE, capsys)
+                                 str(out), "--report", str(report), "--vtk", "--json"] + COARSE, capsys)
     assert code == 0, stderr
     assert "runs" in stderr  # progress bar on stderr
     summary = json.loads(stdout)
@@ -101,6 +109,13 @@ def test_one_run_study_writes_dataset_report_and_json(sawtooth_csv, tmp_path, ca
     assert {"README.md", "shear_stress_profile0.png", "dilation_profile0.png", "peak_vs_step_profile0.png",
             "envelope_profile0.png", "profiles_profile0.png", "contact_forces_profile0_step3mm_sigma1MPa.png"} <= names
     assert "scan_surface.png" not in names  # a profile CSV has no scan surface
+    import pyvista as pv
+
+    label = "profile0_step3mm_sigma1MPa"
+    balls = pv.read(report / "vtk" / f"{label}_peak_particles.vtp")
+    assert balls.n_points == record_particles(summary, out)
+    contacts = pv.read(report / "vtk" / f"{label}_seating_contacts.vtp")
+    assert {"force", "normal_force", "kind"} <= set(contacts.point_data.keys()) and contacts.n_points > 0
     text = (report / "README.md").read_text()
     assert "| 0 | 3 | 0.3 |" in text and "Patton" in text
     assert len(list((tmp_path / "study.cache").glob("run-*.nc"))) == 1
