@@ -114,8 +114,15 @@ class RunSpec:
     config: tuple         # sorted (name, value) pairs of extra ShearTestConfig fields
 
     def computation(self) -> dict:
-        """Everything that determines the result (all but the study position), JSON-ready."""
+        """Everything that determines the result (all but the study position), JSON-ready.
+
+        The jointlab version is part of it; edits of the code between versions are not, so
+        clear a study's cache after changing the engine in a working tree.
+        """
+        from profiles.tables import jointlab_version
+
         values = dataclasses.asdict(self)
+        values["jointlab_version"] = jointlab_version()
         values.pop("profile")
         values["profile_x"] = [float(v) for v in self.profile_x]
         values["profile_z"] = [float(v) for v in self.profile_z]
