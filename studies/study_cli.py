@@ -9,7 +9,9 @@ SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a 
 (``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
 cached in ``--cache`` (default ``STUDY.cache/`` beside ``--out``): re-running the same command
 skips them, and an interrupted study resumes. ``--json`` prints per profile, step and normal
-stress the DEM peaks and the Patton and Barton values on stdout. Bad input: exit 2, one line.
+stress the DEM peaks and the Patton and Barton values on stdout. Exit status: 0; 1 when some run
+failed (it is recorded in the Dataset and the report, which are still written); 2 on bad input,
+with a one-line message and nothing written.
 
 ``jointlab demo [--out-dir out/demo] [--workers N]``: the bundled scan
 (data/synthetic_joint_scan.txt), its mid profile at steps 1.5, 3 and 10 mm, σn = 1 MPa, coarse
