@@ -22,7 +22,21 @@ workers wall s sum of run walls s
 2       52.9   89.3
 ======= ====== ===================
 
-(peaks 0.700 and 0.719 MPa, bit-identical with 1 and 2 workers). The full study was *not* run.
+(peaks 0.700 and 0.719 MPa, bit-identical with 1 and 2 workers).
+
+Steps 1.5, 3, 10 mm at the R_min rule (0.25, 0.375, 0.375 mm), 30 mm box, 1 mm shear, σn = 1 MPa
+(4577, 1982, 1752 disks; box load average 1-3 from other jobs):
+
+======= ====== ===================
+workers wall s sum of run walls s
+======= ====== ===================
+2       397.1  681.7
+1       377.7  375.2
+======= ====== ===================
+
+(peaks 1.069, 0.851, 0.775 MPa, bit-identical with 1 and 2 workers). Two workers gave no gain
+here: each run took ~1.8x longer while two ran at once (the box was shared with other jobs), and
+the 1.5 mm run alone is most of the work. The full study (0.5 and 1 mm steps too) was *not* run.
 Estimate from bench/shear.py (R_min 0.375 mm, 30 mm box, 1 mm shear: ~2090 disks, ~235 k steps,
 ~78 s CPU with the genesis) and cost ∝ disks × steps ∝ R_min^-3: 3 and 10 mm ~80 s each, 1.5 mm
 (0.25 mm) ~270 s, 1 mm (0.167 mm) ~900 s, 0.5 mm (0.1 mm) ~4100 s CPU, i.e. about 70 min wall on
