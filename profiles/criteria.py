@@ -1,4 +1,8 @@
-"""Peak shear-strength criteria of rock joints (physics.md 9.7).
+"""Peak shear-strength criteria of rock joints (physics.md 9.7; thesis chapter 2.4).
+
+Mohr–Coulomb (and its fit to measured peaks), Patton's bilinear criterion, Barton's JRC–JCS
+criterion with the Barton–Bandis scale correction, and Ghazvinian et al.'s (2012) tensile
+variant of Barton's criterion.
 
 Stresses in Pa (any consistent unit works, as only ratios enter the
 logarithms), angles in degrees, lengths in m. Functions accept scalars or
@@ -17,6 +21,9 @@ __all__ = [
     "barton_shear_strength",
     "barton_residual_friction",
     "barton_bandis_scale",
+    "mohr_coulomb_shear_strength",
+    "fit_mohr_coulomb",
+    "ghazvinian_shear_strength",
 ]
 
 
@@ -217,3 +224,141 @@ def barton_bandis_scale(jrc0, jcs0, sample_length, field_length):
             raise ProfileInputError(f"{name}: expected lengths > 0 in m, got {raw!r}")
     ratio = ln / l0
     return _out(jrc * ratio ** (-0.02 * jrc)), _out(jcs * ratio ** (-0.03 * jrc))
+
+
+def mohr_coulomb_shear_strength(normal_stress, friction_deg, cohesion=0.0):
+    """Mohr–Coulomb shear strength ``tau = c + sigma_n tan(phi)``.
+
+    With ``cohesion = 0`` this is the reduced criterion of a clean planar joint,
+    ``tau = sigma_n tan(phi_b)`` (thesis Eq. 2.11).
+
+    Parameters
+    ----------
+    normal_stress : float or array_like
+        Effective normal stress sigma_n >= 0 (Pa, compression positive).
+    friction_deg : float or array_like
+        Friction angle phi (deg), 0 <= phi < 90.
+    cohesion : float or array_like, optional
+        Cohesion c >= 0 (Pa), default 0.
+
+    Returns
+    -------
+    float or ndarray
+        Shear strength (Pa).
+
+    References
+    ----------
+    .. [1] Coulomb, C.A. (1776). Essai sur une application des règles de maximis et minimis à
+       quelques problèmes de statique relatifs à l'architecture. Mém. Math. Phys. Acad. Roy.
+       Sci. 7:343-382.
+    .. [2] Jaeger, J.C., Cook, N.G.W. & Zimmerman, R.W. (2007). Fundamentals of Rock Mechanics,
+       4th ed., Blackwell (chapter 5: Mohr–Coulomb; joints).
+    """
+    sigma = _array("normal_stress", normal_stress)
+    phi = _array("friction_deg", friction_deg)
+    c = _array("cohesion", cohesion)
+    if np.any(sigma < 0):
+        raise ProfileInputError(f"normal_stress: expected values >= 0 (compression positive), got {normal_stress!r}")
+    if np.any(phi < 0) or np.any(phi >= 90):
+        raise ProfileInputError(f"friction_deg: expected 0 <= phi < 90 deg, got {friction_deg!r}")
+    if np.any(c < 0):
+        raise ProfileInputError(f"cohesion: expected values >= 0 Pa, got {cohesion!r}")
+    return _out(c + sigma * np.tan(np.radians(phi)))
+
+
+def fit_mohr_coulomb(normal_stress, shear_stress):
+    """Least-squares Mohr–Coulomb line through peak shear stresses.
+
+    Fits ``tau = c + sigma_n tan(phi)`` to pairs (sigma_n, tau) by ordinary least squares
+    in tau; non-finite pairs (failed runs) are left out.
+
+    Parameters
+    ----------
+    normal_stress, shear_stress : array_like, shape (n,)
+        Normal stresses (Pa) and the measured peak shear stresses (Pa).
+
+    Returns
+    -------
+    cohesion : float
+        Intercept c (Pa); may be negative for a concave envelope (not clipped).
+    friction_deg : float
+        Slope angle phi = atan(d tau / d sigma_n) (deg).
+
+    Both are nan when fewer than two distinct finite normal stresses remain.
+
+    References
+    ----------
+    .. [1] Jaeger, J.C., Cook, N.G.W. & Zimmerman, R.W. (2007). Fundamentals of Rock Mechanics,
+       4th ed., Blackwell (chapter 5: Mohr–Coulomb).
+    """
+    try:
+        sigma = np.asarray(normal_stress, dtype=np.float64).ravel()
+        tau = np.asarray(shear_stress, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise ProfileInputError("normal_stress, shear_stress: expected arrays of numbers") from None
+    if sigma.shape != tau.shape:
+        raise ProfileInputError(f"normal_stress, shear_stress: expected equal lengths, got {sigma.size} and {tau.size}")
+    keep = np.isfinite(sigma) & np.isfinite(tau)
+    sigma, tau = sigma[keep], tau[keep]
+    if np.unique(sigma).size < 2:
+        return float("nan"), float("nan")
+    slope, intercept = np.polyfit(sigma, tau, 1)
+    return float(intercept), float(np.degrees(np.arctan(slope)))
+
+
+def ghazvinian_shear_strength(normal_stress, tensile_strength, jrc, basic_friction_deg, *, max_angle_deg=70.0):
+    """Ghazvinian et al. (2012) peak shear strength: Barton's criterion with the tensile strength.
+
+    ``tau = sigma_n tan(phi_b + a x / (1 + x))`` with ``x = sigma_t / sigma_n`` and
+    ``a = 19.4 + 3.74 / x + JRC`` (thesis Eqs. 2.23–2.24), where sigma_t is the intact tensile
+    strength of the weaker joint wall. The added angle tends to ``19.4 + JRC`` at low normal
+    stress and to 3.74 deg at high normal stress. Fitted for ``sigma_n / sigma_c`` = 0.015–0.25
+    and ``sigma_c / sigma_t`` = 5–15 (not enforced). The form is the thesis' transcription; the
+    original paper was not at hand to check it against.
+
+    Parameters
+    ----------
+    normal_stress : float or array_like
+        Effective normal stress sigma_n > 0 (Pa).
+    tensile_strength : float or array_like
+        Intact (Brazilian) tensile strength sigma_t > 0 of the weaker wall (Pa).
+    jrc : float or array_like
+        Joint roughness coefficient (>= 0).
+    basic_friction_deg : float or array_like
+        Basic friction angle phi_b (deg, >= 0).
+    max_angle_deg : float, optional
+        Cap on the total angle (deg, default 70, as for :func:`barton_shear_strength`; reached
+        only with JRC beyond Barton's 0–20 scale).
+
+    Returns
+    -------
+    float or ndarray
+        Peak shear stress (Pa).
+
+    References
+    ----------
+    .. [1] Ghazvinian, A.H., Azinfar, M.J. & Geranmayeh Vaneghi, R. (2012). Importance of tensile
+       strength on the shear behavior of discontinuities. Rock Mech. Rock Eng. 45(3):349-359.
+       doi:10.1007/s00603-011-0207-9
+    .. [2] Thesis of this project (shared/seed), chapter 2.4, Eqs. 2.23-2.24 (the form used here).
+    """
+    sigma = _array("normal_stress", normal_stress)
+    sigma_t = _array("tensile_strength", tensile_strength)
+    roughness = _array("jrc", jrc)
+    phi_b = _array("basic_friction_deg", basic_friction_deg)
+    if np.any(sigma <= 0):
+        raise ProfileInputError(f"normal_stress: expected values > 0, got {normal_stress!r}")
+    if np.any(sigma_t <= 0):
+        raise ProfileInputError(f"tensile_strength: expected values > 0 Pa, got {tensile_strength!r}")
+    if np.any(roughness < 0):
+        raise ProfileInputError(f"jrc: expected values >= 0, got {jrc!r}")
+    ratio = sigma_t / sigma
+    # a x / (1 + x) with a = 19.4 + 3.74 / x + JRC, written without dividing by x
+    added = ((19.4 + roughness) * ratio + 3.74) / (1.0 + ratio)
+    if np.any(phi_b < 0):
+        raise ProfileInputError(f"basic_friction_deg: expected values >= 0 deg, got {basic_friction_deg!r}")
+    cap = float(max_angle_deg)
+    if not 0 < cap < 90:
+        raise ProfileInputError(f"max_angle_deg: expected 0 < max_angle_deg < 90, got {max_angle_deg!r}")
+    angle = np.minimum(phi_b + added, cap)
+    return _out(sigma * np.tan(np.radians(angle)))

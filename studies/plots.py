@@ -96,6 +96,8 @@ def plot_peak_vs_step(ds, profile, path) -> Path:
         ax.plot(steps, sel["patton_imax"].values[:, k] / 1e6, "r^-", lw=0.8, label="Patton φb + i_max")
         ax.plot(steps, sel["patton_iavg"].values[:, k] / 1e6, "bv-", lw=0.8, label="Patton φb + i_avg")
         ax.plot(steps, sel["barton"].values[:, k] / 1e6, "g:", label="Barton JRC–JCS (scaled)")
+        if "ghazvinian" in sel and np.isfinite(sel["ghazvinian"].values[:, k]).any():
+            ax.plot(steps, sel["ghazvinian"].values[:, k] / 1e6, "c-.", lw=0.8, label="Ghazvinian et al. (2012)")
         if "lab_peak_shear_stress_pa" in ds.attrs:
             ax.axhline(ds.attrs["lab_peak_shear_stress_pa"] / 1e6, color="m", ls="-.", label="laboratory peak")
         if steps.size > 1 and steps.max() / steps.min() > 5:
@@ -114,7 +116,9 @@ def plot_peak_vs_step(ds, profile, path) -> Path:
 
 
 def plot_envelope(ds, profile, path) -> Path:
-    """Failure envelope τ–σn: DEM peaks per step (markers), Patton i_max (dashed), Barton (solid)."""
+    """Failure envelope τ–σn: DEM peaks per step (markers), Patton i_max (dashed), Barton (solid),
+    the Mohr–Coulomb line fitted to the DEM peaks (dash-dot, with two normal stresses or more) and
+    Ghazvinian et al. (2012) (dotted, when the study has a tensile strength)."""
     plt = _pyplot()
     sel = ds.isel(profile=profile)
     sigma = ds["normal_stress"].values
@@ -133,10 +137,24 @@ def plot_envelope(ds, profile, path) -> Path:
             positive = line[1:]
             angle = np.minimum(np.degrees(phi_b) + jrc * np.log10(jcs / positive), 70.0)
             ax.plot(positive / 1e6, positive * np.tan(np.radians(angle)) / 1e6, "-", color=c, lw=0.8)
+        if "mohr_coulomb_cohesion" in sel and np.isfinite(float(sel["mohr_coulomb_cohesion"].values[s])):
+            cohesion = float(sel["mohr_coulomb_cohesion"].values[s])
+            slope = np.tan(np.radians(float(sel["mohr_coulomb_friction_angle"].values[s])))
+            ax.plot(line / 1e6, (cohesion + line * slope) / 1e6, "-.", color=c, lw=0.6)
+        if "ghazvinian" in sel and "tensile_strength_pa" in ds.attrs and np.isfinite(jrc):
+            from profiles.criteria import ghazvinian_shear_strength
+
+            ax.plot(line[1:] / 1e6, ghazvinian_shear_strength(line[1:], ds.attrs["tensile_strength_pa"], jrc,
+                                                              np.degrees(phi_b)) / 1e6, ":", color=c, lw=0.8)
     ax.plot(line / 1e6, line * np.tan(phi_b) / 1e6, "k:", lw=0.8, label="φb (planar)")
     ax.set_xlabel("normal stress [MPa]")
     ax.set_ylabel("peak shear stress [MPa]")
-    ax.set_title(f"profile {profile}: DEM (markers), Patton φb + i_max (dashed), Barton (solid)", fontsize=9)
+    title = f"profile {profile}: DEM (markers), Patton φb + i_max (dashed), Barton (solid)"
+    if ds.sizes["normal_stress"] > 1:
+        title += ",\nMohr–Coulomb fit of the DEM peaks (dash-dot)"
+    if "tensile_strength_pa" in ds.attrs:
+        title += ", Ghazvinian et al. 2012 (dotted)"
+    ax.set_title(title, fontsize=9)
     ax.set_xlim(left=0)
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)

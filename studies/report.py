@@ -42,6 +42,13 @@ def summary_records(ds) -> list:
                     "patton_imax_pa": _number(row["patton_imax"]),
                     "patton_iavg_pa": _number(row["patton_iavg"]),
                     "barton_pa": _number(row["barton"]),
+                    "ghazvinian_pa": _number(row["ghazvinian"]) if "ghazvinian" in row else None,
+                    "mohr_coulomb_planar_pa": _number(row["mohr_coulomb_planar"]) if "mohr_coulomb_planar" in row
+                    else None,
+                    "mohr_coulomb_cohesion_pa": _number(row["mohr_coulomb_cohesion"]) if "mohr_coulomb_cohesion" in row
+                    else None,
+                    "mohr_coulomb_friction_angle_deg": _number(row["mohr_coulomb_friction_angle"])
+                    if "mohr_coulomb_friction_angle" in row else None,
                     "imax_deg": _number(row["roughness_imax_deg"]),
                     "iavg_deg": _number(row["roughness_iavg_deg"]),
                     "jrc_scaled": _number(row["jrc_scaled"]),
@@ -67,12 +74,18 @@ def summary_markdown(ds, figures=()) -> str:
              "i = i_max or i_avg of the profile segments facing the shear at each step",
              f"- Barton: σn tan(φb + JRC_n log10(JCS_n/σn)), JRC_0 from Z2 ({params['jrc_regression']}) at L_0 = 100 mm, "
              f"JCS_0 = {ds.attrs['jcs_pa'] / 1e6:g} MPa ({params['jcs_source']}), Barton–Bandis scaled to the profile length"]
+    if "tensile_strength_pa" in ds.attrs:
+        lines.append(f"- Ghazvinian et al. (2012): σn tan(φb + a x/(1 + x)), x = σt/σn, a = 19.4 + 3.74/x + JRC_n, "
+                     f"σt = {ds.attrs['tensile_strength_pa'] / 1e6:g} MPa")
+    if ds.sizes["normal_stress"] > 1:
+        lines.append("- Mohr–Coulomb: least-squares line c + σn tan φ through the DEM grip peaks of each profile and "
+                     "step (columns c and φ)")
     if "lab_peak_shear_stress_pa" in ds.attrs:
         lines.append(f"- laboratory peak shear stress: {ds.attrs['lab_peak_shear_stress_pa'] / 1e6:g} MPa")
     lines += ["", "| profile | step [mm] | R_min [mm] | segments | i_max [°] | i_avg [°] | JRC_n | σn [MPa] | particles "
               "| DEM peak grip [MPa] | DEM peak joint [MPa] | u at peak [mm] | mismatch [%] | Patton i_max [MPa] "
-              "| Patton i_avg [MPa] | Barton [MPa] | status |",
-              "|" + "---|" * 17]
+              "| Patton i_avg [MPa] | Barton [MPa] | Ghazvinian [MPa] | MC c [MPa] | MC φ [°] | status |",
+              "|" + "---|" * 20]
     for r in summary_records(ds):
         status = r["status"] if r["status"] != "failed" else f"failed: {r['error'][:80]}"
         lines.append(
@@ -82,7 +95,8 @@ def summary_markdown(ds, figures=()) -> str:
             f"| {_fmt(r['peak_shear_stress_grip_pa'], 1e-6)} | {_fmt(r['peak_shear_stress_joint_pa'], 1e-6)} "
             f"| {_fmt(r['shear_displacement_at_peak_m'], 1e3)} | {_fmt(r['grip_joint_mismatch_pct'], digits=2)} "
             f"| {_fmt(r['patton_imax_pa'], 1e-6)} | {_fmt(r['patton_iavg_pa'], 1e-6)} | {_fmt(r['barton_pa'], 1e-6)} "
-            f"| {status} |")
+            f"| {_fmt(r['ghazvinian_pa'], 1e-6)} | {_fmt(r['mohr_coulomb_cohesion_pa'], 1e-6)} "
+            f"| {_fmt(r['mohr_coulomb_friction_angle_deg'])} | {status} |")
     lines += ["", "A DEM peak taken at the end of the shear displacement (u at peak = the last value) means the "
               "curve was still rising: shear further for the true peak.", ""]
     if figures:

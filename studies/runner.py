@@ -1,26 +1,45 @@
-"""Run a planned study: one Dask task per shear test, a disk cache per run, resumable.
+"""Run a planned study: one genesis per sample, one Dask task per shear test, a disk cache, resumable.
 
 ``run_study(plan, cache_dir=...)`` executes every :class:`studies.study.RunSpec` of a plan that
 is not in the cache yet:
 
 * ``scheduler="local"`` (default): a ``distributed.LocalCluster`` of worker *processes* with one
-  thread each (``workers`` of them, default the machine's cores) and ``NUMBA_NUM_THREADS=1`` in
-  the workers (a shear test is one serial DEM loop; several Numba threads per worker only fight
-  over the cores);
+  task at a time each (``workers`` of them, default the machine's cores) and ``threads`` Numba
+  threads per worker (default 1: a shear test is one DEM loop, and below
+  ``dem.simulation.Simulation.parallel_min_balls`` particles the engine uses one thread anyway);
 * ``scheduler="tcp://host:port"``: an existing dask.distributed cluster (the workers need
   jointlab installed; results travel back to this process, which writes the cache);
 * ``scheduler="synchronous"``: no cluster, runs one after another in this process (tests,
   debugging).
 
-Each finished run is written at once to ``cache_dir/run-<key>.nc`` (atomically), so a study
-interrupted at any point resumes where it stopped. A run that raises is recorded as failed
-(``{"status": "failed", "error": "Type: message"}``) and does not stop the others; failures
-are not cached, so re-running a study retries them. A progress bar goes to stderr.
+Sample sharing. The runs of one profile and step differ only in the normal stress: their
+sample (:meth:`RunSpec.sample_key`) is built once — a Dask task whose result the shear tasks
+take as a dependency, each shearing a copy — and, when a sample serves more than one run, it
+is also written to ``cache_dir/sample-<key>.pkl`` so that a resumed study skips the genesis.
+Results are bit-identical to building the sample separately for every run.
+
+Scheduling. Tasks carry a Dask priority equal to their estimated cost
+(:attr:`RunSpec.estimated_cost`, ∝ particles × steps), so the largest runs start first and the
+small ones fill in around them.
+
+Faults. Each finished run is written at once to ``cache_dir/run-<key>.nc`` (atomically), so a
+study interrupted at any point (Ctrl-C, SIGTERM, a crash) resumes where it stopped. A run that
+raises is recorded as failed (``{"status": "failed", "error": "Type: message"}``) and does not
+stop the others; failures are not cached, so re-running a study retries them. A run whose
+worker process dies is retried once on a fresh worker (the LocalCluster's scheduler allows one
+failure; an external cluster applies its own ``distributed.scheduler.allowed-failures``), then
+recorded as failed. A progress bar over the runs goes to stderr.
+
+Fault injection (for tests only): the environment variable ``JOINTLAB_FAULT_INJECTION`` =
+``crash:<run key>`` makes the process running that shear test exit at once (``os._exit``);
+``crash-once:<run key>:<marker file>`` does so only while the marker file does not exist (it
+is created just before the exit). The variable is read in the worker process.
 """
 from __future__ import annotations
 
 import importlib.util
 import os
+import pickle
 import sys
 import time
 import traceback
@@ -30,12 +49,23 @@ import xarray as xr
 
 from . import study as _study
 
-__all__ = ["run_study", "cache_path", "load_cached", "Progress"]
+__all__ = ["run_study", "cache_path", "sample_cache_path", "load_cached", "load_cached_sample", "Progress",
+           "FAULT_INJECTION_VARIABLE", "LOCAL_ALLOWED_FAILURES"]
+
+#: environment variable of the test-only fault injection (module docstring)
+FAULT_INJECTION_VARIABLE = "JOINTLAB_FAULT_INJECTION"
+#: worker deaths a run survives on the LocalCluster before it is recorded as failed
+LOCAL_ALLOWED_FAILURES = 1
 
 
 def cache_path(cache_dir, spec) -> Path:
     """The cache file of one run: ``cache_dir/run-<spec.key>.nc``."""
     return Path(cache_dir) / f"run-{spec.key}.nc"
+
+
+def sample_cache_path(cache_dir, spec) -> Path:
+    """The cache file of a run's sample: ``cache_dir/sample-<spec.sample_key>.pkl``."""
+    return Path(cache_dir) / f"sample-{spec.sample_key}.pkl"
 
 
 def load_cached(cache_dir, spec):
@@ -47,6 +77,17 @@ def load_cached(cache_dir, spec):
         return ds.load()
 
 
+def load_cached_sample(cache_dir, spec):
+    """The cached :class:`studies.study.BuiltSample` of a run, or None (a pickle this study's
+    runner wrote: the cache folder is trusted like the code)."""
+    path = sample_cache_path(cache_dir, spec)
+    if not path.is_file():
+        return None
+    with open(path, "rb") as handle:
+        built = pickle.load(handle)
+    return built if getattr(built, "key", None) == spec.sample_key else None
+
+
 def _write_cache(cache_dir, spec, ds) -> None:
     from profiles.atomic import atomic_path
 
@@ -54,23 +95,69 @@ def _write_cache(cache_dir, spec, ds) -> None:
         ds.to_netcdf(tmp, engine="h5netcdf")
 
 
-def _execute(spec):
-    """Run one spec; never raises an ``Exception`` (a failure comes back as a dict)."""
+def _write_sample_cache(cache_dir, spec, built) -> None:
+    from profiles.atomic import atomic_path
+
+    with atomic_path(sample_cache_path(cache_dir, spec)) as tmp:
+        with open(tmp, "wb") as handle:
+            pickle.dump(built, handle, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _failure(error) -> dict:
+    text = f"{type(error).__name__}: {error}".strip().replace("\n", " ")
+    return {"status": "failed", "error": text, "traceback": traceback.format_exc(limit=8)}
+
+
+def _fault_injection(spec) -> None:
+    """Test-only: exit this process at once if ``JOINTLAB_FAULT_INJECTION`` names the run."""
+    order = os.environ.get(FAULT_INJECTION_VARIABLE, "")
+    if not order:
+        return
+    kind, _, rest = order.partition(":")
+    key, _, marker = rest.partition(":")
+    if key != spec.key:
+        return
+    if kind == "crash":
+        os._exit(70)
+    if kind == "crash-once" and marker and not os.path.exists(marker):
+        Path(marker).touch()
+        os._exit(70)
+
+
+def _build(spec):
+    """The sample of a spec; never raises an ``Exception`` (a failure comes back as a dict)."""
     try:
-        return _study.run_one(spec)
+        return _study.build_run_sample(spec)
+    except Exception as error:  # recorded for every run of the sample; interrupts propagate
+        return _failure(error)
+
+
+def _shear(spec, built):
+    """One shear test on a copy of ``built`` (or the genesis failure passed on)."""
+    if isinstance(built, dict):
+        return {"status": "failed", "error": f"sample genesis: {built['error']}",
+                "traceback": built.get("traceback", "")}
+    _fault_injection(spec)
+    try:
+        return _study.shear_run(spec, built)
     except Exception as error:  # recorded in the Dataset; BaseException (interrupts) propagates
-        text = f"{type(error).__name__}: {error}".strip().replace("\n", " ")
-        return {"status": "failed", "error": text, "traceback": traceback.format_exc(limit=8)}
+        return _failure(error)
 
 
-def _worker_setup() -> None:
-    os.environ["NUMBA_NUM_THREADS"] = "1"
+def _execute(spec):
+    """Build and shear one spec (no sharing); never raises an ``Exception``."""
+    return _shear(spec, _build(spec))
+
+
+def _worker_setup(threads=1) -> str:
+    os.environ["NUMBA_NUM_THREADS"] = str(threads)
     try:
         import numba
 
-        numba.set_num_threads(1)
-    except Exception:  # pragma: no cover - numba without threading layer
-        pass
+        numba.set_num_threads(int(threads))
+        return f"numba threads {numba.get_num_threads()}"
+    except Exception as error:  # pragma: no cover - numba without threading layer / max threads lower
+        return f"numba threads not set: {error}"
 
 
 class Progress:
@@ -107,7 +194,18 @@ class Progress:
             self.stream.flush()
 
 
-def run_study(plan, *, cache_dir, scheduler="local", workers=None, progress=True, stream=None) -> dict:
+def _groups(todo):
+    """Runs to do grouped by sample, largest group cost first: [(sample_key, [spec, ...])]."""
+    groups = {}
+    for spec in todo:
+        groups.setdefault(spec.sample_key, []).append(spec)
+    for specs in groups.values():
+        specs.sort(key=lambda s: -s.estimated_cost)
+    return sorted(groups.items(), key=lambda item: -sum(s.estimated_cost for s in item[1]))
+
+
+def run_study(plan, *, cache_dir, scheduler="local", workers=None, threads=1, share_samples=True, progress=True,
+              stream=None) -> dict:
     """Execute the runs of a plan that are not cached yet.
 
     Parameters
@@ -120,6 +218,10 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, progress=True
         address of an existing dask.distributed scheduler.
     workers : int, optional
         Worker processes of the LocalCluster (default ``os.cpu_count()``).
+    threads : int
+        Numba threads per worker (LocalCluster and external workers; default 1).
+    share_samples : bool
+        Build each sample once for all its normal stresses (default); False builds one per run.
     progress : bool
         Progress bar on stderr.
 
@@ -128,12 +230,19 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, progress=True
     dict
         ``spec.key`` -> Dataset (ok) or ``{"status": "failed", "error": ...}``, for every run.
     """
+    from dem.errors import DEMInputError
+
+    if int(threads) != threads or threads < 1:
+        raise DEMInputError(f"threads: expected an integer >= 1, found {threads!r}")
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
     specs = list(plan)
     unique = {}
     for spec in specs:
         unique.setdefault(spec.key, spec)
+    runs_per_sample = {}
+    for spec in unique.values():
+        runs_per_sample[spec.sample_key] = runs_per_sample.get(spec.sample_key, 0) + 1
     bar = Progress(len(unique), enabled=progress, stream=stream)
     results, todo = {}, []
     for key, spec in unique.items():
@@ -152,6 +261,13 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, progress=True
         results[spec.key] = result
         bar.update(failed=failed, note="" if not failed else f"failed: {spec.label()}")
 
+    def keep_sample(spec, built):
+        """Cache a sample that serves several runs (a resumed study then skips its genesis)."""
+        if not isinstance(built, dict) and keep_sample.wanted(spec):
+            _write_sample_cache(cache_dir, spec, built)
+
+    keep_sample.wanted = lambda spec: runs_per_sample[spec.sample_key] > 1
+
     try:
         if not todo:
             return results
@@ -163,39 +279,69 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, progress=True
                     "one after another in this process\n")
             scheduler = "synchronous"
         if scheduler == "synchronous":
-            for spec in todo:
-                finish(spec, _execute(spec))
+            _run_synchronous(todo, cache_dir, share_samples, finish, keep_sample)
             return results
-        _run_distributed(todo, scheduler, workers, finish)
+        _run_distributed(todo, cache_dir, scheduler, workers, int(threads), share_samples, finish, keep_sample)
         return results
     finally:
         bar.close()
 
 
-def _run_distributed(todo, scheduler, workers, finish) -> None:
+def _run_synchronous(todo, cache_dir, share_samples, finish, keep_sample) -> None:
+    if not share_samples:
+        for spec in sorted(todo, key=lambda s: -s.estimated_cost):
+            finish(spec, _execute(spec))
+        return
+    for _, specs in _groups(todo):
+        built = load_cached_sample(cache_dir, specs[0])
+        if built is None:
+            built = _build(specs[0])
+            keep_sample(specs[0], built)
+        for spec in specs:
+            finish(spec, _shear(spec, built))
+
+
+def _start_local_cluster(workers, threads):
+    import dask
+    from distributed import LocalCluster
+
+    count = int(workers or os.cpu_count() or 1)
+    if count < 1:
+        from dem.errors import DEMInputError
+
+        raise DEMInputError(f"workers: expected an integer >= 1, found {workers!r}")
+    # the environment of the worker processes is inherited at start: Numba threads per worker
+    previous = os.environ.get("NUMBA_NUM_THREADS")
+    os.environ["NUMBA_NUM_THREADS"] = str(threads)
     try:
-        from distributed import Client, LocalCluster, as_completed
+        with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
+            return LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+                                env={"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": "1",
+                                     "OPENBLAS_NUM_THREADS": "1"})
+    finally:
+        if previous is None:
+            os.environ.pop("NUMBA_NUM_THREADS", None)
+        else:
+            os.environ["NUMBA_NUM_THREADS"] = previous
+
+
+def _task_error(error) -> dict:
+    name = type(error).__name__
+    text = f"{name}: {error}".replace("\n", " ")
+    if name == "KilledWorker":
+        text = (f"KilledWorker: the worker process running this run died on every try (retried "
+                f"{LOCAL_ALLOWED_FAILURES} time(s) on the local cluster): {error}").replace("\n", " ")
+    return {"status": "failed", "error": text}
+
+
+def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples, finish, keep_sample) -> None:
+    try:
+        from distributed import Client, as_completed
     except ImportError:  # pragma: no cover - the [dask] extra is missing
         raise ImportError("dask.distributed is needed for scheduler != 'synchronous': pip install jointlab[dask]")
     cluster = None
     if scheduler in (None, "local"):
-        count = int(workers or os.cpu_count() or 1)
-        if count < 1:
-            from dem.errors import DEMInputError
-
-            raise DEMInputError(f"workers: expected an integer >= 1, found {workers!r}")
-        # the environment of the worker processes is inherited at start: one Numba thread each
-        previous = os.environ.get("NUMBA_NUM_THREADS")
-        os.environ["NUMBA_NUM_THREADS"] = "1"
-        try:
-            cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-                                        "OPENBLAS_NUM_THREADS": "1"})
-        finally:
-            if previous is None:
-                os.environ.pop("NUMBA_NUM_THREADS", None)
-            else:
-                os.environ["NUMBA_NUM_THREADS"] = previous
+        cluster = _start_local_cluster(workers, threads)
         client = Client(cluster)
     else:
         try:
@@ -206,17 +352,37 @@ def _run_distributed(todo, scheduler, workers, finish) -> None:
             raise DEMInputError(f"scheduler: cannot connect to {scheduler!r}: {type(error).__name__}: "
                                 f"{error}".replace("\n", " ")) from None
     try:
-        client.run(_worker_setup)
-        futures = {}
-        for spec in todo:
-            future = client.submit(_execute, spec, key=f"jointlab-run-{spec.key}", pure=False)
-            futures[future] = spec
-        for future in as_completed(futures):
-            spec = futures[future]
+        client.run(_worker_setup, threads)
+        runs, samples = {}, {}
+        for sample_key, specs in (_groups(todo) if share_samples else [(s.key, [s]) for s in todo]):
+            priority = int(min(sum(s.estimated_cost for s in specs), 2 ** 62))
+            if not share_samples:
+                spec = specs[0]
+                runs[client.submit(_execute, spec, key=f"jointlab-run-{spec.key}", pure=False,
+                                   priority=priority)] = spec
+                continue
+            built = load_cached_sample(cache_dir, specs[0])
+            if built is not None:
+                sample = client.scatter(built)
+            else:
+                sample = client.submit(_build, specs[0], key=f"jointlab-sample-{sample_key}", pure=False,
+                                       priority=priority)
+                if keep_sample.wanted(specs[0]):
+                    samples[sample] = specs[0]  # fetched once to write the sample cache
+            for spec in specs:
+                runs[client.submit(_shear, spec, sample, key=f"jointlab-run-{spec.key}", pure=False,
+                                   priority=priority)] = spec
+        for future in as_completed(list(samples) + list(runs)):
+            if future in samples:
+                if future.status == "finished":
+                    keep_sample(samples[future], future.result())
+                samples.pop(future)
+                continue
+            spec = runs.pop(future)
             try:
                 result = future.result()
-            except Exception as error:  # the worker died or the task could not run
-                result = {"status": "failed", "error": f"{type(error).__name__}: {error}".replace("\n", " ")}
+            except Exception as error:  # the worker died (KilledWorker) or the task could not run
+                result = _task_error(error)
             finish(spec, result)
     finally:
         client.close()

@@ -28,7 +28,8 @@ import xarray as xr
 
 from dem.errors import DEMInputError
 
-__all__ = ["RunSpec", "StudyPlan", "plan_study", "radius_for_step", "run_one", "assemble", "write_study",
+__all__ = ["RunSpec", "StudyPlan", "BuiltSample", "plan_study", "radius_for_step", "build_run_sample", "shear_run",
+           "run_one", "assemble", "write_study",
            "RUN_OK", "RUN_FAILED", "RUN_MISSING", "DEFAULT_CURVE_POINTS", "BARTON_REFERENCE_LENGTH"]
 
 DATA_FOLDER = Path(__file__).resolve().parent.parent / "data"
@@ -135,6 +136,28 @@ class RunSpec:
         """sha256 (first 20 hex digits) of the JSON of :meth:`computation` (floats as repr)."""
         text = json.dumps(self.computation(), sort_keys=True, default=repr)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+    def sample_computation(self) -> dict:
+        """What determines the run's sample (``build_sample``): everything but the shear settings."""
+        values = self.computation()
+        for name in ("normal_stress", "shear_displacement", "config", "step"):
+            values.pop(name)
+        return values
+
+    @property
+    def sample_key(self) -> str:
+        """sha256 (20 hex digits) of :meth:`sample_computation`: runs with equal sample keys
+        (the normal stresses of one profile and step) share one genesis."""
+        text = json.dumps(self.sample_computation(), sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+    @property
+    def estimated_cost(self) -> float:
+        """Relative work of the run (for scheduling the largest first): particles × DEM steps,
+        particles ∝ L H / R_min², steps ∝ shear displacement / (grip advance ∝ R_min)."""
+        length = float(self.profile_x[-1] - self.profile_x[0])
+        per_step = dict(self.config).get("displacement_per_step") or 1.25e-5 * self.radius_min
+        return length * self.height / self.radius_min ** 2 * (self.shear_displacement / per_step + 3e4)
 
     def label(self) -> str:
         return (f"profile {self.profile}, step {self.step * 1e3:g} mm, "
@@ -247,7 +270,8 @@ def _sorted_unique(name, values, unit):
 def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=None, genesis="two-block",
                radius_min=None, radius_per_segment=6.0, radius_floor=0.1e-3, radius_cap=0.375e-3,
                height=0.030, shear_displacement=1e-3, seed=1, strong_bonds=False, joint=None, jcs=None,
-               jrc_regression="tse_cruden", lab_peak_shear_stress=None, units="mm", grid_step=0.5e-3,
+               jrc_regression="tse_cruden", lab_peak_shear_stress=None, tensile_strength=None, units="mm",
+               grid_step=0.5e-3,
                config=None, curve_points=DEFAULT_CURVE_POINTS) -> StudyPlan:
     """Plan a resolution study: one :class:`RunSpec` per (profile, step, normal stress).
 
@@ -284,6 +308,9 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         Z2 regression giving JRC_0 at each step.
     lab_peak_shear_stress : float, optional
         A laboratory peak [Pa] to show beside the results.
+    tensile_strength : float, optional
+        Intact tensile strength σ_t of the weaker joint wall [Pa] for Ghazvinian et al.'s
+        criterion (the variable ``ghazvinian`` is nan without it).
     units, grid_step
         Scan units and grid spacing [m] (:func:`profiles.extract.profiles_from_scan`).
     config : dict, optional
@@ -348,6 +375,8 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     jcs = _positive("jcs", jcs)
     if lab_peak_shear_stress is not None:
         lab_peak_shear_stress = _positive("lab_peak_shear_stress", lab_peak_shear_stress)
+    if tensile_strength is not None:
+        tensile_strength = _positive("tensile_strength", tensile_strength)
 
     items, description, sha, surface = _read_source(source, units=units, grid_step=grid_step, n_profiles=n_profiles,
                                            profile_index=profile_index)
@@ -382,7 +411,8 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         "strong_bonds": bool(strong_bonds), "joint": dataclasses.asdict(joint), "jcs_pa": jcs,
         "jcs_source": jcs_source, "jrc_regression": jrc_regression,
         "barton_reference_length_m": BARTON_REFERENCE_LENGTH,
-        "lab_peak_shear_stress_pa": lab_peak_shear_stress, "units": units, "grid_step_m": float(grid_step),
+        "lab_peak_shear_stress_pa": lab_peak_shear_stress, "tensile_strength_pa": tensile_strength,
+        "units": units, "grid_step_m": float(grid_step),
         "config": config, "curve_points": int(curve_points),
     }
     return StudyPlan(runs=runs, profile_ids=[item[0] for item in items],
@@ -393,14 +423,22 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
 
 
 # ---------------------------------------------------------------------------- one run
-def run_one(spec: RunSpec) -> xr.Dataset:
-    """Build the sample of one spec and shear it (:func:`dem.shearbox.test.run_shear_test`).
+@dataclasses.dataclass
+class BuiltSample:
+    """The sample of a run (shared by the runs with the same :attr:`RunSpec.sample_key`)."""
 
-    Returns the shear-box history Dataset (its summary attrs included) with the spec added
-    as attrs ``run_key`` and ``run_spec`` (JSON) and the sample warnings as ``warnings``.
+    key: str
+    sample: object          # dem.shearbox.sample.ShearSample, never sheared itself
+    warnings: str
+
+
+def build_run_sample(spec: RunSpec) -> BuiltSample:
+    """Build the shear-box sample of a spec (:func:`dem.shearbox.sample.build_sample`).
+
+    The sample depends only on :meth:`RunSpec.sample_computation`, so one built sample
+    serves every normal stress of a profile and step (:func:`shear_run` shears a copy).
     """
     from dem.shearbox.sample import JointProperties, build_sample, default_material
-    from dem.shearbox.test import ShearTestConfig, run_shear_test
 
     kn, ks, friction, tan_dilation, length_ratio, source = spec.joint
     joint = JointProperties(normal_stiffness=kn, shear_stiffness=ks, friction=friction, tan_dilation=tan_dilation,
@@ -410,14 +448,39 @@ def run_one(spec: RunSpec) -> xr.Dataset:
         sample = build_sample(np.array(spec.profile_x), np.array(spec.profile_z), genesis=spec.genesis,
                               height=spec.height, material=default_material(spec.radius_min), joint=joint,
                               seed=spec.seed, strong_bonds=spec.strong_bonds)
+    return BuiltSample(key=spec.sample_key, sample=sample,
+                       warnings="; ".join(sorted({str(w.message) for w in caught})))
+
+
+def shear_run(spec: RunSpec, built: BuiltSample, callback=None) -> xr.Dataset:
+    """Shear a copy of a built sample at the spec's normal stress
+    (:func:`dem.shearbox.test.run_shear_test`); ``built`` itself is left as it was.
+
+    Returns the shear-box history Dataset (its summary attrs included) with the spec added
+    as attrs ``run_key``, ``sample_key`` and ``run_spec`` (JSON) and the sample warnings as
+    ``warnings``.
+    """
+    import copy
+
+    from dem.shearbox.test import ShearTestConfig, run_shear_test
+
+    if built.key != spec.sample_key:
+        raise DEMInputError(f"built sample {built.key} is not the sample of run {spec.key} ({spec.sample_key})")
+    sample = copy.deepcopy(built.sample)  # run_shear_test advances the simulation in place
     config = ShearTestConfig(normal_stress=spec.normal_stress, shear_displacement=spec.shear_displacement,
                              **dict(spec.config))
-    ds = run_shear_test(sample, config)
+    ds = run_shear_test(sample, config, callback=callback)
     ds.attrs["run_key"] = spec.key
+    ds.attrs["sample_key"] = spec.sample_key
     ds.attrs["run_spec"] = json.dumps(spec.computation(), sort_keys=True)
-    ds.attrs["warnings"] = "; ".join(sorted({str(w.message) for w in caught}))
-    ds.attrs["genesis_seconds"] = float(sample.report.get("wall_seconds", math.nan))
+    ds.attrs["warnings"] = built.warnings
+    ds.attrs["genesis_seconds"] = float(built.sample.report.get("wall_seconds", math.nan))
     return ds
+
+
+def run_one(spec: RunSpec) -> xr.Dataset:
+    """Build the sample of one spec and shear it: ``shear_run(spec, build_run_sample(spec))``."""
+    return shear_run(spec, build_run_sample(spec))
 
 
 # ---------------------------------------------------------------------------- assembling
@@ -435,7 +498,8 @@ _PEAKS = {  # variable: (summary attr of the run, units, long_name)
     "particles": ("particles", "1", "particles in the sample"),
     "run_steps": ("steps", "1", "DEM steps of the run (seating and shear)"),
     "run_wall_seconds": ("wall_seconds", "s", "wall time of the shear test (seating and shear)"),
-    "genesis_wall_seconds": ("genesis_seconds", "s", "wall time of the sample genesis"),
+    "genesis_wall_seconds": ("genesis_seconds", "s", "wall time of the sample genesis (one genesis serves "
+                                                       "every normal stress of a profile and step)"),
 }
 _CURVES = {  # variable: (history variable, units, long_name)
     "grip_shear_stress": ("grip_shear_stress", "Pa", "grip shear stress (history interpolated on the common grid)"),
@@ -488,8 +552,11 @@ def assemble(plan: StudyPlan, results: dict) -> xr.Dataset:
        Rock Mech. 10:1-54.
     .. [3] Bandis, S., Lumsden, A.C. & Barton, N. (1981). Experimental studies of scale effects on the
        shear behaviour of rock joints. Int. J. Rock Mech. Min. Sci. 18:1-21.
+    .. [4] Ghazvinian, A.H., Azinfar, M.J. & Geranmayeh Vaneghi, R. (2012). Importance of tensile strength
+       on the shear behavior of discontinuities. Rock Mech. Rock Eng. 45(3):349-359.
     """
-    from profiles.criteria import barton_bandis_scale, barton_shear_strength, patton_shear_strength
+    from profiles.criteria import (barton_bandis_scale, barton_shear_strength, fit_mohr_coulomb,
+                                   ghazvinian_shear_strength, mohr_coulomb_shear_strength, patton_shear_strength)
     from profiles.tables import jointlab_version
 
     params = plan.parameters
@@ -583,6 +650,34 @@ def assemble(plan: StudyPlan, results: dict) -> xr.Dataset:
     data["barton"] = (("profile", "step", "normal_stress"), barton,
                       {"units": "Pa", "long_name": "Barton sigma_n tan(phi_b + JRC_n log10(JCS_n / sigma_n)), "
                                                    "scale-corrected"})
+    data["mohr_coulomb_planar"] = (("profile", "step", "normal_stress"),
+                                   mohr_coulomb_shear_strength(sigma * np.ones(shape3), phi_b),
+                                   {"units": "Pa", "long_name": "reduced Mohr-Coulomb sigma_n tan(phi_b) of the "
+                                                                "planar joint (no roughness, no cohesion)"})
+    tensile = params.get("tensile_strength_pa")
+    if tensile is None:
+        ghazvinian = np.full(shape3, np.nan)
+        ghazvinian_note = " (nan: no tensile strength given)"
+    else:
+        ghazvinian = ghazvinian_shear_strength(sigma * np.ones(shape3), float(tensile),
+                                               np.nan_to_num(jrc_n)[:, :, None] * np.ones(shape3), phi_b)
+        ghazvinian = np.where(np.isfinite(jrc_n)[:, :, None], ghazvinian, np.nan)
+        ghazvinian_note = f", sigma_t = {float(tensile):.6g} Pa"
+    data["ghazvinian"] = (("profile", "step", "normal_stress"), ghazvinian,
+                          {"units": "Pa", "long_name": "Ghazvinian et al. (2012) sigma_n tan(phi_b + a x / (1 + x)), "
+                                                       "x = sigma_t / sigma_n, a = 19.4 + 3.74 / x + JRC_n"
+                                                       + ghazvinian_note})
+    # Mohr-Coulomb line through the DEM grip peaks over the normal stresses (>= 2 needed)
+    fit = np.full((n_p, n_s, 2), np.nan)
+    for p in range(n_p):
+        for s in range(n_s):
+            fit[p, s] = fit_mohr_coulomb(plan.normal_stresses, peaks["peak_shear_stress_grip"][p, s])
+    data["mohr_coulomb_cohesion"] = (("profile", "step"), fit[:, :, 0],
+                                     {"units": "Pa", "long_name": "cohesion of the least-squares Mohr-Coulomb line "
+                                                                  "through the DEM grip peaks (nan: < 2 normal stresses)"})
+    data["mohr_coulomb_friction_angle"] = (("profile", "step"), fit[:, :, 1],
+                                           {"units": "degree", "long_name": "friction angle of the least-squares "
+                                                                            "Mohr-Coulomb line through the DEM grip peaks"})
 
     # ---- the profiles
     width = max(len(x) for x, _ in plan.resampled.values())
@@ -633,6 +728,8 @@ def assemble(plan: StudyPlan, results: dict) -> xr.Dataset:
     }
     if params.get("lab_peak_shear_stress_pa") is not None:
         attrs["lab_peak_shear_stress_pa"] = float(params["lab_peak_shear_stress_pa"])
+    if params.get("tensile_strength_pa") is not None:
+        attrs["tensile_strength_pa"] = float(params["tensile_strength_pa"])
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

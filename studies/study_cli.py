@@ -3,7 +3,7 @@
 ``jointlab study SCAN --steps MM [MM ...] --normal-stress PA [PA ...] --out STUDY.nc [--report DIR]
 [--scheduler ADDRESS|local|synchronous] [--workers N] [--genesis two-block|inserted]
 [--n-profiles N] [--profile-index I] [--rmin M] [--height M] [--shear-displacement M] [--seed N]
-[--displacement-per-step M] [--ramp-steps N] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--vtk] [--cache DIR] [--json]``
+[--displacement-per-step M] [--ramp-steps N] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--tensile-strength PA] [--vtk] [--cache DIR] [--json]``
 
 SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
 (``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
@@ -33,7 +33,8 @@ DATA_FOLDER = Path(__file__).resolve().parent.parent / "data"
 
 #: Keys of each record printed by ``--json``.
 JSON_KEYS = ("profile", "step_m", "normal_stress_pa", "status", "peak_shear_stress_grip_pa",
-             "peak_shear_stress_joint_pa", "patton_imax_pa", "patton_iavg_pa", "barton_pa")
+             "peak_shear_stress_joint_pa", "patton_imax_pa", "patton_iavg_pa", "barton_pa", "ghazvinian_pa",
+             "mohr_coulomb_planar_pa", "mohr_coulomb_cohesion_pa", "mohr_coulomb_friction_angle_deg")
 
 #: Settings of ``jointlab demo`` (coarse, so that it ends in minutes on 2 cores).
 DEMO_SETTINGS = {"steps": [1.5e-3, 3e-3, 10e-3], "normal_stresses": [1e6], "n_profiles": 1,
@@ -66,6 +67,8 @@ def register(subparsers) -> None:
     parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
     parser.add_argument("--jcs", type=float, default=None, metavar="PA", help="JCS for Barton (default lab UCS)")
     parser.add_argument("--lab-peak", type=float, default=None, metavar="PA", help="laboratory peak shear stress")
+    parser.add_argument("--tensile-strength", type=float, default=None, metavar="PA",
+                        help="intact tensile strength of the weaker wall, for Ghazvinian et al. (2012)")
     parser.add_argument("--vtk", action="store_true",
                         help="with --report: particles and contact forces of every run at seating, peak and end "
                              "as VTK files (DIR/vtk/*.vtp) for ParaView")
@@ -172,7 +175,7 @@ def run_study_command(args) -> int:
                       n_profiles=n_profiles, profile_index=args.profile_index, genesis=args.genesis,
                       radius_min=args.rmin, height=args.height, shear_displacement=args.shear_displacement,
                       seed=args.seed, strong_bonds=args.strong_bonds, jcs=args.jcs,
-                      lab_peak_shear_stress=args.lab_peak, config=config)
+                      lab_peak_shear_stress=args.lab_peak, tensile_strength=args.tensile_strength, config=config)
     cache = Path(args.cache) if args.cache else out.with_suffix(".cache")
     if args.vtk and report is None:
         raise DEMInputError("--vtk: needs --report DIR (the VTK files go to DIR/vtk)")

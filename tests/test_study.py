@@ -20,7 +20,8 @@ from profiles.tables import read_profile_csv, write_profile_csv
 from studies import runner, study
 
 SETTINGS = dict(steps=[1e-3, 3e-3], normal_stresses=[0.5e6, 1e6], radius_min=0.3e-3, height=0.010,
-                shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
+                shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8},
+                tensile_strength=10e6)
 ANGLE = 10.0  # saw-tooth facet angle (deg)
 DEM_VARIABLES = ["peak_shear_stress_grip", "peak_shear_stress_joint", "shear_displacement_at_peak",
                  "peak_dilation_angle", "residual_shear_stress", "grip_joint_mismatch", "particles", "run_steps",
@@ -172,41 +173,67 @@ def test_criteria_match_their_closed_forms(reference):
             assert saw["patton_iavg"].values[s, k] == pytest.approx(patton, rel=1e-9)
             assert saw["barton"].values[s, k] == pytest.approx(barton, rel=1e-9)
     assert saw["jrc_scaled"].values == pytest.approx([jrc_n, jrc_n], rel=1e-9)
+    # reduced Mohr-Coulomb of the planar joint, and Ghazvinian et al. (2012) with sigma_t = 10 MPa and JRC_n
+    for k, sigma in enumerate(ds["normal_stress"].values):
+        x = 10e6 / sigma
+        ghazvinian = sigma * math.tan(math.radians(phi_b + (19.4 + 3.74 / x + jrc_n) * x / (1 + x)))
+        for s in range(2):
+            assert saw["mohr_coulomb_planar"].values[s, k] == pytest.approx(sigma * 0.61, rel=1e-9)
+            assert saw["ghazvinian"].values[s, k] == pytest.approx(ghazvinian, rel=1e-9)
+    # Mohr-Coulomb line through two DEM peaks: the line through both points
+    for p in range(2):
+        for s in range(2):
+            (s1, s2), (t1, t2) = ds["normal_stress"].values, ds["peak_shear_stress_grip"].values[p, s]
+            slope = (t2 - t1) / (s2 - s1)
+            assert ds["mohr_coulomb_friction_angle"].values[p, s] == pytest.approx(math.degrees(math.atan(slope)),
+                                                                                  rel=1e-9)
+            assert ds["mohr_coulomb_cohesion"].values[p, s] == pytest.approx(t1 - slope * s1, rel=1e-6, abs=1e-3)
+    assert np.isnan(ds["mohr_coulomb_cohesion"].values[2]).all()  # the failed profile has no peaks
     # the real piece is rougher at 1 mm than at 3 mm (a coarse step skips the small steep facets)
     real = ds.isel(profile=1)
     assert real["roughness_imax_deg"].values[0] >= real["roughness_imax_deg"].values[1]
 
 
 def test_interrupted_study_resumes_without_recomputing(reference, profile_files, tmp_path, monkeypatch):
-    """Interrupt a synchronous study of the saw-tooth at its 2nd run, re-run it: only the runs
-    not finished are computed, and the result equals the uninterrupted (cluster) study."""
+    """Interrupt a synchronous study of the saw-tooth at its 2nd shear test, re-run it: only the
+    runs not finished are computed, the sample of the interrupted group is not rebuilt, and the
+    result equals the uninterrupted (cluster) study."""
     _, ref, _ = reference
     plan = study.plan_study(_source(profile_files, ["sawtooth"]), **SETTINGS)
-    real_run_one = study.run_one
-    calls = []
+    real_shear, real_build = study.shear_run, study.build_run_sample
+    calls, builds = [], []
 
-    def interrupted(spec):
+    def interrupted(spec, built, callback=None):
         calls.append(spec.key)
         if len(calls) == 2:
             raise KeyboardInterrupt("simulated Ctrl-C in the 2nd run")
-        return real_run_one(spec)
+        return real_shear(spec, built)
 
-    monkeypatch.setattr(study, "run_one", interrupted)
+    def counted_build(spec):
+        builds.append(spec.sample_key)
+        return real_build(spec)
+
+    monkeypatch.setattr(study, "shear_run", interrupted)
+    monkeypatch.setattr(study, "build_run_sample", counted_build)
     with pytest.raises(KeyboardInterrupt):
         runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
     cached = sorted(p.name for p in tmp_path.glob("run-*.nc"))
     assert cached == [f"run-{calls[0]}.nc"]
+    assert len(builds) == 1 and (tmp_path / f"sample-{builds[0]}.pkl").is_file()  # shared by 2 sigma_n
     assert not list(tmp_path.glob(".*tmp"))  # no half-written file left
 
     calls.clear()
+    builds.clear()
 
-    def counted(spec):
+    def counted(spec, built, callback=None):
         calls.append(spec.key)
-        return real_run_one(spec)
+        return real_shear(spec, built)
 
-    monkeypatch.setattr(study, "run_one", counted)
+    monkeypatch.setattr(study, "shear_run", counted)
     results = runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+    # 3 shear tests left; one genesis (the other step's), the interrupted group's sample from the cache
     assert len(calls) == 3 and f"run-{calls[0]}.nc" not in cached
+    assert len(builds) == 1
     ds = study.assemble(plan, results)
     expected = ref.isel(profile=[0])
     left = ds[DEM_VARIABLES].drop_vars(["profile_label", "profile_y"])
@@ -217,3 +244,17 @@ def test_interrupted_study_resumes_without_recomputing(reference, profile_files,
     calls.clear()
     runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
     assert calls == []
+
+
+def test_one_genesis_per_profile_and_step(reference):
+    """The cluster study built each sample once for its two normal stresses: one sample cache
+    file per (profile, step) of the profiles whose genesis succeeded, and the two runs of a
+    sample carry the same sample key."""
+    plan, ds, cache = reference
+    samples = sorted(p.name for p in cache.glob("sample-*.pkl"))
+    expected = sorted({f"sample-{spec.sample_key}.pkl" for spec in plan if spec.profile < 2})
+    assert samples == expected and len(samples) == 4
+    keys = {(spec.profile, spec.step): set() for spec in plan}
+    for spec in plan:
+        keys[(spec.profile, spec.step)].add(spec.sample_key)
+    assert all(len(k) == 1 for k in keys.values()) and len({next(iter(k)) for k in keys.values()}) == 6
