@@ -8,15 +8,27 @@ Builds the sample (:func:`dem.shearbox.sample.build_sample`), seats and shears i
 (:func:`dem.shearbox.test.run_shear_test`) and writes the histories to RUN.nc (atomically).
 Progress on stderr. ``--json`` prints the summary (keys :data:`JSON_KEYS`) on stdout.
 All inputs are checked before the run; bad input leaves with status 2 and nothing written.
+Interruption: SIGINT (Ctrl-C) or SIGTERM during the run writes a checkpoint
+``RUN.nc.checkpoint.npz`` next to the output (atomically: the engine state and the test's stage,
+counters and histories) at the next servo update, prints how to resume and exits with status
+130 (SIGINT) or 143 (SIGTERM); a second signal aborts at once. Running the same command again
+resumes from the checkpoint and writes the same RUN.nc as an uninterrupted run (bit-identical
+data and attributes apart from the timing attributes); the checkpoint is deleted when RUN.nc
+has been written. A checkpoint written by a different command is refused (status 2).
+A signal during the sample genesis is honoured when the genesis ends (the checkpoint then holds
+the built sample).
+
 Patton's strength ``σ_n tan(φ_b + i)`` is reported with φ_b = atan μ of the smooth joints and
 i = the largest inclination of the profile segments facing +x (``patton_pa``; for a saw-tooth
 its angle) and their mean (``patton_iavg_pa``), from :func:`profiles.roughness.inclination_stats`.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import signal
 import sys
 import time
 import warnings
@@ -26,7 +38,16 @@ import numpy as np
 
 from ..errors import DEMInputError
 
-__all__ = ["register", "JSON_KEYS"]
+__all__ = ["register", "JSON_KEYS", "TIMING_ATTRS", "checkpoint_path"]
+
+#: attributes of RUN.nc that measure time (they differ between otherwise identical runs)
+TIMING_ATTRS = ("wall_seconds", "cpu_seconds", "total_wall_seconds", "genesis_wall_seconds", "genesis_cpu_seconds",
+                "sample_genesis_seconds")
+
+
+def checkpoint_path(out) -> Path:
+    """Checkpoint file of an interrupted ``jointlab shear --out RUN.nc``: ``RUN.nc.checkpoint.npz``."""
+    return Path(f"{out}.checkpoint.npz")
 
 JSON_KEYS = ("peak_shear_stress_grip_pa", "peak_shear_stress_joint_pa", "shear_displacement_at_peak_m",
              "peak_dilation_angle_deg", "grip_joint_mismatch_pct", "patton_pa", "particles", "wall_seconds")
@@ -84,12 +105,63 @@ def _profile(args, radius_min):
     return x, z, f"sawtooth {args.sawtooth} {args.angle:g} deg, {args.teeth} teeth over 60 mm"
 
 
+def _fingerprint(args) -> dict:
+    """What decides the result of a run: every option but the output ones, and the profile file's
+    sha256 (a checkpoint resumes only the same computation)."""
+    keys = ("profile", "sawtooth", "angle", "teeth", "normal_stress", "genesis", "rmin", "cns", "shear_displacement",
+            "height", "seed", "strong_bonds")
+    values = {key: getattr(args, key) for key in keys}
+    if args.profile is not None:
+        digest = hashlib.sha256()
+        with open(args.profile, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+        values["profile"] = os.path.abspath(args.profile)
+        values["profile_sha256"] = digest.hexdigest()
+    return values
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM handler: the first signal asks the run to checkpoint and stop at the next servo
+    update; a second one aborts at once (KeyboardInterrupt)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signum = None
+        self.previous = {}
+
+    def __enter__(self):
+        for sig in self.SIGNALS:
+            try:
+                self.previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: no signal handling, the run is not interruptible
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+    def _handle(self, signum, _frame):
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+        print(f"\njointlab shear: {signal.Signals(signum).name} received: writing a checkpoint at the next servo "
+              f"update (send it again to abort without one)", file=sys.stderr, flush=True)
+
+    def __call__(self) -> bool:
+        return self.signum is not None
+
+
 def run(args) -> int:
     from profiles.criteria import patton_shear_strength
     from profiles.roughness import inclination_stats
 
-    from .sample import ShearBoxWarning, build_sample, default_material, thesis_joint_properties
-    from .test import ShearTestConfig, run_shear_test, write_result
+    from .sample import ShearBoxWarning, build_sample, default_material, place_profile, thesis_joint_properties
+    from .test import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test, run_shear_test,
+                       write_result)
 
     clock = time.perf_counter()
     # ---- validate everything before any work
@@ -117,31 +189,57 @@ def run(args) -> int:
     stats = inclination_stats(x, z, +1)
     patton = float(patton_shear_strength(sigma, joint.basic_friction_deg, stats["imax"]))
     patton_iavg = float(patton_shear_strength(sigma, joint.basic_friction_deg, stats["iavg"]))
+    fingerprint = _fingerprint(args)
+    checkpoint = checkpoint_path(out)
+    resume = checkpoint.exists()
+    if resume:
+        info = checkpoint_info(checkpoint)
+        if info.get("command") != fingerprint:
+            raise DEMInputError(f"{checkpoint}: checkpoint of a different command (its settings "
+                                f"{json.dumps(info.get('command'), sort_keys=True)}); delete it to start afresh "
+                                f"or rerun the command that wrote it")
 
-    # ---- build and run
-    print(f"jointlab shear: building the {args.genesis} sample ({source})", file=sys.stderr, flush=True)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ShearBoxWarning)
-        sample = build_sample(x, z, genesis=args.genesis, height=height, material=material, joint=joint,
-                              seed=args.seed, strong_bonds=args.strong_bonds)
-    for warning in caught:
-        print(f"jointlab shear: warning: {warning.message}", file=sys.stderr)
-    print(f"jointlab shear: {sample.report['particles']} particles, {sample.report['bonds']} bonds; seating at "
-          f"{sigma / 1e6:g} MPa", file=sys.stderr, flush=True)
-    ds = run_shear_test(sample, config)
+    # ---- build (or resume) and run; SIGINT/SIGTERM write a checkpoint and stop
+    with _StopRequest() as stop:
+        try:
+            if resume:
+                print(f"jointlab shear: resuming from {checkpoint} ({info['phase']} stage, "
+                      f"{info['seating_steps'] + info['shear_steps']} steps done)", file=sys.stderr, flush=True)
+                ds = resume_shear_test(checkpoint, should_stop=stop)
+            else:
+                print(f"jointlab shear: building the {args.genesis} sample ({source})", file=sys.stderr, flush=True)
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always", ShearBoxWarning)
+                    sample = build_sample(x, z, genesis=args.genesis, height=height, material=material, joint=joint,
+                                          seed=args.seed, strong_bonds=args.strong_bonds)
+                for warning in caught:
+                    print(f"jointlab shear: warning: {warning.message}", file=sys.stderr)
+                print(f"jointlab shear: {sample.report['particles']} particles, {sample.report['bonds']} bonds; "
+                      f"seating at {sigma / 1e6:g} MPa", file=sys.stderr, flush=True)
+                ds = run_shear_test(sample, config, should_stop=stop, checkpoint=checkpoint,
+                                    checkpoint_info={"command": fingerprint})
+        except ShearInterrupted:
+            name = signal.Signals(stop.signum).name if stop.signum else "stop"
+            print(f"jointlab shear: interrupted by {name}; checkpoint saved to {checkpoint}; run the same command "
+                  f"again to resume (delete the checkpoint to start afresh)", file=sys.stderr, flush=True)
+            return 128 + int(stop.signum or signal.SIGINT)
+    px, pz = place_profile(x, z)
     ds.attrs.update({"profile_source": source, "patton_pa": patton, "patton_iavg_pa": patton_iavg,
                      "profile_imax_deg": float(stats["imax"]), "profile_iavg_deg": float(stats["iavg"]),
                      "seed": int(args.seed), "strong_bonds": int(bool(args.strong_bonds)),
-                     "sample_genesis_seconds": float(sample.report["wall_seconds"]),
-                     "command": " ".join(["jointlab"] + sys.argv[1:])})
-    ds["profile_x"] = ("profile_node", sample.profile_x, {"units": "m", "long_name": "joint profile x (placed)"})
-    ds["profile_z"] = ("profile_node", sample.profile_z, {"units": "m", "long_name": "joint profile z (placed)"})
+                     "sample_genesis_seconds": float(ds.attrs["genesis_wall_seconds"]),
+                     "resumed": int(resume),
+                     "command": " ".join(["jointlab", "shear"] + _command_words(args))})
+    ds["profile_x"] = ("profile_node", px, {"units": "m", "long_name": "joint profile x (placed)"})
+    ds["profile_z"] = ("profile_node", pz, {"units": "m", "long_name": "joint profile z (placed)"})
     wall_seconds = time.perf_counter() - clock
     ds.attrs["total_wall_seconds"] = float(wall_seconds)
     if plot is not None:
         plot.mkdir(parents=True, exist_ok=True)
         _plots(ds, plot)
     write_result(ds, out)
+    if checkpoint.exists():
+        checkpoint.unlink()
     summary = {key: ds.attrs[key] for key in JSON_KEYS[:5]}
     summary.update({"patton_pa": patton, "particles": int(ds.attrs["particles"]), "wall_seconds": float(wall_seconds),
                     "patton_iavg_pa": patton_iavg, "steps": int(ds.attrs["steps"])})
@@ -152,6 +250,17 @@ def run(args) -> int:
               f"{summary['peak_shear_stress_joint_pa'] / 1e6:.4f} MPa (joint); Patton {patton / 1e6:.4f} MPa; "
               f"{summary['particles']} particles, {summary['steps']} steps, {wall_seconds:.1f} s -> {out}")
     return 0
+
+
+def _command_words(args) -> list:
+    """The options of this run as words (reproducible: independent of how the CLI was started)."""
+    words = []
+    for key, value in sorted(_fingerprint(args).items()):
+        if key == "profile_sha256" or value is None or value is False:
+            continue
+        flag = "--" + key.replace("_", "-")
+        words += [flag] if value is True else [flag, str(value)]
+    return words + ["--out", os.fspath(args.out)]
 
 
 def _plots(ds, folder):

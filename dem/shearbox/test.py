@@ -63,7 +63,9 @@ References
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 import sys
 import time
 
@@ -77,8 +79,9 @@ from ..errors import DEMInputError
 from ..laws.registry import BONDED, SMOOTH_JOINT
 from .sample import LOWER_BLOCK, UPPER_BLOCK, ShearSample
 
-__all__ = ["DEFAULT_STEP_FRACTION", "ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "write_result", "summary",
-           "mean_joint_plane", "joint_stresses", "SNAPSHOTS"]
+__all__ = ["DEFAULT_STEP_FRACTION", "ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "resume_shear_test",
+           "checkpoint_info", "ShearInterrupted", "write_result", "summary", "mean_joint_plane",
+           "joint_stresses", "SNAPSHOTS", "CHECKPOINT_FORMAT"]
 
 SNAPSHOTS = ("seating", "peak", "end")
 #: default grip advance per step, in units of the material's R_min (module docstring)
@@ -122,6 +125,14 @@ class ShearTestConfig:
     max_seating_steps : int
     density_scaling : bool
         Scale inertial masses to the timestep (default True).
+    grip_damping_ratio : float
+        Damping ratio ζ of the grip damper (0 = rigid grip). The grip velocity is the nominal one
+        minus ``(F_grip − F̄_grip) / c``, ``c = √(M_upper K_grip) / (2 ζ)``, with ``F̄`` the running
+        mean of the grip force over ``grip_mean_periods`` rattle periods: a dashpot in series with
+        the grip contacts acting on force *fluctuations* only, which damps the rigid-body rattle of
+        the upper block against the grip (module docstring) and passes the mean force unchanged.
+    grip_mean_periods : float
+        Averaging time of ``F̄`` in rattle periods (4).
     progress : bool
         Progress bar on stderr.
     """
@@ -140,6 +151,8 @@ class ShearTestConfig:
     seating_ratio: float = 1e-3
     max_seating_steps: int = 200_000
     density_scaling: bool = True
+    grip_damping_ratio: float = 0.5
+    grip_mean_periods: float = 4.0
     progress: bool = False
 
     def validate(self) -> None:
@@ -149,6 +162,13 @@ class ShearTestConfig:
         for name, value in positive.items():
             if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
                 raise DEMInputError(f"{name}: expected a finite value > 0, found {value!r}")
+        for name in ("grip_damping_ratio",):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value >= 0):
+                raise DEMInputError(f"{name}: expected a finite value >= 0, found {value!r}")
+        if not (isinstance(self.grip_mean_periods, (int, float, np.floating)) and np.isfinite(self.grip_mean_periods)
+                and self.grip_mean_periods >= 1):
+            raise DEMInputError(f"grip_mean_periods: expected a finite value >= 1, found {self.grip_mean_periods!r}")
         for name in ("displacement_per_step", "gap"):
             value = getattr(self, name)
             if value is not None and not (np.isfinite(value) and value > 0):
@@ -302,6 +322,26 @@ class LoadingPlate:
         self.origin = float(sim.state.walls.p0[box.top, 1])
         self.velocity_down = 0.0
         self.grip_velocity = 0.0
+        self._column_value = 0.0
+        self._column_age = self.column_every  # compute at the first update
+
+    #: updates between re-evaluations of the column stiffness (it changes slowly: contacts form and
+    #: open over hundreds of steps; evaluating it at every update cost ~10 % of a run)
+    column_every = 10
+
+    def state(self) -> dict:
+        """The evolving state (for checkpoints)."""
+        return {"velocity_down": self.velocity_down, "mean_velocity": self.mean_velocity, "origin": self.origin,
+                "grip_velocity": self.grip_velocity, "column_value": self._column_value,
+                "column_age": self._column_age}
+
+    def restore(self, state: dict) -> None:
+        self.velocity_down = float(state["velocity_down"])
+        self.mean_velocity = float(state["mean_velocity"])
+        self.origin = float(state["origin"])
+        self.grip_velocity = float(state["grip_velocity"])
+        self._column_value = float(state["column_value"])
+        self._column_age = int(state["column_age"])
 
     @property
     def dilation(self) -> float:
@@ -327,7 +367,11 @@ class LoadingPlate:
         damp = -self.damping * abs(net) * np.sign(self.velocity_down)
         v = self.velocity_down + (net + damp) / self.mass * h
         if self.column_stiffness is not None:
-            stiffness = self.column_stiffness()
+            if self._column_age >= self.column_every:
+                self._column_value = float(self.column_stiffness())
+                self._column_age = 0
+            self._column_age += 1
+            stiffness = self._column_value
             # viscous damper relative to the slow (running-mean) plate velocity: it damps the
             # plate-on-column oscillation but exerts no force on a steady dilation
             c = self.damping_ratio * 2.0 * math.sqrt(max(stiffness, 0.0) * self.mass)
@@ -377,7 +421,464 @@ def _snapshot(sim):
         sim.state.balls.position.copy()
 
 
-def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) -> xr.Dataset:
+class ShearInterrupted(RuntimeError):
+    """The test was asked to stop (``should_stop()`` returned True) before it finished.
+
+    Attributes
+    ----------
+    checkpoint : str or None
+        Path of the checkpoint written at the stop (None when no checkpoint path was given);
+        :func:`resume_shear_test` continues from it.
+    """
+
+    def __init__(self, message, checkpoint=None):
+        super().__init__(message)
+        self.checkpoint = checkpoint
+
+
+#: ``format`` entry of a shear-test checkpoint (:func:`resume_shear_test`)
+CHECKPOINT_FORMAT = "jointlab-shear-checkpoint"
+CHECKPOINT_VERSION = 1
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+class _ShearRun:
+    """One shear test as a resumable state machine: phase "seat" -> "shear" -> "done".
+
+    Everything that decides the rest of the run lives in the engine state, in ``self.s`` (scalars,
+    JSON exact: Python floats round-trip), in the two loading-plate states, the history rows, the
+    snapshots and the broken-bond modes, so that :meth:`save` at the top of a loop iteration and
+    :meth:`load` continue bit-identically.
+    """
+
+    def __init__(self, sample, config, callback=None, should_stop=None, checkpoint=None, info=None):
+        self.info = dict(info or {})
+        self.sample = sample
+        self.sim = sample.sim
+        self.config = config
+        self.callback = callback
+        self.should_stop = should_stop
+        self.checkpoint = None if checkpoint is None else str(checkpoint)
+        self.s = {}
+        self.rows = []
+        self.snapshots = {}
+        self.broken_mode = {}
+        self.box = None
+        self.control = None
+        self._clock, self._cpu = time.perf_counter(), time.process_time()
+
+    # ------------------------------------------------------------------ set-up
+    def start(self) -> None:
+        sim, config, sample, s = self.sim, self.config, self.sample, self.s
+        balls = sim.state.balls
+        s["r_min"], s["r_max"] = float(balls.radius.min()), float(balls.radius.max())
+        s["gap"] = 2.0 * s["r_max"] if config.gap is None else float(config.gap)
+        self.box = add_box(sample, s["gap"], config.wall_stiffness_factor, config.plate_stiffness_factor)
+        every = int(config.servo_every)
+        s["start_step"] = int(sim.state.step)
+        # timestep: critical estimate of the sample with its true masses; density scaling equalises
+        sim.reset_density()
+        sim.rebuild_neighbours()
+        dt = sim.set_timestep(None, 0.8)
+        if config.density_scaling:
+            sim.scale_density(dt, 0.8)
+        s["dt"] = float(dt)
+        s["step_length"] = (DEFAULT_STEP_FRACTION * float(sample.material.radius_min)
+                            if config.displacement_per_step is None else float(config.displacement_per_step))
+        s["shear_velocity"] = s["step_length"] / dt
+        wall_contact = 1.0 / (1.0 / float(np.mean(balls.kn))
+                              + 1.0 / (config.plate_stiffness_factor * float(np.mean(balls.kn))))
+        s["plate_mass"] = (sample.length / (2.0 * s["r_min"])) * wall_contact * (every * dt) ** 2
+        material = sample.material
+        s["block_column"] = ((material.ball_modulus + material.bond_modulus) * sample.length * sample.thickness
+                             / (0.5 * sample.height))
+        s["top_start"] = float(sim.state.walls.p0[self.box.top, 1])
+        s["seat_steps"] = 0
+        s["good"] = 0
+        s["phase"] = "seat"
+        s["elapsed_wall"] = 0.0
+        s["elapsed_cpu"] = 0.0
+        self.control = self._seating_plate()
+
+    def _seating_plate(self):
+        return LoadingPlate(self.sim, self.box, self.sample.length, self.config.normal_stress,
+                            mass=self.s["plate_mass"], every=int(self.config.servo_every),
+                            column_stiffness=self.column_stiffness)
+
+    def _shearing_plate(self):
+        return LoadingPlate(self.sim, self.box, self.sample.length, self.config.normal_stress,
+                            mass=self.s["plate_mass"], every=int(self.config.servo_every),
+                            cns_stiffness=float(self.config.cns_stiffness), column_stiffness=self.column_stiffness,
+                            follow=True)
+
+    def column_stiffness(self) -> float:
+        """Normal stiffness of the column under the plate [N/m]: the joint (active smooth joints'
+        k_n A and touching linear contacts across it) in series with the two block columns."""
+        c = self.sim.state.contacts
+        block = self.sim.state.balls.block
+        joint = (c.kind == SMOOTH_JOINT) & ((c.sj_fn > 0) | (c.sj_state == 1))
+        across = (c.kind != SMOOTH_JOINT) & (c.active == 1) & (block[c.i] != block[c.j])
+        k_joint = float(np.sum(c.sj_kn[joint] * c.sj_area[joint]) + np.sum(c.kn[across]))
+        return 0.0 if k_joint <= 0 else 1.0 / (1.0 / k_joint + 2.0 / self.s["block_column"])
+
+    def _grip_stiffness(self) -> float:
+        wc = self.sim.state.wall_contacts
+        return float(np.sum(wc.kn[(wc.wall == self.box.grip) & (wc.active == 1)]))
+
+    # ------------------------------------------------------------------ interruption
+    def _poll(self) -> None:
+        if self.should_stop is None or not self.should_stop():
+            return
+        path = None
+        if self.checkpoint is not None:
+            self.save(self.checkpoint)
+            path = self.checkpoint
+        where = f"; checkpoint written to {path}" if path else " (no checkpoint path given: nothing saved)"
+        raise ShearInterrupted(f"shear test interrupted in the {self.s['phase']} stage at step "
+                               f"{self.sim.state.step - self.s['start_step']}{where}", checkpoint=path)
+
+    def save(self, path) -> None:
+        """Write the complete run state to one npz file (atomic)."""
+        import tempfile
+
+        s = dict(self.s)
+        s["elapsed_wall"] += time.perf_counter() - self._clock
+        s["elapsed_cpu"] += time.process_time() - self._cpu
+        sample = self.sample
+        meta = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "info": self.info, "state": s,
+                "config": dataclasses.asdict(self.config), "box": dataclasses.asdict(self.box),
+                "control": self.control.state(),
+                "sample": {"profile_x": sample.profile_x.tolist(), "profile_z": sample.profile_z.tolist(),
+                           "height": sample.height, "genesis": sample.genesis,
+                           "joint": dataclasses.asdict(sample.joint), "material": sample.material.to_json_dict(),
+                           "report": sample.report},
+                "row_keys": list(self.rows[0]) if self.rows else [],
+                "snapshots": list(self.snapshots)}
+        arrays = {"meta": np.frombuffer(json.dumps(meta, default=_json_default).encode("utf-8"), dtype=np.uint8)}
+        with tempfile.TemporaryDirectory() as folder:
+            engine = os.path.join(folder, "engine.npz")
+            self.sim.save(engine)
+            with open(engine, "rb") as handle:
+                arrays["engine"] = np.frombuffer(handle.read(), dtype=np.uint8)
+        for key in meta["row_keys"]:
+            arrays[f"rows/{key}"] = np.array([r[key] for r in self.rows])
+        for key, (fields, position) in self.snapshots.items():
+            for name, values in fields.items():
+                arrays[f"snapshot/{key}/{name}"] = values
+            arrays[f"snapshot/{key}/position"] = position
+        arrays["broken_mode"] = np.array([(i, j, m) for (i, j), m in self.broken_mode.items()],
+                                         dtype=np.int64).reshape(-1, 3)
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as handle:
+                np.savez(handle, **arrays)
+
+    @classmethod
+    def load(cls, path, callback=None, should_stop=None, checkpoint=None, meta_only=False):
+        import tempfile
+
+        from ..material import Material
+        from ..simulation import Simulation
+        from .sample import JointProperties
+
+        where = os.fspath(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{where}: no such shear-test checkpoint") from None
+        except (OSError, ValueError) as error:
+            raise DEMInputError(f"{where}: not a shear-test checkpoint (npz): {error}") from None
+        with data:
+            try:
+                meta = json.loads(bytes(data["meta"]).decode("utf-8"))
+            except (KeyError, ValueError) as error:
+                raise DEMInputError(f"{where}: not a shear-test checkpoint (no readable meta entry: {error})") from None
+            if meta.get("format") != CHECKPOINT_FORMAT or meta.get("version") != CHECKPOINT_VERSION:
+                raise DEMInputError(f"{where}: expected format {CHECKPOINT_FORMAT} version {CHECKPOINT_VERSION}, "
+                                    f"found {meta.get('format')!r} version {meta.get('version')!r}")
+            if meta_only:
+                return meta
+            with tempfile.TemporaryDirectory() as folder:
+                engine = os.path.join(folder, "engine.npz")
+                with open(engine, "wb") as handle:
+                    handle.write(bytes(data["engine"]))
+                sim = Simulation.load(engine)
+            sm = meta["sample"]
+            material_values = {k: v for k, v in sm["material"].items() if k not in ("format", "version")}
+            sample = ShearSample(sim=sim, profile_x=np.asarray(sm["profile_x"], float),
+                                 profile_z=np.asarray(sm["profile_z"], float), height=float(sm["height"]),
+                                 genesis=sm["genesis"], joint=JointProperties(**sm["joint"]),
+                                 material=Material(**material_values), report=sm["report"])
+            config = ShearTestConfig(**meta["config"])
+            run = cls(sample, config, callback, should_stop, checkpoint if checkpoint is not None else where,
+                      meta.get("info"))
+            run.s = meta["state"]
+            run.box = ShearBox(**meta["box"])
+            run.control = run._seating_plate() if run.s["phase"] == "seat" else run._shearing_plate()
+            run.control.restore(meta["control"])
+            columns = {key: data[f"rows/{key}"] for key in meta["row_keys"]}
+            count = len(next(iter(columns.values()))) if columns else 0
+            run.rows = [{key: columns[key][k] for key in meta["row_keys"]} for k in range(count)]
+            fields = ("x", "y", "normal_force", "shear_force", "force_x", "force_y", "kind")
+            run.snapshots = {key: ({name: data[f"snapshot/{key}/{name}"] for name in fields},
+                                   data[f"snapshot/{key}/position"]) for key in meta["snapshots"]}
+            run.broken_mode = {(int(i), int(j)): int(m) for i, j, m in data["broken_mode"]}
+        return run
+
+    # ------------------------------------------------------------------ stages
+    def execute(self) -> xr.Dataset:
+        if self.s["phase"] == "seat":
+            self._seat()
+            self._begin_shear()
+        if self.s["phase"] == "shear":
+            self._shear()
+        return self._finish()
+
+    def _seat(self) -> None:
+        sim, config, s, control = self.sim, self.config, self.s, self.control
+        every = int(config.servo_every)
+        progress = _Progress(config.progress, "seat ")
+        while s["seat_steps"] < config.max_seating_steps:
+            self._poll()
+            control.update()
+            sim.run(every)
+            s["seat_steps"] += every
+            if config.density_scaling and s["seat_steps"] % (50 * every) == 0:
+                sim.scale_density(s["dt"], 0.8)  # contacts form while the joint closes
+            ok = control.error() < config.seating_tolerance and sim.unbalanced_force_ratio() < config.seating_ratio
+            s["good"] = s["good"] + 1 if ok else 0
+            progress.show(min(s["seat_steps"] / 20_000, 0.99), f"sigma_n {control.measured_stress() / 1e6:.3f} MPa")
+            if s["good"] >= 3:
+                break
+        else:
+            progress.done()
+            raise RuntimeError(f"seating: no equilibrium at sigma_n = {config.normal_stress:.4g} Pa within "
+                               f"{config.max_seating_steps} steps (stress error {control.error():.3g}, "
+                               f"unbalanced ratio {sim.unbalanced_force_ratio():.3g})")
+        control.stop()
+        progress.show(1.0)
+        progress.done()
+
+    def _begin_shear(self) -> None:
+        sim, config, s, box = self.sim, self.config, self.s, self.box
+        every = int(config.servo_every)
+        dt = s["dt"]
+        if config.density_scaling:
+            sim.scale_density(dt, 0.8)
+        walls = sim.state.walls
+        s["seating_displacement"] = s["top_start"] - float(walls.p0[box.top, 1])  # > 0: the plate moved down
+        s["top_seated"] = float(walls.p0[box.top, 1])
+        s["grip_seated"] = float(walls.p0[box.grip, 0])
+        self.snapshots["seating"] = _snapshot(sim)
+        c = sim.state.contacts
+        s["bonds_initial"] = int(np.count_nonzero((c.kind == BONDED) & (c.pb_state == 0)))
+        self.control = self._shearing_plate()
+        ramp = int(config.ramp_steps)
+        ramp_distance = 0.5 * s["shear_velocity"] * dt * ramp
+        s["total_steps"] = ramp + int(math.ceil(max(config.shear_displacement - ramp_distance, 0.0)
+                                                / s["step_length"]))
+        # load-cell averaging: the grip and plate forces are averaged over each record interval
+        # (sampled every update). The upper block rattles against the stiff grip (a rigid-body
+        # mode that local damping does not reach) with a period T = 2 pi sqrt(M_upper / K_grip);
+        # the default interval is at least T, so a record holds at least one whole period.
+        balls = sim.state.balls
+        s["grip_stiffness"] = self._grip_stiffness()
+        s["upper_mass"] = float(np.sum(balls.inertial_mass[balls.block == UPPER_BLOCK]))
+        s["grip_period"] = (2.0 * math.pi * math.sqrt(s["upper_mass"] / s["grip_stiffness"]) / dt
+                            if s["grip_stiffness"] > 0 else 0.0)
+        record_every = int(config.record_every or max(every, every * round(s["total_steps"] / 400 / every),
+                                                      s["grip_period"]))
+        s["record_every"] = max(every, int(math.ceil(record_every / every)) * every)
+        s["force_sum"] = [0.0, 0.0]  # grip force, plate force
+        s["force_samples"] = 0
+        s["peak_grip"] = -math.inf
+        s["shear_steps"] = 0
+        s["since_record"] = 0
+        s["grip_force"] = -float(np.sum(walls.force[box.upper, 0]))
+        s["grip_force_mean"] = s["grip_force"]
+        s["stopped_early"] = 0
+        s["phase"] = "shear"
+        self._shear_progress = _Progress(config.progress, "shear")
+        self._record()
+
+    def _grip_damper(self) -> float:
+        """Viscous coefficient c [N s/m] of the grip damper (ShearTestConfig.grip_damping_ratio)."""
+        zeta = float(self.config.grip_damping_ratio)
+        k = self.s["grip_stiffness"]
+        if zeta <= 0 or k <= 0:
+            return math.inf
+        return math.sqrt(self.s["upper_mass"] * k) / (2.0 * zeta)
+
+    def _shear(self) -> None:
+        sim, config, s, box, control = self.sim, self.config, self.s, self.box, self.control
+        every = int(config.servo_every)
+        ramp = int(config.ramp_steps)
+        if not hasattr(self, "_shear_progress"):
+            self._shear_progress = _Progress(config.progress, "shear")
+        damper = self._grip_damper()
+        # running mean of the grip force over grip_mean_periods rattle periods
+        blend = min(1.0, every / (config.grip_mean_periods * s["grip_period"])) if s["grip_period"] > 0 else 1.0
+        # total_steps is the nominal count; the damped grip may lag the nominal advance by a few
+        # grip-contact deflections, so the loop ends on the displacement (cap: twice the count)
+        while s["shear_steps"] < 2 * s["total_steps"] and not s["stopped_early"]:
+            self._poll()
+            nominal = s["shear_velocity"] * min(1.0, (s["shear_steps"] + 0.5 * every) / ramp)
+            control.grip_velocity = nominal - (s["grip_force"] - s["grip_force_mean"]) / damper
+            control.update()
+            sim.run(every)
+            s["shear_steps"] += every
+            s["since_record"] += every
+            w = sim.state.walls
+            grip_force = -float(np.sum(w.force[box.upper, 0]))
+            s["grip_force"] = grip_force
+            s["grip_force_mean"] += (grip_force - s["grip_force_mean"]) * blend
+            s["force_sum"][0] += grip_force
+            s["force_sum"][1] += float(w.force[box.top, 1])
+            s["force_samples"] += 1
+            if s["since_record"] >= s["record_every"]:
+                s["since_record"] = 0
+                self._record()
+                damper = self._grip_damper()
+            if float(w.p0[box.grip, 0]) - s["grip_seated"] >= config.shear_displacement:
+                break
+        if s["since_record"] and not s["stopped_early"]:
+            self._record()
+        control.stop()
+        self._shear_progress.done()
+        self.snapshots["end"] = _snapshot(sim)
+        s["phase"] = "done"
+
+    def _record(self) -> None:
+        sim, s, box, sample = self.sim, self.s, self.box, self.sample
+        length, t = sample.length, sample.thickness
+        w = sim.state.walls
+        if s["force_samples"]:
+            grip_force = s["force_sum"][0] / s["force_samples"]
+            top_force = s["force_sum"][1] / s["force_samples"]
+        else:
+            grip_force = -float(np.sum(w.force[box.upper, 0]))  # force of the upper box on the block
+            top_force = float(w.force[box.top, 1])  # balls push the plate up: force on the wall +y
+        s["force_sum"] = [0.0, 0.0]
+        s["force_samples"] = 0
+        tangent, normal, _ = mean_joint_plane(sample.profile_x, sample.profile_z)
+        shear_j, normal_j, contact_length, active, total, shear_i, normal_i = joint_stresses(
+            sim, tangent, normal, length)
+        cc = sim.state.contacts
+        balls = sim.state.balls
+        present = cc.pb_state != 0
+        if np.any(present):
+            for i, j, mode in zip(cc.i[present], cc.j[present], cc.pb_state[present]):
+                self.broken_mode.setdefault((int(i), int(j)), int(mode))
+        intact = int(np.count_nonzero((cc.kind == BONDED) & (cc.pb_state == 0)))
+        modes = np.array(list(self.broken_mode.values()), dtype=np.int64)
+        u_s = float(w.p0[box.grip, 0]) - s["grip_seated"]
+        row = {
+            "shear_displacement": u_s,
+            "normal_displacement": float(w.p0[box.top, 1]) - s["top_seated"],
+            "grip_shear_stress": grip_force / (length * t),
+            "joint_shear_stress": shear_j / (length * t),
+            "joint_normal_stress": normal_j / (length * t),
+            "joint_shear_stress_contact": shear_j / (contact_length * t) if contact_length > 0 else np.nan,
+            "joint_normal_stress_contact": normal_j / (contact_length * t) if contact_length > 0 else np.nan,
+            "length_ratio": contact_length / length,
+            "interface_shear_stress": shear_i / (length * t),
+            "interface_normal_stress": normal_i / (length * t),
+            "normal_stress": top_force / (length * t),
+            "target_normal_stress": self.control.target_stress(),
+            "broken_bonds": s["bonds_initial"] - intact,
+            "broken_bonds_tension": int(np.count_nonzero(modes == 1)),
+            "broken_bonds_shear": int(np.count_nonzero(modes == 2)),
+            "active_smooth_joints": active,
+            "smooth_joints": total,
+            "cross_joint_linear_contacts": int(np.count_nonzero(
+                (cc.kind != SMOOTH_JOINT) & (cc.active == 1) & (balls.block[cc.i] != balls.block[cc.j]))),
+            "kinetic_energy": sim.kinetic_energy(),
+            "unbalanced_force_ratio": sim.unbalanced_force_ratio(),
+            "grip_velocity": self.control.grip_velocity,
+            "step": sim.state.step - s["start_step"],
+        }
+        self.rows.append(row)
+        s["grip_stiffness"] = self._grip_stiffness()
+        if self.callback is not None and bool(self.callback(sim, row)):
+            s["stopped_early"] = 1
+        if row["grip_shear_stress"] > s["peak_grip"]:
+            s["peak_grip"] = row["grip_shear_stress"]
+            self.snapshots["peak"] = _snapshot(sim)
+        self._shear_progress.show(u_s / self.config.shear_displacement,
+                                  f"u {u_s * 1e3:.3f} mm tau {row['grip_shear_stress'] / 1e6:.3f} MPa")
+
+    def _finish(self) -> xr.Dataset:
+        sim, config, s, sample = self.sim, self.config, self.s, self.sample
+        tangent, _, trend_angle = mean_joint_plane(sample.profile_x, sample.profile_z)
+        ds = _to_dataset(self.rows, self.snapshots, sim.state.balls)
+        ds.attrs.update({
+            "title": "jointlab virtual direct shear test",
+            "genesis": sample.genesis,
+            "normal_stress_pa": float(config.normal_stress),
+            "cns_stiffness_pa_per_m": float(config.cns_stiffness),
+            "loading": "CNS" if config.cns_stiffness > 0 else "CNL",
+            "joint_length_m": float(sample.length),
+            "sample_height_m": float(sample.height),
+            "thickness_m": float(sample.thickness),
+            "gap_m": float(s["gap"]),
+            "particles": int(len(sim.state.balls)),
+            "radius_min_m": s["r_min"],
+            "radius_max_m": s["r_max"],
+            "timestep_s": float(s["dt"]),
+            "density_scaling": int(bool(config.density_scaling)),
+            "shear_velocity_m_per_s": float(s["shear_velocity"]),
+            "displacement_per_step_m": float(s["step_length"]),
+            "ramp_steps": int(config.ramp_steps),
+            "plate_mass_kg": float(s["plate_mass"]),
+            "record_every_steps": int(s["record_every"]),
+            "grip_period_steps": float(s["grip_period"]),
+            "grip_damping_ratio": float(config.grip_damping_ratio),
+            "force_averaging": "grip and plate forces averaged over each record interval (sampled every update)",
+            "seating_steps": int(s["seat_steps"]),
+            "shear_steps": int(s["shear_steps"]),
+            "steps": int(s["seat_steps"] + s["shear_steps"]),
+            "seating_displacement_m": float(s["seating_displacement"]),
+            "seating_normal_stress_pa": float(self.rows[0]["normal_stress"]),
+            "bonds_initial": int(s["bonds_initial"]),
+            "stopped_early": int(s["stopped_early"]),
+            "stop_shear_displacement_m": float(self.rows[-1]["shear_displacement"]),
+            "sj_normal_stiffness_pa_per_m": float(sample.joint.normal_stiffness),
+            "sj_shear_stiffness_pa_per_m": float(sample.joint.shear_stiffness),
+            "sj_friction": float(sample.joint.friction),
+            "basic_friction_angle_deg": float(sample.joint.basic_friction_deg),
+            "sj_length_ratio_used": float(sample.joint.length_ratio),
+            "joint_source": sample.joint.source,
+            "mean_joint_plane_angle_deg": float(math.degrees(math.atan2(tangent[1], tangent[0]))),
+            "profile_trend_angle_deg": float(trend_angle),
+            "stress_sign_convention": "compression positive; shear stress positive against the +x motion of the "
+                                      "upper block",
+            "genesis_wall_seconds": float(sample.report.get("wall_seconds", math.nan)),
+            "genesis_cpu_seconds": float(sample.report.get("cpu_seconds", math.nan)),
+            "wall_seconds": float(s["elapsed_wall"] + time.perf_counter() - self._clock),
+            "cpu_seconds": float(s["elapsed_cpu"] + time.process_time() - self._cpu),
+        })
+        ds.attrs.update(summary(ds))
+        return ds
+
+
+def _check_inputs(sample, config):
+    if not isinstance(sample, ShearSample):
+        raise DEMInputError(f"sample: expected a ShearSample, found {type(sample).__name__}")
+    if not isinstance(config, ShearTestConfig):
+        raise DEMInputError(f"config: expected a ShearTestConfig, found {type(config).__name__}")
+    config.validate()
+    if len(sample.sim.state.walls):
+        raise DEMInputError("sample: expected a sample without walls (a fresh build_sample result)")
+
+
+def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None, *, should_stop=None,
+                   checkpoint=None, checkpoint_info=None) -> xr.Dataset:
     """Seat and shear ``sample`` (its simulation is advanced in place); return the histories.
 
     Parameters
@@ -387,7 +888,19 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
     config : ShearTestConfig
     callback : callable, optional
         ``callback(sim, record)`` after every history record of the shearing stage
-        (``record``: dict of that row), e.g. for monitoring.
+        (``record``: dict of that row), e.g. for monitoring. If it returns a true value the
+        shearing ends after that record (attrs ``stopped_early = 1`` and
+        ``stop_shear_displacement_m``; the "end" snapshot is taken there).
+    should_stop : callable, optional
+        Polled (no arguments) between servo updates; when it returns True the run writes a
+        checkpoint to ``checkpoint`` (if given) and raises :class:`ShearInterrupted`. A signal
+        handler that sets a flag is the intended use (``jointlab shear``).
+    checkpoint : path-like, optional
+        Where an interrupted run saves its state (one npz, written atomically);
+        :func:`resume_shear_test` continues from it to the same Dataset, bit for bit.
+    checkpoint_info : dict, optional
+        JSON-able facts stored in the checkpoint (e.g. the command that started the run);
+        read back with :func:`checkpoint_info`.
 
     Returns
     -------
@@ -404,232 +917,51 @@ def run_shear_test(sample: ShearSample, config: ShearTestConfig, callback=None) 
         Bad settings.
     RuntimeError
         If seating does not reach equilibrium within ``max_seating_steps``.
+    ShearInterrupted
+        When ``should_stop()`` returned True.
 
     References
     ----------
     .. [1] physics.md §7; Bahaaddini et al. (2013).
     """
-    clock, cpu = time.perf_counter(), time.process_time()
-    if not isinstance(sample, ShearSample):
-        raise DEMInputError(f"sample: expected a ShearSample, found {type(sample).__name__}")
-    if not isinstance(config, ShearTestConfig):
-        raise DEMInputError(f"config: expected a ShearTestConfig, found {type(config).__name__}")
-    config.validate()
-    sim = sample.sim
-    if len(sim.state.walls):
-        raise DEMInputError("sample: expected a sample without walls (a fresh build_sample result)")
-    balls = sim.state.balls
-    r_min, r_max = float(balls.radius.min()), float(balls.radius.max())
-    gap = 2.0 * r_max if config.gap is None else float(config.gap)
-    box = add_box(sample, gap, config.wall_stiffness_factor, config.plate_stiffness_factor)
-    length, t = sample.length, sample.thickness
-    every = int(config.servo_every)
-    start_step = sim.state.step
+    _check_inputs(sample, config)
+    run = _ShearRun(sample, config, callback, should_stop, checkpoint, checkpoint_info)
+    run.start()
+    return run.execute()
 
-    # timestep: critical estimate of the sample with its true masses; density scaling equalises
-    sim.reset_density()
-    sim.rebuild_neighbours()
-    dt = sim.set_timestep(None, 0.8)
-    if config.density_scaling:
-        sim.scale_density(dt, 0.8)
-    step_length = (DEFAULT_STEP_FRACTION * float(sample.material.radius_min) if config.displacement_per_step is None
-                   else float(config.displacement_per_step))
-    shear_velocity = step_length / dt
 
-    # ---- seating (CNL target, grip fixed)
-    progress = _Progress(config.progress, "seat ")
-    wall_contact = 1.0 / (1.0 / float(np.mean(balls.kn)) + 1.0 / (config.plate_stiffness_factor * float(np.mean(balls.kn))))
-    plate_mass = (length / (2.0 * r_min)) * wall_contact * (every * dt) ** 2
-    material = sample.material
-    block_column = (material.ball_modulus + material.bond_modulus) * length * t / (0.5 * sample.height)
+def resume_shear_test(checkpoint, callback=None, *, should_stop=None) -> xr.Dataset:
+    """Continue an interrupted :func:`run_shear_test` from its checkpoint file.
 
-    def column_stiffness():
-        c = sim.state.contacts
-        joint = (c.kind == SMOOTH_JOINT) & ((c.sj_fn > 0) | (c.sj_state == 1))
-        across = (c.kind != SMOOTH_JOINT) & (c.active == 1) & (balls.block[c.i] != balls.block[c.j])
-        k_joint = float(np.sum(c.sj_kn[joint] * c.sj_area[joint]) + np.sum(c.kn[across]))
-        return 0.0 if k_joint <= 0 else 1.0 / (1.0 / k_joint + 2.0 / block_column)
+    The result equals that of the uninterrupted run exactly (data, coordinates and attributes,
+    except the timing attributes ``wall_seconds`` / ``cpu_seconds``, which add the time spent
+    before and after the interruption). A further interruption overwrites the same checkpoint.
 
-    control = LoadingPlate(sim, box, length, config.normal_stress, mass=plate_mass, every=every,
-                           column_stiffness=column_stiffness)
-    top_start = float(sim.state.walls.p0[box.top, 1])
-    good = 0
-    seat_steps = 0
-    while seat_steps < config.max_seating_steps:
-        control.update()
-        sim.run(every)
-        seat_steps += every
-        if config.density_scaling and seat_steps % (50 * every) == 0:
-            sim.scale_density(dt, 0.8)  # contacts form while the joint closes
-        ok = control.error() < config.seating_tolerance and sim.unbalanced_force_ratio() < config.seating_ratio
-        good = good + 1 if ok else 0
-        progress.show(min(seat_steps / 20_000, 0.99), f"sigma_n {control.measured_stress() / 1e6:.3f} MPa")
-        if good >= 3:
-            break
-    else:
-        progress.done()
-        raise RuntimeError(f"seating: no equilibrium at sigma_n = {config.normal_stress:.4g} Pa within "
-                           f"{config.max_seating_steps} steps (stress error {control.error():.3g}, "
-                           f"unbalanced ratio {sim.unbalanced_force_ratio():.3g})")
-    control.stop()
-    progress.show(1.0)
-    progress.done()
-    if config.density_scaling:
-        sim.scale_density(dt, 0.8)
-    walls = sim.state.walls
-    seating_displacement = top_start - float(walls.p0[box.top, 1])  # > 0: the plate moved down
-    top_seated = float(walls.p0[box.top, 1])
-    grip_seated = float(walls.p0[box.grip, 0])
-    snapshots = {"seating": _snapshot(sim)}
-    tangent, normal, trend_angle = mean_joint_plane(sample.profile_x, sample.profile_z)
-    c = sim.state.contacts
-    bonds_initial = int(np.count_nonzero((c.kind == BONDED) & (c.pb_state == 0)))
-    broken_mode = {}
+    Parameters
+    ----------
+    checkpoint : path-like
+        File written by an interrupted run.
+    callback, should_stop : callable, optional
+        As :func:`run_shear_test`.
 
-    # ---- shearing
-    control = LoadingPlate(sim, box, length, config.normal_stress, mass=plate_mass, every=every,
-                           cns_stiffness=float(config.cns_stiffness), column_stiffness=column_stiffness,
-                           follow=True)
-    ramp = int(config.ramp_steps)
-    ramp_distance = 0.5 * shear_velocity * dt * ramp
-    total_steps = ramp + int(math.ceil(max(config.shear_displacement - ramp_distance, 0.0) / step_length))
-    # load-cell averaging: the grip and plate forces are averaged over each record interval
-    # (sampled every update). The upper block rattles against the stiff grip (a rigid-body
-    # mode that local damping does not reach) with a period T = 2 pi sqrt(M_upper / K_grip);
-    # the default interval is at least T, so a record holds at least one whole period.
-    wc = sim.state.wall_contacts
-    grip_stiffness = float(np.sum(wc.kn[(wc.wall == box.grip) & (wc.active == 1)]))
-    upper_mass = float(np.sum(balls.inertial_mass[balls.block == UPPER_BLOCK]))
-    grip_period = 2.0 * math.pi * math.sqrt(upper_mass / grip_stiffness) / dt if grip_stiffness > 0 else 0.0
-    record_every = int(config.record_every or max(every, every * round(total_steps / 400 / every), grip_period))
-    record_every = max(every, int(math.ceil(record_every / every)) * every)
-    force_sum = np.zeros(2)  # grip force, plate force
-    force_samples = [0]
-    rows = []
-    peak_grip = -np.inf
-    progress = _Progress(config.progress, "shear")
-    shear_steps = 0
+    Raises
+    ------
+    FileNotFoundError, DEMInputError
+        Missing or unreadable checkpoint.
+    """
+    run = _ShearRun.load(checkpoint, callback, should_stop)
+    return run.execute()
 
-    def record():
-        nonlocal peak_grip
-        w = sim.state.walls
-        if force_samples[0]:
-            grip_force, top_force = force_sum / force_samples[0]
-        else:
-            grip_force = -float(np.sum(w.force[box.upper, 0]))  # force of the upper box on the block
-            top_force = float(w.force[box.top, 1])  # balls push the plate up: force on the wall +y
-        force_sum[:] = 0.0
-        force_samples[0] = 0
-        shear_j, normal_j, contact_length, active, total, shear_i, normal_i = joint_stresses(
-            sim, tangent, normal, length)
-        cc = sim.state.contacts
-        present = (cc.pb_state != 0)
-        if np.any(present):
-            for i, j, mode in zip(cc.i[present], cc.j[present], cc.pb_state[present]):
-                broken_mode.setdefault((int(i), int(j)), int(mode))
-        intact = int(np.count_nonzero((cc.kind == BONDED) & (cc.pb_state == 0)))
-        modes = np.array(list(broken_mode.values()), dtype=np.int64)
-        u_s = float(w.p0[box.grip, 0]) - grip_seated
-        row = {
-            "shear_displacement": u_s,
-            "normal_displacement": float(w.p0[box.top, 1]) - top_seated,
-            "grip_shear_stress": grip_force / (length * t),
-            "joint_shear_stress": shear_j / (length * t),
-            "joint_normal_stress": normal_j / (length * t),
-            "joint_shear_stress_contact": shear_j / (contact_length * t) if contact_length > 0 else np.nan,
-            "joint_normal_stress_contact": normal_j / (contact_length * t) if contact_length > 0 else np.nan,
-            "length_ratio": contact_length / length,
-            "interface_shear_stress": shear_i / (length * t),
-            "interface_normal_stress": normal_i / (length * t),
-            "normal_stress": top_force / (length * t),
-            "target_normal_stress": control.target_stress(),
-            "broken_bonds": bonds_initial - intact,
-            "broken_bonds_tension": int(np.count_nonzero(modes == 1)),
-            "broken_bonds_shear": int(np.count_nonzero(modes == 2)),
-            "active_smooth_joints": active,
-            "smooth_joints": total,
-            "cross_joint_linear_contacts": int(np.count_nonzero(
-                (cc.kind != SMOOTH_JOINT) & (cc.active == 1) & (balls.block[cc.i] != balls.block[cc.j]))),
-            "kinetic_energy": sim.kinetic_energy(),
-            "unbalanced_force_ratio": sim.unbalanced_force_ratio(),
-            "grip_velocity": control.grip_velocity,
-            "step": sim.state.step - start_step,
-        }
-        rows.append(row)
-        if callback is not None:
-            callback(sim, row)
-        if row["grip_shear_stress"] > peak_grip:
-            peak_grip = row["grip_shear_stress"]
-            snapshots["peak"] = _snapshot(sim)
-        progress.show(u_s / config.shear_displacement,
-                      f"u {u_s * 1e3:.3f} mm tau {row['grip_shear_stress'] / 1e6:.3f} MPa")
 
-    record()
-    since_record = 0
-    while shear_steps < total_steps:
-        control.grip_velocity = shear_velocity * min(1.0, (shear_steps + 0.5 * every) / ramp)
-        control.update()
-        sim.run(every)
-        shear_steps += every
-        since_record += every
-        w = sim.state.walls
-        force_sum[0] -= float(np.sum(w.force[box.upper, 0]))
-        force_sum[1] += float(w.force[box.top, 1])
-        force_samples[0] += 1
-        if since_record >= record_every:
-            since_record = 0
-            record()
-        if float(sim.state.walls.p0[box.grip, 0]) - grip_seated >= config.shear_displacement:
-            break
-    if since_record:
-        record()
-    control.stop()
-    progress.done()
-    snapshots["end"] = _snapshot(sim)
-
-    ds = _to_dataset(rows, snapshots, balls)
-    ds.attrs.update({
-        "title": "jointlab virtual direct shear test",
-        "genesis": sample.genesis,
-        "normal_stress_pa": float(config.normal_stress),
-        "cns_stiffness_pa_per_m": float(config.cns_stiffness),
-        "loading": "CNS" if config.cns_stiffness > 0 else "CNL",
-        "joint_length_m": float(length),
-        "sample_height_m": float(sample.height),
-        "thickness_m": float(t),
-        "gap_m": float(gap),
-        "particles": int(len(balls)),
-        "radius_min_m": r_min,
-        "radius_max_m": r_max,
-        "timestep_s": float(dt),
-        "density_scaling": int(bool(config.density_scaling)),
-        "shear_velocity_m_per_s": float(shear_velocity),
-        "displacement_per_step_m": float(step_length),
-        "ramp_steps": ramp,
-        "plate_mass_kg": float(plate_mass),
-        "record_every_steps": int(record_every),
-        "grip_period_steps": float(grip_period),
-        "force_averaging": "grip and plate forces averaged over each record interval (sampled every update)",
-        "seating_steps": int(seat_steps),
-        "shear_steps": int(shear_steps),
-        "steps": int(seat_steps + shear_steps),
-        "seating_displacement_m": float(seating_displacement),
-        "seating_normal_stress_pa": float(rows[0]["normal_stress"]),
-        "bonds_initial": bonds_initial,
-        "sj_normal_stiffness_pa_per_m": float(sample.joint.normal_stiffness),
-        "sj_shear_stiffness_pa_per_m": float(sample.joint.shear_stiffness),
-        "sj_friction": float(sample.joint.friction),
-        "basic_friction_angle_deg": float(sample.joint.basic_friction_deg),
-        "sj_length_ratio_used": float(sample.joint.length_ratio),
-        "joint_source": sample.joint.source,
-        "mean_joint_plane_angle_deg": float(math.degrees(math.atan2(tangent[1], tangent[0]))),
-        "profile_trend_angle_deg": float(trend_angle),
-        "stress_sign_convention": "compression positive; shear stress positive against the +x motion of the upper block",
-        "wall_seconds": float(time.perf_counter() - clock),
-        "cpu_seconds": float(time.process_time() - cpu),
-    })
-    ds.attrs.update(summary(ds))
-    return ds
+def checkpoint_info(checkpoint) -> dict:
+    """The ``checkpoint_info`` dict stored in a checkpoint, plus ``phase`` ("seat" or "shear")
+    and ``step`` (steps of the test done) — without loading the engine state."""
+    meta = _ShearRun.load(checkpoint, meta_only=True)
+    info = dict(meta.get("info") or {})
+    info["phase"] = meta["state"]["phase"]
+    info["seating_steps"] = int(meta["state"]["seat_steps"])
+    info["shear_steps"] = int(meta["state"].get("shear_steps", 0))
+    return info
 
 
 _VARIABLES = {
