@@ -18,9 +18,10 @@ take as a dependency, each shearing a copy — and, when a sample serves more th
 is also written to ``cache_dir/sample-<key>.pkl`` so that a resumed study skips the genesis.
 Results are bit-identical to building the sample separately for every run.
 
-Scheduling. Tasks carry a Dask priority equal to their estimated cost
-(:attr:`RunSpec.estimated_cost`, ∝ particles × steps), so the largest runs start first and the
-small ones fill in around them.
+Scheduling. Runs are handed to the cluster in the order of their estimated cost
+(:attr:`RunSpec.estimated_cost`, ∝ particles × steps; a sample's runs together), largest first,
+at most one per worker thread at a time, so the largest runs start first and the small ones fill
+in around them.
 
 Faults. Each finished run is written at once to ``cache_dir/run-<key>.nc`` (atomically), so a
 study interrupted at any point (Ctrl-C, SIGTERM, a crash) resumes where it stopped. A run that
@@ -33,7 +34,8 @@ recorded as failed. A progress bar over the runs goes to stderr.
 Fault injection (for tests only): the environment variable ``JOINTLAB_FAULT_INJECTION`` =
 ``crash:<run key>`` makes the process running that shear test exit at once (``os._exit``);
 ``crash-once:<run key>:<marker file>`` does so only while the marker file does not exist (it
-is created just before the exit). The variable is read in the worker process.
+is created just before the exit); several orders are separated by ``;``. The variable is read
+in the worker process.
 """
 from __future__ import annotations
 
@@ -109,19 +111,18 @@ def _failure(error) -> dict:
 
 
 def _fault_injection(spec) -> None:
-    """Test-only: exit this process at once if ``JOINTLAB_FAULT_INJECTION`` names the run."""
-    order = os.environ.get(FAULT_INJECTION_VARIABLE, "")
-    if not order:
-        return
-    kind, _, rest = order.partition(":")
-    key, _, marker = rest.partition(":")
-    if key != spec.key:
-        return
-    if kind == "crash":
-        os._exit(70)
-    if kind == "crash-once" and marker and not os.path.exists(marker):
-        Path(marker).touch()
-        os._exit(70)
+    """Test-only: exit this process at once if ``JOINTLAB_FAULT_INJECTION`` names the run
+    (orders separated by ``;``)."""
+    for order in os.environ.get(FAULT_INJECTION_VARIABLE, "").split(";"):
+        kind, _, rest = order.partition(":")
+        key, _, marker = rest.partition(":")
+        if not order or key != spec.key:
+            continue
+        if kind == "crash":
+            os._exit(70)
+        if kind == "crash-once" and marker and not os.path.exists(marker):
+            Path(marker).touch()
+            os._exit(70)
 
 
 def _build(spec):
@@ -314,7 +315,10 @@ def _start_local_cluster(workers, threads):
     previous = os.environ.get("NUMBA_NUM_THREADS")
     os.environ["NUMBA_NUM_THREADS"] = str(threads)
     try:
-        with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
+        # worker-saturation 1: a worker holds only the task it runs, so when a run kills its worker
+        # no other run is blamed (with the default 1.1 a queued run would count a death too)
+        with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES,
+                              "distributed.scheduler.worker-saturation": 1.0}):
             return LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
                                 env={"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": "1",
                                      "OPENBLAS_NUM_THREADS": "1"})
@@ -353,26 +357,45 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
                                 f"{error}".replace("\n", " ")) from None
     try:
         client.run(_worker_setup, threads)
-        runs, samples = {}, {}
-        for sample_key, specs in (_groups(todo) if share_samples else [(s.key, [s]) for s in todo]):
-            priority = int(min(sum(s.estimated_cost for s in specs), 2 ** 62))
+        # runs in the order of the groups (largest first); at most one run in flight per worker
+        # thread: a run waiting on a worker would be blamed (and retried) when another run kills
+        # that worker, and the order of the largest first is kept exactly
+        if share_samples:
+            queue = [(sample_key, spec) for sample_key, specs in _groups(todo) for spec in specs]
+        else:
+            queue = [(spec.key, spec) for spec in sorted(todo, key=lambda s: -s.estimated_cost)]
+        queue.reverse()  # pop() from the end
+        sample_futures, samples, runs = {}, {}, {}
+        tracker = as_completed()
+
+        def submit_next():
+            sample_key, spec = queue.pop()
+            priority = int(min(spec.estimated_cost, 2 ** 62))
             if not share_samples:
-                spec = specs[0]
-                runs[client.submit(_execute, spec, key=f"jointlab-run-{spec.key}", pure=False,
-                                   priority=priority)] = spec
-                continue
-            built = load_cached_sample(cache_dir, specs[0])
-            if built is not None:
-                sample = client.scatter(built)
+                future = client.submit(_execute, spec, key=f"jointlab-run-{spec.key}", pure=False, priority=priority)
             else:
-                sample = client.submit(_build, specs[0], key=f"jointlab-sample-{sample_key}", pure=False,
-                                       priority=priority)
-                if keep_sample.wanted(specs[0]):
-                    samples[sample] = specs[0]  # fetched once to write the sample cache
-            for spec in specs:
-                runs[client.submit(_shear, spec, sample, key=f"jointlab-run-{spec.key}", pure=False,
-                                   priority=priority)] = spec
-        for future in as_completed(list(samples) + list(runs)):
+                if sample_key not in sample_futures:
+                    built = load_cached_sample(cache_dir, spec)
+                    if built is not None:
+                        sample_futures[sample_key] = client.scatter(built)
+                    else:
+                        sample = client.submit(_build, spec, key=f"jointlab-sample-{sample_key}", pure=False,
+                                               priority=priority)
+                        sample_futures[sample_key] = sample
+                        if keep_sample.wanted(spec):
+                            samples[sample] = spec  # fetched once to write the sample cache
+                            tracker.add(sample)
+                future = client.submit(_shear, spec, sample_futures[sample_key], key=f"jointlab-run-{spec.key}",
+                                       pure=False, priority=priority)
+            runs[future] = spec
+            tracker.add(future)
+
+        def slots():
+            return max(1, sum(client.nthreads().values()))
+
+        while queue and len(runs) < slots():
+            submit_next()
+        for future in tracker:
             if future in samples:
                 if future.status == "finished":
                     keep_sample(samples[future], future.result())
@@ -384,6 +407,8 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
             except Exception as error:  # the worker died (KilledWorker) or the task could not run
                 result = _task_error(error)
             finish(spec, result)
+            while queue and len(runs) < slots():
+                submit_next()
     finally:
         client.close()
         if cluster is not None:

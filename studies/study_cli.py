@@ -1,17 +1,18 @@
 """Sub-commands ``jointlab study`` (a resolution study of a scan or profile) and ``jointlab demo``.
 
 ``jointlab study SCAN --steps MM [MM ...] --normal-stress PA [PA ...] --out STUDY.nc [--report DIR]
-[--scheduler ADDRESS|local|synchronous] [--workers N] [--genesis two-block|inserted]
+[--scheduler ADDRESS|local|synchronous] [--workers N] [--threads N] [--genesis two-block|inserted]
 [--n-profiles N] [--profile-index I] [--rmin M] [--height M] [--shear-displacement M] [--seed N]
 [--displacement-per-step M] [--ramp-steps N] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--tensile-strength PA] [--vtk] [--cache DIR] [--json]``
 
 SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
 (``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
 cached in ``--cache`` (default ``STUDY.cache/`` beside ``--out``): re-running the same command
-skips them, and an interrupted study resumes. ``--json`` prints per profile, step and normal
+skips them, and an interrupted study resumes (Ctrl-C or SIGTERM ends the study with the finished
+runs kept, exit status 130 / 143, nothing else written). ``--json`` prints per profile, step and normal
 stress the DEM peaks and the Patton and Barton values on stdout. Exit status: 0; 1 when some run
 failed (it is recorded in the Dataset and the report, which are still written); 2 on bad input,
-with a one-line message and nothing written.
+with a one-line message and nothing written; 130 / 143 when interrupted by SIGINT / SIGTERM.
 
 ``jointlab demo [--out-dir out/demo] [--workers N]``: the bundled scan
 (data/synthetic_joint_scan.txt), its mid profile at steps 1.5, 3 and 10 mm, σn = 1 MPa, coarse
@@ -19,9 +20,12 @@ particles (R_min 0.375 mm, 20 mm high box, 1 mm shear): ``study.nc`` and ``repor
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -91,6 +95,9 @@ def _common(parser) -> None:
                              "'synchronous' (no cluster)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="LocalCluster worker processes (default: the machine's cores)")
+    parser.add_argument("--threads", type=int, default=1, metavar="N",
+                        help="Numba threads per worker (default 1; the engine uses one thread below "
+                             "4000 particles anyway)")
 
 
 def _check_outputs(out, report):
@@ -110,19 +117,59 @@ def _check_outputs(out, report):
     return out, (None if report is None else Path(report))
 
 
-def _check_workers(workers):
+def _check_workers(workers, threads=1):
     if workers is not None and workers < 1:
         raise DEMInputError(f"--workers: expected an integer >= 1, found {workers!r}")
+    if threads < 1:
+        raise DEMInputError(f"--threads: expected an integer >= 1, found {threads!r}")
 
 
-def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vtk=False):
+class StudyInterrupted(KeyboardInterrupt):
+    """SIGTERM turned into an interrupt, so that a study ends as after Ctrl-C (cluster closed,
+    finished runs kept in the cache)."""
+
+    def __init__(self, signum):
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """While running: SIGTERM raises :class:`StudyInterrupted` (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise StudyInterrupted(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vtk=False, threads=1):
     from .report import summary_records, write_report
     from .runner import run_study
     from .study import assemble, write_study
 
     clock = time.perf_counter()
     print(f"jointlab {label}: {len(plan)} runs ({plan.source}); cache {cache}", file=sys.stderr, flush=True)
-    results = run_study(plan, cache_dir=cache, scheduler=scheduler, workers=workers, progress=True)
+    try:
+        with _terminate_as_interrupt():
+            results = run_study(plan, cache_dir=cache, scheduler=scheduler, workers=workers, threads=threads,
+                                progress=True)
+    except KeyboardInterrupt as error:
+        from .runner import cache_path
+
+        signum = getattr(error, "signum", signal.SIGINT)
+        kept = sum(cache_path(cache, spec).is_file() for spec in {spec.key: spec for spec in plan}.values())
+        print(f"jointlab {label}: interrupted by {signal.Signals(signum).name}: {kept} of {len(plan)} runs are "
+              f"finished and kept in {cache}; nothing else written. Run the same command to resume.",
+              file=sys.stderr, flush=True)
+        return 128 + int(signum)
     ds = assemble(plan, results)
     ds.attrs["command"] = " ".join(["jointlab"] + sys.argv[1:])
     write_study(ds, out)
@@ -150,7 +197,7 @@ def run_study_command(args) -> int:
     from .study import plan_study
 
     out, report = _check_outputs(args.out, args.report)
-    _check_workers(args.workers)
+    _check_workers(args.workers, args.threads)
     for name in ("height", "shear_displacement"):
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
@@ -180,13 +227,13 @@ def run_study_command(args) -> int:
     if args.vtk and report is None:
         raise DEMInputError("--vtk: needs --report DIR (the VTK files go to DIR/vtk)")
     return _execute(plan, out=out, report=report, cache=cache, scheduler=args.scheduler, workers=args.workers,
-                    as_json=args.json, label="study", vtk=args.vtk)
+                    as_json=args.json, label="study", vtk=args.vtk, threads=args.threads)
 
 
 def run_demo_command(args) -> int:
     from .study import plan_study
 
-    _check_workers(args.workers)
+    _check_workers(args.workers, args.threads)
     folder = Path(args.out_dir)
     if folder.exists() and not folder.is_dir():
         raise NotADirectoryError(f"--out-dir: {folder} exists and is not a folder")
@@ -195,4 +242,5 @@ def run_demo_command(args) -> int:
     plan = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=settings.pop("steps"),
                       normal_stresses=settings.pop("normal_stresses"), **settings)
     return _execute(plan, out=folder / "study.nc", report=folder / "report", cache=folder / "cache",
-                    scheduler=args.scheduler, workers=args.workers, as_json=args.json, label="demo")
+                    scheduler=args.scheduler, workers=args.workers, as_json=args.json, label="demo",
+                    threads=args.threads)
