@@ -58,6 +58,40 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
+def lpt_makespan(costs, workers) -> float:
+    """Wall time of running jobs of these costs largest first on ``workers`` equal workers
+    (each job to the worker that frees first): the runner's schedule."""
+    loads = [0.0] * int(workers)
+    for cost in sorted(costs, reverse=True):
+        k = loads.index(min(loads))
+        loads[k] += cost
+    return max(loads)
+
+
+def estimate_full_study(measured, full_plan, workers=(1, 2)) -> dict:
+    """Wall time of ``full_plan`` predicted from measured runs.
+
+    Seconds per unit of :attr:`studies.study.RunSpec.estimated_cost` (∝ particles × steps ∝
+    L H s / R_min³) are taken from the measured runs (their median), each run of the full plan
+    gets that × its cost, plus the measured genesis seconds scaled by particles (∝ R_min⁻²);
+    the schedule is largest first (:func:`lpt_makespan`).
+    """
+    import numpy as np
+
+    per_cost = float(np.median([m["run_wall_seconds"] / m["estimated_cost"] for m in measured]))
+    per_particle_genesis = float(np.median([m["genesis_wall_seconds"] / m["particles"] for m in measured]))
+    runs = []
+    for spec in full_plan:
+        area = float(spec.profile_x[-1] - spec.profile_x[0]) * spec.height
+        particles = area / (measured[0]["area_m2"] / measured[0]["particles"]) * (measured[0]["radius_min_m"]
+                                                                                    / spec.radius_min) ** 2
+        runs.append({"step_m": spec.step, "radius_min_m": spec.radius_min, "particles": particles,
+                     "seconds": per_cost * spec.estimated_cost + per_particle_genesis * particles})
+    costs = [r["seconds"] for r in runs]
+    return {"per_cost_seconds": per_cost, "runs": runs,
+            "wall_seconds": {int(w): lpt_makespan(costs, w) for w in workers}}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=float, nargs="+", default=[0.5, 1.0, 1.5, 3.0, 10.0], metavar="MM")
@@ -67,6 +101,10 @@ def main(argv=None) -> int:
     parser.add_argument("--height", type=float, default=0.030, metavar="M")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--threads", type=int, default=1, help="Numba threads per worker")
+    parser.add_argument("--stop-after-peak", action="store_true", help="studies.study.StopAfterPeak (defaults)")
+    parser.add_argument("--estimate-full", action="store_true",
+                        help="also print the full study's wall time predicted from these runs (1 and 2 workers)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
 
@@ -76,7 +114,8 @@ def main(argv=None) -> int:
     clock = time.perf_counter()
     plan = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[s * 1e-3 for s in args.steps],
                       normal_stresses=[args.normal_stress], radius_min=args.rmin, height=args.height,
-                      shear_displacement=args.shear_displacement, seed=args.seed)
+                      shear_displacement=args.shear_displacement, seed=args.seed,
+                      stop_rule=True if args.stop_after_peak else None)
     plan_seconds = time.perf_counter() - clock
     rows = []
     peaks = None
@@ -84,7 +123,8 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory(prefix="jointlab_bench_study_") as cache:
             start = time.perf_counter()
             cpu = time.process_time()
-            results = run_study(plan, cache_dir=cache, scheduler="local", workers=workers, progress=True)
+            results = run_study(plan, cache_dir=cache, scheduler="local", workers=workers, threads=args.threads,
+                                progress=True)
             ds = assemble(plan, results)
             wall = time.perf_counter() - start
         run_wall = ds["run_wall_seconds"].values.ravel() + ds["genesis_wall_seconds"].values.ravel()
@@ -95,10 +135,30 @@ def main(argv=None) -> int:
                      "identical_to_first": None if peaks is None else these == peaks})
         peaks = these if peaks is None else peaks
     particles = ds["particles"].values.ravel().tolist()
+    measured = []
+    for spec in plan:
+        run = results[spec.key]
+        if isinstance(run, dict):
+            continue
+        measured.append({"step_m": spec.step, "radius_min_m": spec.radius_min, "particles": int(run.attrs["particles"]),
+                         "area_m2": float(spec.profile_x[-1] - spec.profile_x[0]) * spec.height,
+                         "estimated_cost": spec.estimated_cost, "steps": int(run.attrs["steps"]),
+                         "stopped_early": int(run.attrs.get("stopped_early", 0)),
+                         "stop_shear_displacement_m": float(run.attrs.get("stop_shear_displacement_m", float("nan"))),
+                         "run_wall_seconds": float(run.attrs["wall_seconds"]),
+                         "genesis_wall_seconds": float(run.attrs.get("genesis_seconds", 0.0))})
+    estimate = None
+    if args.estimate_full and measured:
+        full = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[0.5e-3, 1e-3, 1.5e-3, 3e-3, 10e-3],
+                          normal_stresses=[args.normal_stress], height=args.height,
+                          shear_displacement=args.shear_displacement, seed=args.seed,
+                          stop_rule=True if args.stop_after_peak else None)
+        estimate = estimate_full_study(measured, full)
     info = {"steps_mm": args.steps, "radius_min_m": ds["radius_min"].values.tolist(), "particles": particles,
             "height_m": args.height, "shear_displacement_m": args.shear_displacement,
             "plan_seconds": plan_seconds, "cpu_count": os.cpu_count(),
-            "load_average": os.getloadavg(), "rows": rows}
+            "load_average": os.getloadavg(), "rows": rows, "measured_runs": measured, "estimate_full": estimate,
+            "threads": args.threads, "stop_after_peak": bool(args.stop_after_peak)}
     if args.json:
         print(json.dumps(info, indent=1))
         return 0
@@ -110,6 +170,17 @@ def main(argv=None) -> int:
         peaks_text = " ".join(f"{p / 1e6:.3f}" for p in row["peaks_pa"])
         print(f"{row['workers']:>7} {row['wall_seconds']:>8.1f} {row['sum_run_wall_seconds']:>18.1f} "
               f"{row['runs_ok']:>4}/{row['runs']:<3}  {peaks_text}  {row['identical_to_first']}")
+    for m in measured:
+        print(f"  step {m['step_m'] * 1e3:g} mm: R_min {m['radius_min_m'] * 1e3:.3g} mm, {m['particles']} particles, "
+              f"{m['steps']} steps, shear test {m['run_wall_seconds']:.1f} s, genesis {m['genesis_wall_seconds']:.1f} s"
+              + (f", stopped at {m['stop_shear_displacement_m'] * 1e3:.3f} mm" if m["stopped_early"] else ""))
+    if estimate:
+        print("full study (steps 0.5 1 1.5 3 10 mm, R_min rule) predicted from these runs:")
+        for r in estimate["runs"]:
+            print(f"  step {r['step_m'] * 1e3:g} mm: R_min {r['radius_min_m'] * 1e3:.3g} mm, ~{r['particles']:.0f} "
+                  f"particles, ~{r['seconds']:.0f} s")
+        print("  wall (largest first): " + ", ".join(f"{w} worker(s) {t / 60:.1f} min"
+                                                    for w, t in estimate["wall_seconds"].items()))
     return 0
 
 

@@ -28,7 +28,7 @@ import xarray as xr
 
 from dem.errors import DEMInputError
 
-__all__ = ["RunSpec", "StudyPlan", "BuiltSample", "plan_study", "radius_for_step", "build_run_sample", "shear_run",
+__all__ = ["RunSpec", "StudyPlan", "BuiltSample", "StopAfterPeak", "plan_study", "radius_for_step", "build_run_sample", "shear_run",
            "run_one", "assemble", "write_study",
            "RUN_OK", "RUN_FAILED", "RUN_MISSING", "DEFAULT_CURVE_POINTS", "BARTON_REFERENCE_LENGTH"]
 
@@ -44,7 +44,7 @@ BARTON_REFERENCE_LENGTH = 0.100
 #: ShearTestConfig fields a study may set (besides normal_stress and shear_displacement).
 CONFIG_FIELDS = ("cns_stiffness", "displacement_per_step", "ramp_steps", "record_every", "servo_every", "gap",
                  "wall_stiffness_factor", "plate_stiffness_factor", "seating_tolerance", "seating_ratio",
-                 "max_seating_steps", "density_scaling")
+                 "max_seating_steps", "density_scaling", "grip_damping_ratio", "grip_mean_periods")
 GENESIS_CHOICES = ("two-block", "inserted")
 
 
@@ -113,6 +113,7 @@ class RunSpec:
     strong_bonds: bool
     joint: tuple          # (normal_stiffness, shear_stiffness, friction, tan_dilation, length_ratio, source)
     config: tuple         # sorted (name, value) pairs of extra ShearTestConfig fields
+    stop_rule: tuple = ()  # sorted (name, value) pairs of StopAfterPeak, () = shear the whole displacement
 
     def computation(self) -> dict:
         """Everything that determines the result (all but the study position), JSON-ready.
@@ -129,6 +130,9 @@ class RunSpec:
         values["profile_z"] = [float(v) for v in self.profile_z]
         values["joint"] = list(self.joint)
         values["config"] = [list(item) for item in self.config]
+        values["stop_rule"] = [list(item) for item in self.stop_rule]
+        if not self.stop_rule:
+            values.pop("stop_rule")  # runs without a stop rule keep the keys they had before it existed
         return values
 
     @property
@@ -140,8 +144,8 @@ class RunSpec:
     def sample_computation(self) -> dict:
         """What determines the run's sample (``build_sample``): everything but the shear settings."""
         values = self.computation()
-        for name in ("normal_stress", "shear_displacement", "config", "step"):
-            values.pop(name)
+        for name in ("normal_stress", "shear_displacement", "config", "step", "stop_rule"):
+            values.pop(name, None)
         return values
 
     @property
@@ -272,7 +276,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
                height=0.030, shear_displacement=1e-3, seed=1, strong_bonds=False, joint=None, jcs=None,
                jrc_regression="tse_cruden", lab_peak_shear_stress=None, tensile_strength=None, units="mm",
                grid_step=0.5e-3,
-               config=None, curve_points=DEFAULT_CURVE_POINTS) -> StudyPlan:
+               config=None, stop_rule=None, curve_points=DEFAULT_CURVE_POINTS) -> StudyPlan:
     """Plan a resolution study: one :class:`RunSpec` per (profile, step, normal stress).
 
     Parameters
@@ -315,6 +319,11 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         Scan units and grid spacing [m] (:func:`profiles.extract.profiles_from_scan`).
     config : dict, optional
         Other :class:`dem.shearbox.test.ShearTestConfig` fields (:data:`CONFIG_FIELDS`).
+    stop_rule : StopAfterPeak or dict or True, optional
+        End each shear test once the peak is passed and the residual reached
+        (:class:`StopAfterPeak`; True = its defaults, a dict = its fields). Default: every
+        test shears the whole ``shear_displacement``; the curves of a stopped test are nan
+        beyond its last record.
     curve_points : int
         Points of the common shear-displacement grid.
 
@@ -391,6 +400,20 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     joint_tuple = (float(joint.normal_stiffness), float(joint.shear_stiffness), float(joint.friction),
                    float(joint.tan_dilation), float(joint.length_ratio), str(joint.source))
     config_tuple = tuple(sorted((k, v) for k, v in config.items()))
+    if stop_rule is None or stop_rule is False:
+        stop_items = ()
+    elif stop_rule is True:
+        stop_items = StopAfterPeak().items()
+    elif isinstance(stop_rule, StopAfterPeak):
+        stop_items = stop_rule.items()
+    elif isinstance(stop_rule, dict):
+        unknown = sorted(set(stop_rule) - {f.name for f in dataclasses.fields(StopAfterPeak)})
+        if unknown:
+            raise DEMInputError(f"stop_rule: unknown field(s) {unknown}; expected some of "
+                                f"{[f.name for f in dataclasses.fields(StopAfterPeak)]}")
+        stop_items = StopAfterPeak(**stop_rule).items()
+    else:
+        raise DEMInputError(f"stop_rule: expected None, True, a dict or a StopAfterPeak, found {stop_rule!r}")
     runs = []
     for p in range(len(items)):
         for s, step in enumerate(steps):
@@ -400,7 +423,8 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
                                     profile_x=tuple(float(v) for v in xs), profile_z=tuple(float(v) for v in zs),
                                     genesis=genesis, radius_min=float(radii[s]), height=height,
                                     shear_displacement=shear_displacement, seed=seed,
-                                    strong_bonds=bool(strong_bonds), joint=joint_tuple, config=config_tuple))
+                                    strong_bonds=bool(strong_bonds), joint=joint_tuple, config=config_tuple,
+                                    stop_rule=stop_items))
     parameters = {
         "source": os.fspath(source) if isinstance(source, (str, os.PathLike)) else description,
         "steps_m": steps.tolist(), "normal_stresses_pa": sigmas.tolist(), "n_profiles": int(n_profiles),
@@ -413,13 +437,94 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         "barton_reference_length_m": BARTON_REFERENCE_LENGTH,
         "lab_peak_shear_stress_pa": lab_peak_shear_stress, "tensile_strength_pa": tensile_strength,
         "units": units, "grid_step_m": float(grid_step),
-        "config": config, "curve_points": int(curve_points),
+        "config": config, "stop_rule": dict(stop_items) or None, "curve_points": int(curve_points),
     }
     return StudyPlan(runs=runs, profile_ids=[item[0] for item in items],
                      profile_y=np.array([item[1] for item in items]),
                      fine_profiles=[(item[2], item[3]) for item in items], steps=steps, normal_stresses=sigmas,
                      resampled=resampled, parameters=parameters, source=description, source_sha256=sha, joint=joint,
                      surface=surface)
+
+
+# ---------------------------------------------------------------------------- stop rule
+@dataclasses.dataclass(frozen=True)
+class StopAfterPeak:
+    """Ends a shear test once the peak is passed and the residual is reached (a callback of
+    :func:`dem.shearbox.test.run_shear_test`: it returns True to stop).
+
+    With τ the grip shear stress of the records and u their shear displacement, the test stops
+    at a record when, over the last ``window`` of displacement,
+
+    1. the peak has not grown: max τ in the window <= (1 + ``peak_tolerance``) × max τ before it
+       (a curve still rising, or a later higher peak, keeps the test going), and
+    2. the stress is level: the means of τ over the two halves of the window differ by at most
+       ``level_tolerance`` × the peak (the residual plateau is reached, or, for a perfectly
+       plastic response, the plateau at the peak),
+
+    and at least ``minimum_displacement`` has been sheared. The peak of the stopped test is
+    then the peak of the full test unless the curve rises again later by more than
+    ``peak_tolerance`` (not seen in the thesis' curves: peak, softening, plateau); the
+    residual (mean over the last 10 % of the history) is that of the plateau reached.
+
+    Parameters
+    ----------
+    window : float
+        Displacement window [m] (default 0.2 mm); it must hold at least ``min_records`` records.
+    peak_tolerance, level_tolerance : float
+        Relative tolerances (defaults 1 % and 2 %).
+    minimum_displacement : float
+        Shear displacement before any stop [m] (default 0.3 mm).
+    min_records : int
+        Records the window must hold (default 8).
+    """
+
+    window: float = 0.2e-3
+    peak_tolerance: float = 0.01
+    level_tolerance: float = 0.02
+    minimum_displacement: float = 0.3e-3
+    min_records: int = 8
+
+    def __post_init__(self):
+        for name in ("window", "peak_tolerance", "level_tolerance"):
+            _positive(f"stop_rule.{name}", getattr(self, name))
+        value = self.minimum_displacement
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            raise DEMInputError(f"stop_rule.minimum_displacement: expected a finite value >= 0 m, found {value!r}")
+        if int(self.min_records) != self.min_records or self.min_records < 2:
+            raise DEMInputError(f"stop_rule.min_records: expected an integer >= 2, found {self.min_records!r}")
+
+    def items(self) -> tuple:
+        return tuple(sorted(dataclasses.asdict(self).items()))
+
+    def should_stop(self, u, tau) -> bool:
+        """The rule on histories ``u`` [m] and ``tau`` [Pa] (arrays of the records so far)."""
+        u = np.asarray(u, float)
+        tau = np.asarray(tau, float)
+        if u.size < 2 or u[-1] < max(self.minimum_displacement, u[0] + self.window):
+            return False
+        inside = u >= u[-1] - self.window
+        if inside.sum() < self.min_records or inside.all():
+            return False
+        peak_before = float(np.max(tau[~inside]))
+        peak = max(peak_before, float(np.max(tau[inside])))
+        if not (peak > 0) or float(np.max(tau[inside])) > (1.0 + self.peak_tolerance) * peak_before:
+            return False
+        half = u >= u[-1] - 0.5 * self.window
+        first, second = tau[inside & ~half], tau[half]
+        if first.size == 0 or second.size == 0:
+            return False
+        return abs(float(second.mean()) - float(first.mean())) <= self.level_tolerance * peak
+
+    def callback(self):
+        """A fresh ``callback(sim, record)`` for one shear test."""
+        u, tau = [], []
+
+        def check(sim, record):
+            u.append(float(record["shear_displacement"]))
+            tau.append(float(record["grip_shear_stress"]))
+            return self.should_stop(u, tau)
+
+        return check
 
 
 # ---------------------------------------------------------------------------- one run
@@ -469,6 +574,8 @@ def shear_run(spec: RunSpec, built: BuiltSample, callback=None) -> xr.Dataset:
     sample = copy.deepcopy(built.sample)  # run_shear_test advances the simulation in place
     config = ShearTestConfig(normal_stress=spec.normal_stress, shear_displacement=spec.shear_displacement,
                              **dict(spec.config))
+    if callback is None and spec.stop_rule:
+        callback = StopAfterPeak(**dict(spec.stop_rule)).callback()
     ds = run_shear_test(sample, config, callback=callback)
     ds.attrs["run_key"] = spec.key
     ds.attrs["sample_key"] = spec.sample_key
@@ -498,6 +605,9 @@ _PEAKS = {  # variable: (summary attr of the run, units, long_name)
     "particles": ("particles", "1", "particles in the sample"),
     "run_steps": ("steps", "1", "DEM steps of the run (seating and shear)"),
     "run_wall_seconds": ("wall_seconds", "s", "wall time of the shear test (seating and shear)"),
+    "stopped_early": ("stopped_early", "1", "1: the stop rule ended the shear test after the peak (curves nan "
+                                            "beyond), 0: sheared the whole displacement"),
+    "stop_shear_displacement": ("stop_shear_displacement_m", "m", "shear displacement at the end of the test"),
     "genesis_wall_seconds": ("genesis_seconds", "s", "wall time of the sample genesis (one genesis serves "
                                                        "every normal stress of a profile and step)"),
 }

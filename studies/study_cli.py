@@ -3,7 +3,7 @@
 ``jointlab study SCAN --steps MM [MM ...] --normal-stress PA [PA ...] --out STUDY.nc [--report DIR]
 [--scheduler ADDRESS|local|synchronous] [--workers N] [--threads N] [--genesis two-block|inserted]
 [--n-profiles N] [--profile-index I] [--rmin M] [--height M] [--shear-displacement M] [--seed N]
-[--displacement-per-step M] [--ramp-steps N] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--tensile-strength PA] [--vtk] [--cache DIR] [--json]``
+[--displacement-per-step M] [--ramp-steps N] [--stop-after-peak [--stop-window M]] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--tensile-strength PA] [--vtk] [--cache DIR] [--json]``
 
 SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
 (``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
@@ -68,6 +68,11 @@ def register(subparsers) -> None:
                         help="grip advance per DEM step at full speed (m; default 1.25e-5 R_min)")
     parser.add_argument("--ramp-steps", type=int, default=None, metavar="N", help="steps of the grip velocity ramp")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--stop-after-peak", action="store_true",
+                        help="end each test once the peak is passed and the stress is level over a window "
+                             "(studies.study.StopAfterPeak) instead of shearing the whole displacement")
+    parser.add_argument("--stop-window", type=float, default=None, metavar="M",
+                        help="with --stop-after-peak: the displacement window (m, default 0.2e-3)")
     parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
     parser.add_argument("--jcs", type=float, default=None, metavar="PA", help="JCS for Barton (default lab UCS)")
     parser.add_argument("--lab-peak", type=float, default=None, metavar="PA", help="laboratory peak shear stress")
@@ -218,11 +223,17 @@ def run_study_command(args) -> int:
     if args.ramp_steps is not None:
         config["ramp_steps"] = args.ramp_steps
     n_profiles = args.n_profiles or (5 if args.profile_index is not None else 1)
+    if args.stop_window is not None and not args.stop_after_peak:
+        raise DEMInputError("--stop-window: needs --stop-after-peak")
+    stop_rule = None
+    if args.stop_after_peak:
+        stop_rule = {} if args.stop_window is None else {"window": args.stop_window}
     plan = plan_study(args.scan, steps=[s * 1e-3 for s in args.steps], normal_stresses=args.normal_stress,
                       n_profiles=n_profiles, profile_index=args.profile_index, genesis=args.genesis,
                       radius_min=args.rmin, height=args.height, shear_displacement=args.shear_displacement,
                       seed=args.seed, strong_bonds=args.strong_bonds, jcs=args.jcs,
-                      lab_peak_shear_stress=args.lab_peak, tensile_strength=args.tensile_strength, config=config)
+                      lab_peak_shear_stress=args.lab_peak, tensile_strength=args.tensile_strength, config=config,
+                      stop_rule=stop_rule)
     cache = Path(args.cache) if args.cache else out.with_suffix(".cache")
     if args.vtk and report is None:
         raise DEMInputError("--vtk: needs --report DIR (the VTK files go to DIR/vtk)")
