@@ -2,6 +2,7 @@
 
 Small samples (12 mm x 8 mm box, R_min 0.25 mm, ~240 disks) keep this file at a few seconds.
 """
+import copy
 import json
 import warnings
 
@@ -11,9 +12,10 @@ import pytest
 
 from dem.errors import DEMInputError
 from dem.laws.registry import BONDED, SMOOTH_JOINT
-from dem.shearbox.sample import (DATA_FOLDER, LOWER_BLOCK, UPPER_BLOCK, JointProperties, ShearBoxWarning,
-                                 build_sample, check_profile_resolution, load_sample, place_profile,
-                                 sawtooth_profile, thesis_joint_properties)
+from dem.shearbox.sample import (DATA_FOLDER, JOINT_LENGTH_RATIO, LOWER_BLOCK, UPPER_BLOCK, JointProperties,
+                                 ShearBoxWarning, build_sample, calibrated_joint_properties,
+                                 check_profile_resolution, load_sample, place_profile, sawtooth_profile,
+                                 set_joint_properties, thesis_joint_properties)
 
 
 @pytest.fixture(autouse=True)
@@ -76,6 +78,50 @@ def test_thesis_joint_properties_divide_lab_stiffness_by_length_ratio():
         thesis_joint_properties(length_ratio=0.0)
     with pytest.raises(DEMInputError, match="friction"):
         JointProperties(1e9, 1e9, -0.1)
+
+
+def test_calibrated_joint_properties_scale_the_lab_planar_tests_by_the_genesis_length_ratio():
+    data = json.loads((DATA_FOLDER / "thesis_lab_data.json").read_text())
+    tests = [data["planar_joint_tests"][name] for name in "ABC"]
+    kn = np.mean([t["normal_stiffness_Pa_per_m"] for t in tests])
+    ks = np.mean([t["shear_stiffness_Pa_per_m"] for t in tests])
+    for genesis in ("two-block", "inserted"):
+        joint = calibrated_joint_properties(genesis)
+        ratio = JOINT_LENGTH_RATIO
+        # thesis eqs. 4.2-4.3: k = K_lab / L_rat; mu = tan(phi_b) with phi_b = 31.4 deg (table 6.2)
+        assert joint.length_ratio == ratio
+        assert joint.normal_stiffness == pytest.approx(kn / ratio, rel=1e-12)
+        assert joint.shear_stiffness == pytest.approx(ks / ratio, rel=1e-12)
+        assert joint.basic_friction_deg == pytest.approx(31.4, rel=1e-12)
+        assert "thesis_lab_data.json" in joint.source
+    # the calibration's planar length ratio (eq. 4.1) lies near the thesis' 1.59 (resolution 15)
+    assert 1.0 < JOINT_LENGTH_RATIO < 1.8
+    assert calibrated_joint_properties("inserted", length_ratio=2.0).normal_stiffness == pytest.approx(kn / 2.0)
+    with pytest.raises(DEMInputError, match="genesis"):
+        calibrated_joint_properties("glued")
+    with pytest.raises(DEMInputError, match="length_ratio"):
+        calibrated_joint_properties("inserted", length_ratio=-1.0)
+
+
+def test_set_joint_properties_updates_the_rule_and_every_installed_joint(two_block, inserted):
+    # (two-block samples hold no smooth joint before seating: the blocks meet surface to surface;
+    # the inserted sample has its joints installed)
+    sample = copy.deepcopy(inserted)
+    joint = JointProperties(3e10, 1e10, 0.5, tan_dilation=0.1, length_ratio=1.0, source="test")
+    set_joint_properties(sample, joint)
+    c = sample.sim.state.contacts
+    rows = c.kind == SMOOTH_JOINT
+    assert rows.any()
+    np.testing.assert_array_equal(c.sj_kn[rows], 3e10)
+    np.testing.assert_array_equal(c.sj_ks[rows], 1e10)
+    np.testing.assert_array_equal(c.sj_friction[rows], 0.5)
+    np.testing.assert_array_equal(c.sj_tan_dilation[rows], 0.1)
+    p = sample.sim.state.params
+    assert (p.sj_kn, p.sj_ks, p.sj_friction, p.sj_tan_dilation) == (3e10, 1e10, 0.5, 0.1)
+    assert sample.joint is joint
+    # default of build_sample: the calibrated properties of its genesis
+    assert two_block.joint == calibrated_joint_properties("two-block")
+    assert inserted.joint == calibrated_joint_properties("inserted")
 
 
 def test_resolution_warning_below_three_particles_per_segment():

@@ -75,7 +75,7 @@ from .tests import _prepare, engine_threads, make_specimen, resolution_radius, s
 DENSITY_SAFETY = 0.5
 
 __all__ = ["joint_pairs", "length_ratio", "install_planar_joint", "smooth_joint_properties", "load_planar_lab",
-           "planar_joint_test", "calibrate_joint"]
+           "planar_joint_test", "calibrate_joint", "shear_box_length_ratio"]
 
 
 def joint_pairs(sim, level, *, max_gap=None):
@@ -484,3 +484,44 @@ def calibrate_joint(lab, material: Material, *, width=0.06, height=0.03, radius_
         }
     result["wall_seconds"] = float(time.perf_counter() - clock)
     return result
+
+
+def shear_box_length_ratio(genesis, material: Material, *, width=0.06, height=0.03, seed=1, normal_stress=1e6):
+    """Length ratio of a planar joint made by a shear-box genesis approach (thesis box by default).
+
+    * ``"inserted"``: thesis eq. 4.1 at installation — :func:`calibrate_joint` without the
+      virtual verification (contacts cut by the mid-height line of one generated sample).
+    * ``"two-block"``: the two blocks of :func:`dem.shearbox.sample.build_sample` meet surface to
+      surface, so few of their contacts touch at installation; L_rat is the active smooth-joint
+      contact length ``Σ 2 R_sj / L`` after seating at ``normal_stress`` (the first history
+      record of :func:`dem.shearbox.test.run_shear_test`, with unbreakable bonds).
+
+    Returns
+    -------
+    dict
+        ``length_ratio``, ``smooth_joints`` (active / installed), ``particles``, ``genesis``, ``seed``,
+        ``radius_min``, ``wall_seconds``.
+
+    References
+    ----------
+    .. [1] Thesis (shared/seed), eq. 4.1; physics.md §3.3.
+    """
+    clock = time.perf_counter()
+    if genesis == "inserted":
+        lab = {"normal_stiffness": 1.0, "shear_stiffness": 1.0, "normal_stress": normal_stress,
+               "friction_angle_deg": 30.0}  # the length ratio does not depend on them
+        result = calibrate_joint(lab, material, width=width, height=height, seed=seed, verify=False)
+        return {"length_ratio": result["length_ratio"], "smooth_joints": result["smooth_joint_contacts"],
+                "particles": result["particles"], "genesis": genesis, "seed": int(seed),
+                "radius_min": float(material.radius_min), "wall_seconds": time.perf_counter() - clock}
+    if genesis != "two-block":
+        raise DEMInputError(f"genesis: expected 'two-block' or 'inserted', found {genesis!r}")
+    from ..shearbox.sample import build_sample
+    from ..shearbox.test import ShearTestConfig, run_shear_test
+
+    sample = build_sample([0.0, width], [0.0, 0.0], genesis="two-block", height=height, material=material, seed=seed,
+                          strong_bonds=True)
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=1e-9, ramp_steps=1))
+    return {"length_ratio": float(ds["length_ratio"].values[0]), "smooth_joints": int(ds["active_smooth_joints"].values[0]),
+            "particles": int(ds.attrs["particles"]), "genesis": genesis, "seed": int(seed),
+            "radius_min": float(material.radius_min), "wall_seconds": time.perf_counter() - clock}

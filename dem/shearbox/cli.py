@@ -159,7 +159,7 @@ def run(args) -> int:
     from profiles.criteria import patton_shear_strength
     from profiles.roughness import inclination_stats
 
-    from .sample import ShearBoxWarning, build_sample, default_material, place_profile, thesis_joint_properties
+    from .sample import ShearBoxWarning, build_sample, calibrated_joint_properties, default_material, place_profile
     from .test import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test, run_shear_test,
                        write_result)
 
@@ -182,7 +182,7 @@ def run(args) -> int:
     if plot is not None and plot.exists() and not plot.is_dir():
         raise NotADirectoryError(f"--plot: {plot} exists and is not a folder")
     x, z, source = _profile(args, material.radius_min)
-    joint = thesis_joint_properties()
+    joint = calibrated_joint_properties(args.genesis)
     config = ShearTestConfig(normal_stress=sigma, shear_displacement=shear, cns_stiffness=float(args.cns),
                              progress=True)
     config.validate()

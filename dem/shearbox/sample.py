@@ -29,12 +29,23 @@ Two joint-genesis approaches (physics.md §3.5, §8.3):
     the interlocking that Bahaaddini et al. (2013) found. Block ids are given by
     the side of the centre at insertion (for the measurements only).
 
-Smooth-joint properties: :class:`JointProperties`; :func:`thesis_joint_properties`
-takes the laboratory joint stiffnesses and friction of the thesis
-(data/thesis_lab_data.json) and divides the stiffnesses by a length ratio
-(thesis eq. 4.1, table 4.2: ``sj_kn = K_n / L_rat``, ``sj_ks = K_s / L_rat``).
-The joint-calibration API of :mod:`dem.calibration` is not available yet; once
-it is, its result can be passed as a :class:`JointProperties`.
+Material and joint properties (which values, from where)
+--------------------------------------------------------
+* Intact rock: :func:`default_material` = data/materials/granite_thesis.json, the thesis'
+  rock-calibration result (its table 4.1, 70 × 70 mm, resolution 15: E_c = Ē_c = 63 GPa,
+  κ = 2.2, σ̄_c = τ̄_c = 160 ± 32 MPa, μ_ball 2.5), R_min 0.375 mm unless given. A material from
+  :func:`dem.calibration.rock.calibrate_rock` (e.g. at the shear box's own resolution) can be
+  passed as ``material``.
+* Smooth joints: :func:`calibrated_joint_properties` (the default of :func:`build_sample`) —
+  the joint calibration of :mod:`dem.calibration.joint` with length-ratio scaling (thesis
+  eqs. 4.1–4.3): the laboratory planar-joint averages of data/thesis_lab_data.json (tests A–C:
+  K_n = 30 GPa/m, K_s = 11.33 GPa/m; φ_b = 31.4°, the value the thesis used for its Patton
+  comparisons) through ``k_n = K_n / L_rat``, ``k_s = K_s / L_rat``, ``μ = tan φ_b``, with the
+  length ratio of the calibration's planar joint in the thesis box (:data:`JOINT_LENGTH_RATIO`
+  = 1.24, eq. 4.1, measured by :func:`dem.calibration.joint.shear_box_length_ratio`):
+  k_n = 24.2 GPa/m, k_s = 9.14 GPa/m, μ = 0.6104 (see :data:`JOINT_LENGTH_RATIO` for why the
+  same value serves the two-block genesis, and what that means for its closure stiffness).
+  :func:`thesis_joint_properties` gives the thesis' own values (L_rat 1.59, μ 0.61) instead.
 
 References
 ----------
@@ -68,9 +79,9 @@ from ..simulation import Simulation
 from ..state import Parameters
 
 __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
-           "thesis_joint_properties", "place_profile", "sawtooth_profile", "particles_per_segment",
+           "thesis_joint_properties", "calibrated_joint_properties", "JOINT_LENGTH_RATIO", "place_profile", "sawtooth_profile", "particles_per_segment",
            "check_profile_resolution",
-           "ShearSample", "build_sample", "load_sample", "default_material", "DATA_FOLDER"]
+           "ShearSample", "build_sample", "load_sample", "set_joint_properties", "default_material", "DATA_FOLDER"]
 
 LOWER_BLOCK = 0
 UPPER_BLOCK = 1
@@ -172,6 +183,56 @@ def thesis_joint_properties(path=None, *, length_ratio=None, friction=None) -> J
                            tan_dilation=tan_psi, length_ratio=ratio,
                            source=f"{path.name}: lab K_n = {kn:.4g} Pa/m, K_s = {ks:.4g} Pa/m divided by "
                                   f"L_rat = {ratio:.4g}; friction {mu:.4g}")
+
+
+#: Length ratio L_rat = Σ 2 R_sj / L of a planar joint in the thesis box (60 × 30 mm, thesis
+#: granite, R_min 0.375 mm): thesis eq. 4.1 on the joint calibration's inserted planar joint,
+#: measured with :func:`dem.calibration.joint.shear_box_length_ratio` ("inserted"; ``python
+#: bench/shear.py --length-ratio``; 2026-12-13): seeds 0 / 1: 1.249 / 1.238 (82 / 85 joint
+#: contacts). L_rat is a packing statistic (dimensionless, nearly independent of R_min at a fixed
+#: radius ratio), so the value serves every R_min and both genesis approaches. The two-block
+#: interface has no installation length ratio (its blocks meet surface to surface: no contact
+#: touches before seating); its *active* length ratio after seating at 1 MPa depends on the
+#: joint stiffness itself (measured 0.574 with k_n = 19 GPa/m, 0.366 / 0.403 with 52 GPa/m,
+#: seeds 1 / 2), so scaling by it has no fixed point; the two-block joint is therefore softer in
+#: closure than the laboratory joint (K_n ≈ 0.4–0.6 × 30 GPa/m). Peak strengths — the acceptance
+#: quantity — depend on μ and the geometry, not on k (physics.md §10.3).
+JOINT_LENGTH_RATIO = 1.24
+
+
+def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ratio=None) -> JointProperties:
+    """Smooth-joint properties from the joint calibration (module docstring): laboratory planar-joint
+    stiffnesses and basic friction angle scaled by the length ratio of the genesis approach.
+
+    Parameters
+    ----------
+    genesis : {"two-block", "inserted"}
+        Genesis approach (named in ``source``; both use :data:`JOINT_LENGTH_RATIO`).
+    lab_path : path-like, optional
+        Laboratory data (default data/thesis_lab_data.json; :func:`dem.calibration.joint.load_planar_lab`).
+    length_ratio : float, optional
+        L_rat to use instead of :data:`JOINT_LENGTH_RATIO`.
+
+    References
+    ----------
+    .. [1] Thesis (shared/seed), chapter 4.4, eqs. 4.1–4.3; physics.md §3.3.
+    """
+    from ..calibration.joint import load_planar_lab, smooth_joint_properties
+
+    if genesis not in GENESIS_APPROACHES:
+        raise DEMInputError(f"genesis: expected one of {GENESIS_APPROACHES}, found {genesis!r}")
+    path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
+    lab = load_planar_lab(path)
+    ratio = JOINT_LENGTH_RATIO if length_ratio is None else float(length_ratio)
+    if not (np.isfinite(ratio) and ratio > 0):
+        raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
+    props = smooth_joint_properties(lab["normal_stiffness"], lab["shear_stiffness"], lab["friction_angle_deg"], ratio)
+    return JointProperties(normal_stiffness=props["sj_normal_stiffness"], shear_stiffness=props["sj_shear_stiffness"],
+                           friction=props["sj_friction"], tan_dilation=0.0, length_ratio=ratio,
+                           source=f"joint calibration: {path.name} planar tests {','.join(lab['tests'])}: "
+                                  f"K_n = {lab['normal_stiffness']:.4g} Pa/m, K_s = {lab['shear_stiffness']:.4g} Pa/m "
+                                  f"divided by L_rat = {ratio:.4g} (planar joint, eq. 4.1; {genesis} sample); "
+                                  f"phi_b = {lab['friction_angle_deg']:.4g} deg")
 
 
 def default_material(radius_min=None) -> Material:
@@ -325,6 +386,32 @@ def load_sample(path) -> ShearSample:
                        report=meta["report"])
 
 
+def set_joint_properties(sample: ShearSample, joint: JointProperties) -> ShearSample:
+    """Give a built (not yet sheared) sample other smooth-joint properties, in place: the engine's
+    joint-rule parameters (for contacts that form later) and every installed smooth joint.
+
+    Lets one genesis serve several joint calibrations (the blocks do not depend on the joint).
+    Returns ``sample``.
+    """
+    if not isinstance(joint, JointProperties):
+        raise DEMInputError(f"joint: expected JointProperties, found {type(joint).__name__}")
+    sim = sample.sim
+    if len(sim.state.walls):
+        raise DEMInputError("sample: expected a sample without walls (not yet sheared)")
+    sim.state.params = dataclasses.replace(sim.state.params, sj_kn=joint.normal_stiffness,
+                                           sj_ks=joint.shear_stiffness, sj_friction=joint.friction,
+                                           sj_tan_dilation=joint.tan_dilation)
+    c = sim.state.contacts
+    rows = c.kind == SMOOTH_JOINT
+    c.sj_kn[rows] = joint.normal_stiffness
+    c.sj_ks[rows] = joint.shear_stiffness
+    c.sj_friction[rows] = joint.friction
+    c.sj_tan_dilation[rows] = joint.tan_dilation
+    sample.joint = joint
+    sample.report["joint_length_ratio_used"] = float(joint.length_ratio)
+    return sample
+
+
 def _merge(sources, blocks, material, *, strong_bonds, params):
     """One Simulation holding the balls of ``sources`` (bonded genesis results), block id per
     source (scalar) or per ball (array), bonds and locked-in contact forces copied."""
@@ -415,7 +502,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     material : Material, optional
         Intact-rock micro-parameters (default :func:`default_material`).
     joint : JointProperties, optional
-        Smooth-joint properties (default :func:`thesis_joint_properties`).
+        Smooth-joint properties (default :func:`calibrated_joint_properties` of ``genesis``).
     radius_min : float, optional
         R_min [m] (default: the material's, 0.375 mm for the thesis granite).
     seed : int
@@ -452,7 +539,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     x, z = place_profile(profile_x, profile_z)
     material = default_material(radius_min) if material is None else (
         material if radius_min is None else material.replace(radius_min=float(radius_min)))
-    joint = thesis_joint_properties() if joint is None else joint
+    joint = calibrated_joint_properties(genesis) if joint is None else joint
     if not isinstance(joint, JointProperties):
         raise DEMInputError(f"joint: expected JointProperties, found {type(joint).__name__}")
     if not (np.isfinite(height) and height > 0):

@@ -85,7 +85,7 @@ __all__ = ["DEFAULT_STEP_FRACTION", "ShearTestConfig", "ShearBox", "add_box", "r
 
 SNAPSHOTS = ("seating", "peak", "end")
 #: default grip advance per step, in units of the material's R_min (module docstring)
-DEFAULT_STEP_FRACTION = 1.25e-5
+DEFAULT_STEP_FRACTION = 2.5e-5
 
 
 @dataclasses.dataclass
@@ -133,6 +133,11 @@ class ShearTestConfig:
         the upper block against the grip (module docstring) and passes the mean force unchanged.
     grip_mean_periods : float
         Averaging time of ``F̄`` in rattle periods (4).
+    plate_damping_ratio : float
+        Damping ratio of the loading plate's viscous damper (:class:`LoadingPlate`, 0.3). (Counting
+        the upper block's mass in it, to damp the block's slow bounce on the joint, made the
+        damper resist the onset of dilation: +7 % over Patton on 20° teeth at twice the default
+        speed, measured.)
     progress : bool
         Progress bar on stderr.
     """
@@ -153,6 +158,7 @@ class ShearTestConfig:
     density_scaling: bool = True
     grip_damping_ratio: float = 0.5
     grip_mean_periods: float = 4.0
+    plate_damping_ratio: float = 0.3
     progress: bool = False
 
     def validate(self) -> None:
@@ -162,7 +168,7 @@ class ShearTestConfig:
         for name, value in positive.items():
             if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
                 raise DEMInputError(f"{name}: expected a finite value > 0, found {value!r}")
-        for name in ("grip_damping_ratio",):
+        for name in ("grip_damping_ratio", "plate_damping_ratio"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value >= 0):
                 raise DEMInputError(f"{name}: expected a finite value >= 0, found {value!r}")
@@ -510,13 +516,14 @@ class _ShearRun:
     def _seating_plate(self):
         return LoadingPlate(self.sim, self.box, self.sample.length, self.config.normal_stress,
                             mass=self.s["plate_mass"], every=int(self.config.servo_every),
-                            column_stiffness=self.column_stiffness)
+                            column_stiffness=self.column_stiffness,
+                            damping_ratio=self.config.plate_damping_ratio)
 
     def _shearing_plate(self):
         return LoadingPlate(self.sim, self.box, self.sample.length, self.config.normal_stress,
                             mass=self.s["plate_mass"], every=int(self.config.servo_every),
                             cns_stiffness=float(self.config.cns_stiffness), column_stiffness=self.column_stiffness,
-                            follow=True)
+                            follow=True, damping_ratio=self.config.plate_damping_ratio)
 
     def column_stiffness(self) -> float:
         """Normal stiffness of the column under the plate [N/m]: the joint (active smooth joints'
@@ -573,8 +580,8 @@ class _ShearRun:
             for name, values in fields.items():
                 arrays[f"snapshot/{key}/{name}"] = values
             arrays[f"snapshot/{key}/position"] = position
-        arrays["broken_mode"] = np.array([(i, j, m) for (i, j), m in self.broken_mode.items()],
-                                         dtype=np.int64).reshape(-1, 3)
+        arrays["broken_pairs"] = np.array(list(self.broken_mode), dtype=np.int64).reshape(-1, 2)
+        arrays["broken_data"] = np.array(list(self.broken_mode.values()), dtype=float).reshape(-1, 5)
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as handle:
                 np.savez(handle, **arrays)
@@ -628,7 +635,8 @@ class _ShearRun:
             fields = ("x", "y", "normal_force", "shear_force", "force_x", "force_y", "kind")
             run.snapshots = {key: ({name: data[f"snapshot/{key}/{name}"] for name in fields},
                                    data[f"snapshot/{key}/position"]) for key in meta["snapshots"]}
-            run.broken_mode = {(int(i), int(j)): int(m) for i, j, m in data["broken_mode"]}
+            run.broken_mode = {(int(i), int(j)): (int(v[0]), float(v[1]), float(v[2]), float(v[3]), int(v[4]))
+                               for (i, j), v in zip(data["broken_pairs"], data["broken_data"])}
         return run
 
     # ------------------------------------------------------------------ stages
@@ -678,6 +686,8 @@ class _ShearRun:
         self.snapshots["seating"] = _snapshot(sim)
         c = sim.state.contacts
         s["bonds_initial"] = int(np.count_nonzero((c.kind == BONDED) & (c.pb_state == 0)))
+        balls = sim.state.balls
+        s["upper_mass"] = float(np.sum(balls.inertial_mass[balls.block == UPPER_BLOCK]))
         self.control = self._shearing_plate()
         ramp = int(config.ramp_steps)
         ramp_distance = 0.5 * s["shear_velocity"] * dt * ramp
@@ -687,9 +697,7 @@ class _ShearRun:
         # (sampled every update). The upper block rattles against the stiff grip (a rigid-body
         # mode that local damping does not reach) with a period T = 2 pi sqrt(M_upper / K_grip);
         # the default interval is at least T, so a record holds at least one whole period.
-        balls = sim.state.balls
         s["grip_stiffness"] = self._grip_stiffness()
-        s["upper_mass"] = float(np.sum(balls.inertial_mass[balls.block == UPPER_BLOCK]))
         s["grip_period"] = (2.0 * math.pi * math.sqrt(s["upper_mass"] / s["grip_stiffness"]) / dt
                             if s["grip_stiffness"] > 0 else 0.0)
         record_every = int(config.record_every or max(every, every * round(s["total_steps"] / 400 / every),
@@ -771,13 +779,22 @@ class _ShearRun:
             sim, tangent, normal, length)
         cc = sim.state.contacts
         balls = sim.state.balls
-        present = cc.pb_state != 0
-        if np.any(present):
-            for i, j, mode in zip(cc.i[present], cc.j[present], cc.pb_state[present]):
-                self.broken_mode.setdefault((int(i), int(j)), int(mode))
-        intact = int(np.count_nonzero((cc.kind == BONDED) & (cc.pb_state == 0)))
-        modes = np.array(list(self.broken_mode.values()), dtype=np.int64)
         u_s = float(w.p0[box.grip, 0]) - s["grip_seated"]
+        present = np.flatnonzero(cc.pb_state != 0)
+        if present.size:
+            # a crack = a bond broken since seating, located at the contact point when first seen
+            # (within one record interval of its breakage)
+            step = int(sim.state.step - s["start_step"])
+            for row_index in present:
+                i, j = int(cc.i[row_index]), int(cc.j[row_index])
+                if (i, j) in self.broken_mode:
+                    continue
+                pa, pb = balls.position[i], balls.position[j]
+                share = balls.radius[i] / (balls.radius[i] + balls.radius[j])
+                self.broken_mode[(i, j)] = (int(cc.pb_state[row_index]), float(pa[0] + share * (pb[0] - pa[0])),
+                                            float(pa[1] + share * (pb[1] - pa[1])), u_s, step)
+        intact = int(np.count_nonzero((cc.kind == BONDED) & (cc.pb_state == 0)))
+        modes = np.array([v[0] for v in self.broken_mode.values()], dtype=np.int64)
         row = {
             "shear_displacement": u_s,
             "normal_displacement": float(w.p0[box.top, 1]) - s["top_seated"],
@@ -817,6 +834,17 @@ class _ShearRun:
         sim, config, s, sample = self.sim, self.config, self.s, self.sample
         tangent, _, trend_angle = mean_joint_plane(sample.profile_x, sample.profile_z)
         ds = _to_dataset(self.rows, self.snapshots, sim.state.balls)
+        crack = np.array(list(self.broken_mode.values()), dtype=float).reshape(-1, 5)
+        pairs = np.array(list(self.broken_mode), dtype=np.int64).reshape(-1, 2)
+        crack_fields = {"crack_x": (crack[:, 1], "m", "crack (broken bond) contact point x"),
+                        "crack_y": (crack[:, 2], "m", "crack (broken bond) contact point y"),
+                        "crack_mode": (crack[:, 0].astype(np.int8), "1", "crack mode: 1 tension, 2 shear"),
+                        "crack_shear_displacement": (crack[:, 3], "m",
+                                                     "shear displacement of the record where the crack was first seen"),
+                        "crack_ball_i": (pairs[:, 0], "1", "ball index A of the broken bond"),
+                        "crack_ball_j": (pairs[:, 1], "1", "ball index B of the broken bond")}
+        for name, (values, units, long_name) in crack_fields.items():
+            ds[name] = ("crack", values, {"units": units, "long_name": long_name})
         ds.attrs.update({
             "title": "jointlab virtual direct shear test",
             "genesis": sample.genesis,
