@@ -1,14 +1,13 @@
-"""Contact force kernel: geometry, law dispatch and the ball-side (A) gather.
+"""Contact forces of one ball: geometry, law dispatch and the ball-side (A) sum.
 
-One parallel pass over balls ``a``: for every contact row with ``i == a``
+:func:`ball_contact_rows` and :func:`ball_wall_rows` handle ball ``a``: for every contact row with ``i == a``
 (rows are sorted by i, so they are contiguous) it computes the pair geometry,
 calls :func:`dem.laws.registry.update_contact`, writes the contact's total
-force and moments to the per-contact arrays, and sums the A-side reactions
-into ``balls.force`` / ``balls.moment`` in row order; then the ball's wall
-contacts. Each iteration writes only its own rows and its own ball, so the
-result does not depend on the number of threads. The B-side contributions
-are gathered afterwards (:mod:`dem.integrate`) through the CSR ``j_list``,
-again in a fixed order.
+force and moments to the per-contact arrays and sums the A-side reactions in
+row order; then the ball's wall contacts. It writes only its own rows and
+wall rows, so the result does not depend on which thread runs it. The step
+kernel (:func:`dem.integrate.step_pass`) inlines it and adds the B-side
+contributions through the CSR ``j_list``, again in a fixed order.
 
 The joint rule (Bahaaddini et al. 2013 shear-box genesis, physics.md §8.3)
 is applied here, at contact formation: a LINEAR row between balls of
@@ -20,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit, prange
+from numba import njit
 
 from .laws.registry import LINEAR, SMOOTH_JOINT, update_contact
 from .laws.smooth_joint import segment_under_point
@@ -68,160 +67,139 @@ def form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, radius_a, radius_b, block
     F[CF_FS][k] = 0.0
 
 
-@njit(cache=True, parallel=True, boundscheck=False, error_model="numpy")
-def contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P):
-    """Force-displacement update of every contact and wall contact; A-side gather.
+@njit(cache=True, inline="always", boundscheck=False, error_model="numpy")
+def ball_contact_rows(a, b_block, b_position, b_radius, b_spin, b_velocity, c_j, F, I, c_active, c_fn, c_fs, c_kind,
+                      c_force_x, c_force_y, c_moment_a, c_moment_b, i_start, break_mode, break_x, break_y, dt,
+                      thickness, joint_rule, P):
+    """Force-displacement update of the contact rows with ``i == a`` (inlined into the
+    step kernel of :mod:`dem.integrate`; at most 30 arguments, since a longer call
+    compiles to a ``*args`` call that Numba cannot inline).
 
-    Uses positions x(t) and velocities v(t - dt/2) (the displacement increment
-    of the last step is ``v dt``). Writes the contact ``force_x/force_y/moment_a/moment_b``,
-    ``WC.force_x/force_y/point_x/point_y`` and, per ball, the sum of its A-side and
-    wall actions into ``B.force``/``B.moment``.
+    Uses positions x(t) and velocities v(t - dt/2) (the displacement increment of the
+    last step is ``v dt``). Writes each row's total force on B and moments
+    (``force_x/force_y/moment_a/moment_b``) and, for a bond that breaks in this update,
+    ``break_mode[k]`` (1 tension, 2 shear) with the contact point ``break_x[k], break_y[k]``.
+
+    Returns ``(fx, fy, m, breaks)``: the sum of the A-side reactions on ball ``a`` (rows
+    in order) and the number of bonds broken.
     """
-    # Numba (0.68) loses writes made through named-tuple attributes inside prange loops:
-    # unpack every array into a plain local first.
-    b_block = B.block
-    b_force = B.force
-    b_moment = B.moment
-    b_position = B.position
-    b_radius = B.radius
-    b_spin = B.spin
-    b_velocity = B.velocity
-    c_active = I[CI_ACTIVE]
-    c_fn = F[CF_FN]
-    c_force_x = F[CF_FORCE_X]
-    c_force_y = F[CF_FORCE_Y]
-    c_fs = F[CF_FS]
-    c_j = contact_j
-    c_kind = I[CI_KIND]
-    c_moment_a = F[CF_MOMENT_A]
-    c_moment_b = F[CF_MOMENT_B]
-    c_kn = F[CF_KN]
-    c_ks = F[CF_KS]
-    c_friction = F[CF_FRICTION]
-    c_slip_work = F[CF_SLIP_WORK]
-    p_dt = P.dt
-    p_joint_rule = P.joint_rule
-    p_normal_mode = P.normal_mode
-    p_thickness = P.thickness
-    w_p0 = W.p0
-    w_p1 = W.p1
-    w_velocity = W.velocity
-    wc_active = WC.active
-    wc_fn = WC.fn
-    wc_force_x = WC.force_x
-    wc_force_y = WC.force_y
-    wc_friction = WC.friction
-    wc_fs = WC.fs
-    wc_kn = WC.kn
-    wc_ks = WC.ks
-    wc_point_x = WC.point_x
-    wc_point_y = WC.point_y
-    wc_slip_work = WC.slip_work
-    wc_wall = WC.wall
+    ax = b_position[a, 0]
+    ay = b_position[a, 1]
+    vax = b_velocity[a, 0]
+    vay = b_velocity[a, 1]
+    wa = b_spin[a]
+    ra = b_radius[a]
+    sum_fx = 0.0
+    sum_fy = 0.0
+    sum_m = 0.0
+    breaks = 0
+    for k in range(i_start[a], i_start[a + 1]):
+        b = c_j[k]
+        dx = b_position[b, 0] - ax
+        dy = b_position[b, 1] - ay
+        rb = b_radius[b]
+        rsum = ra + rb
+        d2 = dx * dx + dy * dy
+        kind = c_kind[k]
+        if kind == LINEAR and d2 >= rsum * rsum:
+            # not touching: no force, history forgotten (contact deleted in PFC terms)
+            if c_active[k] != 0:
+                c_fn[k] = 0.0
+                c_fs[k] = 0.0
+                c_active[k] = 0
+            c_force_x[k] = 0.0
+            c_force_y[k] = 0.0
+            c_moment_a[k] = 0.0
+            c_moment_b[k] = 0.0
+            continue
+        d = math.sqrt(d2)
+        inv_d = 1.0 / d
+        nx = dx * inv_d
+        ny = dy * inv_d
+        overlap = rsum - d
+        arm_a = ra - 0.5 * overlap
+        arm_b = rb - 0.5 * overlap
+        wb = b_spin[b]
+        dvx = b_velocity[b, 0] - vax
+        dvy = b_velocity[b, 1] - vay
+        d_un = (dvx * nx + dvy * ny) * dt
+        d_us = (-dvx * ny + dvy * nx - wb * arm_b - wa * arm_a) * dt
+        d_theta = (wb - wa) * dt
+        touching = overlap > 0.0
+        if joint_rule and kind == LINEAR and touching and c_active[k] == 0:
+            if b_block[a] != b_block[b]:
+                form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, ra, rb, b_block[b], P)
+                kind = SMOOTH_JOINT
+        fx, fy, moment_a, moment_b, broke = update_contact(
+            k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness, F, I)
+        if broke != 0:
+            break_mode[k] = broke
+            break_x[k] = ax + arm_a * nx
+            break_y[k] = ay + arm_a * ny
+            breaks += 1
+        c_force_x[k] = fx
+        c_force_y[k] = fy
+        c_moment_a[k] = moment_a
+        c_moment_b[k] = moment_b
+        sum_fx -= fx
+        sum_fy -= fy
+        sum_m += moment_a
+    return sum_fx, sum_fy, sum_m, breaks
 
-    n = b_radius.shape[0]
-    dt = p_dt
-    thickness = p_thickness
-    joint_rule = p_joint_rule
-    for a in prange(n):
-        ax = b_position[a, 0]
-        ay = b_position[a, 1]
-        vax = b_velocity[a, 0]
-        vay = b_velocity[a, 1]
-        wa = b_spin[a]
-        ra = b_radius[a]
-        sum_fx = 0.0
-        sum_fy = 0.0
-        sum_m = 0.0
-        for k in range(i_start[a], i_start[a + 1]):
-            b = c_j[k]
-            dx = b_position[b, 0] - ax
-            dy = b_position[b, 1] - ay
-            rb = b_radius[b]
-            rsum = ra + rb
-            d2 = dx * dx + dy * dy
-            kind = c_kind[k]
-            if kind == LINEAR and d2 >= rsum * rsum:
-                # not touching: no force, history forgotten (contact deleted in PFC terms)
-                if c_active[k] != 0:
-                    c_fn[k] = 0.0
-                    c_fs[k] = 0.0
-                    c_active[k] = 0
-                c_force_x[k] = 0.0
-                c_force_y[k] = 0.0
-                c_moment_a[k] = 0.0
-                c_moment_b[k] = 0.0
-                continue
-            d = math.sqrt(d2)
-            inv_d = 1.0 / d
-            nx = dx * inv_d
-            ny = dy * inv_d
-            overlap = rsum - d
-            arm_a = ra - 0.5 * overlap
-            arm_b = rb - 0.5 * overlap
-            wb = b_spin[b]
-            dvx = b_velocity[b, 0] - vax
-            dvy = b_velocity[b, 1] - vay
-            d_un = (dvx * nx + dvy * ny) * dt
-            d_us = (-dvx * ny + dvy * nx - wb * arm_b - wa * arm_a) * dt
-            d_theta = (wb - wa) * dt
-            touching = overlap > 0.0
-            if joint_rule and kind == LINEAR and touching and c_active[k] == 0:
-                if b_block[a] != b_block[b]:
-                    form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, ra, rb, b_block[b], P)
-                    kind = SMOOTH_JOINT
-            fx, fy, moment_a, moment_b = update_contact(
-                k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness, F, I)
-            c_force_x[k] = fx
-            c_force_y[k] = fy
-            c_moment_a[k] = moment_a
-            c_moment_b[k] = moment_b
-            sum_fx -= fx
-            sum_fy -= fy
-            sum_m += moment_a
-        for q in range(wc_start[a], wc_start[a + 1]):
-            w = wc_wall[q]
-            cx, cy = closest_point_on_segment(ax, ay, w_p0[w, 0], w_p0[w, 1], w_p1[w, 0], w_p1[w, 1])
-            ex = ax - cx
-            ey = ay - cy
-            d2 = ex * ex + ey * ey
-            if d2 >= ra * ra or d2 == 0.0:
-                if wc_active[q] != 0:
-                    wc_fn[q] = 0.0
-                    wc_fs[q] = 0.0
-                    wc_active[q] = 0
-                wc_force_x[q] = 0.0
-                wc_force_y[q] = 0.0
-                continue
-            d = math.sqrt(d2)
-            nx = ex / d
-            ny = ey / d
-            overlap = ra - d
-            arm = ra - 0.5 * overlap
-            dvx = vax - w_velocity[w, 0]
-            dvy = vay - w_velocity[w, 1]
-            d_un = (dvx * nx + dvy * ny) * dt
-            d_us = (-dvx * ny + dvy * nx - wa * arm) * dt
-            forming = wc_active[q] == 0
-            fn, fs, slip = wall_update(wc_kn[q], wc_ks[q], wc_friction[q], overlap, d_un, d_us,
-                                       wc_fn[q], wc_fs[q], p_normal_mode, forming)
-            wc_fn[q] = fn
-            wc_fs[q] = fs
-            wc_active[q] = 1
-            if slip != 0.0:
-                wc_slip_work[q] += slip
-            fx = fn * nx - fs * ny
-            fy = fn * ny + fs * nx
-            wc_force_x[q] = fx
-            wc_force_y[q] = fy
-            wc_point_x[q] = ax - arm * nx
-            wc_point_y[q] = ay - arm * ny
-            sum_fx += fx
-            sum_fy += fy
-            sum_m += -arm * fs
-        b_force[a, 0] = sum_fx
-        b_force[a, 1] = sum_fy
-        b_moment[a] = sum_m
+
+@njit(cache=True, inline="always", boundscheck=False, error_model="numpy")
+def ball_wall_rows(a, sum_fx, sum_fy, sum_m, b_position, b_radius, b_spin, b_velocity, w_p0, w_p1, w_velocity,
+                   wc_active, wc_fn, wc_force_x, wc_force_y, wc_friction, wc_fs, wc_kn, wc_ks, wc_point_x,
+                   wc_point_y, wc_slip_work, wc_wall, wc_start, dt, normal_mode):
+    """Update ball ``a``'s wall contacts and add their actions to the running sums
+    ``sum_fx, sum_fy, sum_m`` (in row order); returns the new sums."""
+    ax = b_position[a, 0]
+    ay = b_position[a, 1]
+    vax = b_velocity[a, 0]
+    vay = b_velocity[a, 1]
+    wa = b_spin[a]
+    ra = b_radius[a]
+    for q in range(wc_start[a], wc_start[a + 1]):
+        w = wc_wall[q]
+        cx, cy = closest_point_on_segment(ax, ay, w_p0[w, 0], w_p0[w, 1], w_p1[w, 0], w_p1[w, 1])
+        ex = ax - cx
+        ey = ay - cy
+        d2 = ex * ex + ey * ey
+        if d2 >= ra * ra or d2 == 0.0:
+            if wc_active[q] != 0:
+                wc_fn[q] = 0.0
+                wc_fs[q] = 0.0
+                wc_active[q] = 0
+            wc_force_x[q] = 0.0
+            wc_force_y[q] = 0.0
+            continue
+        d = math.sqrt(d2)
+        nx = ex / d
+        ny = ey / d
+        overlap = ra - d
+        arm = ra - 0.5 * overlap
+        dvx = vax - w_velocity[w, 0]
+        dvy = vay - w_velocity[w, 1]
+        d_un = (dvx * nx + dvy * ny) * dt
+        d_us = (-dvx * ny + dvy * nx - wa * arm) * dt
+        forming = wc_active[q] == 0
+        fn, fs, slip = wall_update(wc_kn[q], wc_ks[q], wc_friction[q], overlap, d_un, d_us,
+                                   wc_fn[q], wc_fs[q], normal_mode, forming)
+        wc_fn[q] = fn
+        wc_fs[q] = fs
+        wc_active[q] = 1
+        if slip != 0.0:
+            wc_slip_work[q] += slip
+        fx = fn * nx - fs * ny
+        fy = fn * ny + fs * nx
+        wc_force_x[q] = fx
+        wc_force_y[q] = fy
+        wc_point_x[q] = ax - arm * nx
+        wc_point_y[q] = ay - arm * ny
+        sum_fx += fx
+        sum_fy += fy
+        sum_m += -arm * fs
+    return sum_fx, sum_fy, sum_m
 
 
 @njit(cache=True, error_model="numpy")

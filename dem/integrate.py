@@ -25,8 +25,9 @@ from __future__ import annotations
 
 from numba import njit, prange
 
-from .forces import contact_pass, wall_pass
-from .state import CF_FORCE_X, CF_FORCE_Y, CF_MOMENT_B
+from .laws.registry import BONDED, SMOOTH_JOINT
+from .forces import ball_contact_rows, ball_wall_rows, wall_pass
+from .state import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_B, CI_ACTIVE, CI_KIND
 
 STATUS_DONE = 0
 STATUS_REBUILD = 1
@@ -42,17 +43,113 @@ def _sign(value):
     return 0.0
 
 
-@njit(cache=True, parallel=True, boundscheck=False, error_model="numpy")
-def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, j_start, j_list,
-                         reference_position, P):
-    """Add the B-side contact actions (CSR order) to each ball and advance it one step.
+@njit(cache=True, inline="always", boundscheck=False, error_model="numpy")
+def move_ball(b, fx, fy, m, b_boundary_work, b_damping_work, b_fixed, b_force, b_inertial_inertia,
+              b_inertial_mass, b_mass, b_moment, b_position, b_prescribed_spin, b_prescribed_velocity, b_radius,
+              b_rotation, b_spin, b_velocity, c_force_x, c_force_y, c_moment_b, j_start, j_list,
+              reference_position, P):
+    """Add the B-side contact actions (CSR order) to the A-side sum ``fx, fy, m`` of ball
+    ``b``, store the total in ``balls.force/moment`` and advance the ball one step.
 
-    Returns ``(unstable_count, moved_count)``: balls whose step was not finite or
-    longer than ``max_step_fraction`` of their radius, and balls that moved more
-    than half the Verlet skin since the last neighbour build.
+    Returns ``(unstable, moved)`` (0 or 1 each): the step was not finite or longer
+    than ``max_step_fraction`` of the radius; the ball moved more than half the Verlet
+    skin since the last neighbour build. (At most 30 arguments: a longer call compiles to
+    a ``*args`` call that Numba cannot inline.)
+    """
+    dt = P.dt
+    alpha = P.damping
+    gx = P.gravity_x
+    gy = P.gravity_y
+    track_energy = P.track_energy
+    for p in range(j_start[b], j_start[b + 1]):
+        k = j_list[p]
+        fx += c_force_x[k]
+        fy += c_force_y[k]
+        m += c_moment_b[k]
+    b_force[b, 0] = fx
+    b_force[b, 1] = fy
+    b_moment[b] = m
+    mass = b_mass[b]
+    fx += mass * gx
+    fy += mass * gy
+    inertial_mass = b_inertial_mass[b]
+    damping_work = 0.0
+    boundary_work = 0.0
+    # x
+    v_old = b_velocity[b, 0]
+    if b_fixed[b, 0]:
+        v_new = b_prescribed_velocity[b, 0]
+        boundary_work += (inertial_mass * (v_new - v_old) / dt - fx) * 0.5 * (v_old + v_new) * dt
+    else:
+        damp = -alpha * abs(fx) * _sign(v_old)
+        v_new = v_old + (fx + damp) / inertial_mass * dt
+        damping_work += damp * 0.5 * (v_old + v_new) * dt
+    b_velocity[b, 0] = v_new
+    step_x = v_new * dt
+    # y
+    v_old = b_velocity[b, 1]
+    if b_fixed[b, 1]:
+        v_new = b_prescribed_velocity[b, 1]
+        boundary_work += (inertial_mass * (v_new - v_old) / dt - fy) * 0.5 * (v_old + v_new) * dt
+    else:
+        damp = -alpha * abs(fy) * _sign(v_old)
+        v_new = v_old + (fy + damp) / inertial_mass * dt
+        damping_work += damp * 0.5 * (v_old + v_new) * dt
+    b_velocity[b, 1] = v_new
+    step_y = v_new * dt
+    # rotation
+    inertia = b_inertial_inertia[b]
+    w_old = b_spin[b]
+    if b_fixed[b, 2]:
+        w_new = b_prescribed_spin[b]
+        boundary_work += (inertia * (w_new - w_old) / dt - m) * 0.5 * (w_old + w_new) * dt
+    else:
+        damp = -alpha * abs(m) * _sign(w_old)
+        w_new = w_old + (m + damp) / inertia * dt
+        damping_work += damp * 0.5 * (w_old + w_new) * dt
+    b_spin[b] = w_new
+    b_rotation[b] += w_new * dt
+    if track_energy:
+        b_damping_work[b] += damping_work
+        b_boundary_work[b] += boundary_work
+    x = b_position[b, 0] + step_x
+    y = b_position[b, 1] + step_y
+    b_position[b, 0] = x
+    b_position[b, 1] = y
+    r = b_radius[b]
+    step2 = step_x * step_x + step_y * step_y
+    unstable = 0
+    if not (step2 <= P.max_step_fraction * P.max_step_fraction * r * r) or not (abs(w_new) < 1e300):
+        unstable = 1
+    ex = x - reference_position[b, 0]
+    ey = y - reference_position[b, 1]
+    moved = 0
+    if ex * ex + ey * ey > P.half_skin2:
+        moved = 1
+    return unstable, moved
+
+
+@njit(cache=True, parallel=True, boundscheck=False, error_model="numpy")
+def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, reference_position, P,
+              chunk_start, deferred, break_mode, break_x, break_y):
+    """Contact forces and law of motion of one step, in one parallel pass.
+
+    The balls are split into contiguous chunks ``chunk_start[c] : chunk_start[c + 1]``
+    (one per thread), each processed in increasing index: ball ``a`` updates its contact
+    rows ``(a, b > a)`` and wall rows, then, unless ``deferred[a]``, gathers the rows
+    ``(i < a, a)`` (all computed before, by the same thread) and moves. A row ``(a, b)``
+    therefore always sees ``b`` before its move: ``b > a`` is either later in the same
+    chunk or, in a later chunk, marked deferred (it has a partner in an earlier chunk)
+    and moved by :func:`move_deferred` after the pass. The force sums keep the order
+    A-side rows, walls, B-side rows (CSR), whatever the chunks, so any number of
+    threads gives bit-identical results.
+
+    Returns ``(unstable, moved, breaks)`` counts (see :func:`move_ball`; ``breaks``:
+    bonds broken in this step, their rows flagged in ``break_mode``).
     """
     # Numba (0.68) loses writes made through named-tuple attributes inside prange loops:
     # unpack every array into a plain local first.
+    b_block = B.block
     b_boundary_work = B.boundary_work
     b_damping_work = B.damping_work
     b_fixed = B.fixed
@@ -68,100 +165,91 @@ def gather_and_integrate(B, contact_force_x, contact_force_y, contact_moment_b, 
     b_rotation = B.rotation
     b_spin = B.spin
     b_velocity = B.velocity
-    c_force_x = contact_force_x
-    c_force_y = contact_force_y
-    c_moment_b = contact_moment_b
-    p_damping = P.damping
-    p_dt = P.dt
-    p_gravity_x = P.gravity_x
-    p_gravity_y = P.gravity_y
-    p_half_skin2 = P.half_skin2
-    p_max_step_fraction = P.max_step_fraction
+    c_active = I[CI_ACTIVE]
+    c_fn = F[CF_FN]
+    c_force_x = F[CF_FORCE_X]
+    c_force_y = F[CF_FORCE_Y]
+    c_fs = F[CF_FS]
+    c_j = contact_j
+    c_kind = I[CI_KIND]
+    c_moment_a = F[CF_MOMENT_A]
+    c_moment_b = F[CF_MOMENT_B]
+    w_p0 = W.p0
+    w_p1 = W.p1
+    w_velocity = W.velocity
+    wc_active = WC.active
+    wc_fn = WC.fn
+    wc_force_x = WC.force_x
+    wc_force_y = WC.force_y
+    wc_friction = WC.friction
+    wc_fs = WC.fs
+    wc_kn = WC.kn
+    wc_ks = WC.ks
+    wc_point_x = WC.point_x
+    wc_point_y = WC.point_y
+    wc_slip_work = WC.slip_work
+    wc_wall = WC.wall
+    dt = P.dt
+    thickness = P.thickness
+    joint_rule = P.joint_rule
+    normal_mode = P.normal_mode
 
-    n = b_radius.shape[0]
-    dt = p_dt
-    alpha = p_damping
-    gx = p_gravity_x
-    gy = p_gravity_y
-    half_skin2 = p_half_skin2
-    step_fraction2 = p_max_step_fraction * p_max_step_fraction
-    track_energy = P.track_energy
+    chunks = chunk_start.shape[0] - 1
     unstable = 0
     moved = 0
-    for b in prange(n):
-        fx = b_force[b, 0]
-        fy = b_force[b, 1]
-        m = b_moment[b]
-        for p in range(j_start[b], j_start[b + 1]):
-            k = j_list[p]
-            fx += c_force_x[k]
-            fy += c_force_y[k]
-            m += c_moment_b[k]
-        b_force[b, 0] = fx
-        b_force[b, 1] = fy
-        b_moment[b] = m
-        mass = b_mass[b]
-        fx += mass * gx
-        fy += mass * gy
-        inertial_mass = b_inertial_mass[b]
-        damping_work = 0.0
-        boundary_work = 0.0
-        # x
-        v_old = b_velocity[b, 0]
-        if b_fixed[b, 0]:
-            v_new = b_prescribed_velocity[b, 0]
-            boundary_work += (inertial_mass * (v_new - v_old) / dt - fx) * 0.5 * (v_old + v_new) * dt
-        else:
-            damp = -alpha * abs(fx) * _sign(v_old)
-            v_new = v_old + (fx + damp) / inertial_mass * dt
-            damping_work += damp * 0.5 * (v_old + v_new) * dt
-        b_velocity[b, 0] = v_new
-        step_x = v_new * dt
-        # y
-        v_old = b_velocity[b, 1]
-        if b_fixed[b, 1]:
-            v_new = b_prescribed_velocity[b, 1]
-            boundary_work += (inertial_mass * (v_new - v_old) / dt - fy) * 0.5 * (v_old + v_new) * dt
-        else:
-            damp = -alpha * abs(fy) * _sign(v_old)
-            v_new = v_old + (fy + damp) / inertial_mass * dt
-            damping_work += damp * 0.5 * (v_old + v_new) * dt
-        b_velocity[b, 1] = v_new
-        step_y = v_new * dt
-        # rotation
-        inertia = b_inertial_inertia[b]
-        w_old = b_spin[b]
-        if b_fixed[b, 2]:
-            w_new = b_prescribed_spin[b]
-            boundary_work += (inertia * (w_new - w_old) / dt - m) * 0.5 * (w_old + w_new) * dt
-        else:
-            damp = -alpha * abs(m) * _sign(w_old)
-            w_new = w_old + (m + damp) / inertia * dt
-            damping_work += damp * 0.5 * (w_old + w_new) * dt
-        b_spin[b] = w_new
-        b_rotation[b] += w_new * dt
-        if track_energy:
-            b_damping_work[b] += damping_work
-            b_boundary_work[b] += boundary_work
-        x = b_position[b, 0] + step_x
-        y = b_position[b, 1] + step_y
-        b_position[b, 0] = x
-        b_position[b, 1] = y
-        r = b_radius[b]
-        step2 = step_x * step_x + step_y * step_y
-        if not (step2 <= step_fraction2 * r * r) or not (abs(w_new) < 1e300):
-            unstable += 1
-        ex = x - reference_position[b, 0]
-        ey = y - reference_position[b, 1]
-        if ex * ex + ey * ey > half_skin2:
-            moved += 1
+    breaks = 0
+    for c in prange(chunks):
+        chunk_unstable = 0
+        chunk_moved = 0
+        chunk_breaks = 0
+        for a in range(chunk_start[c], chunk_start[c + 1]):
+            fx, fy, m, broke = ball_contact_rows(
+                a, b_block, b_position, b_radius, b_spin, b_velocity, c_j, F, I, c_active, c_fn, c_fs, c_kind,
+                c_force_x, c_force_y, c_moment_a, c_moment_b, i_start, break_mode, break_x, break_y, dt, thickness,
+                joint_rule, P)
+            fx, fy, m = ball_wall_rows(a, fx, fy, m, b_position, b_radius, b_spin, b_velocity, w_p0, w_p1,
+                                       w_velocity, wc_active, wc_fn, wc_force_x, wc_force_y, wc_friction, wc_fs,
+                                       wc_kn, wc_ks, wc_point_x, wc_point_y, wc_slip_work, wc_wall, wc_start, dt,
+                                       normal_mode)
+            chunk_breaks += broke
+            if deferred[a]:
+                b_force[a, 0] = fx
+                b_force[a, 1] = fy
+                b_moment[a] = m
+                continue
+            u, v = move_ball(a, fx, fy, m, b_boundary_work, b_damping_work, b_fixed, b_force, b_inertial_inertia,
+                             b_inertial_mass, b_mass, b_moment, b_position, b_prescribed_spin,
+                             b_prescribed_velocity, b_radius, b_rotation, b_spin, b_velocity, c_force_x, c_force_y,
+                             c_moment_b, j_start, j_list, reference_position, P)
+            chunk_unstable += u
+            chunk_moved += v
+        unstable += chunk_unstable
+        moved += chunk_moved
+        breaks += chunk_breaks
+    return unstable, moved, breaks
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def move_deferred(B, F, j_start, j_list, reference_position, P, deferred_list):
+    """Move the balls that :func:`step_pass` deferred (their A-side sum is in
+    ``balls.force/moment``); returns ``(unstable, moved)`` counts."""
+    unstable = 0
+    moved = 0
+    for q in range(deferred_list.shape[0]):
+        b = deferred_list[q]
+        u, v = move_ball(b, B.force[b, 0], B.force[b, 1], B.moment[b], B.boundary_work, B.damping_work, B.fixed,
+                         B.force, B.inertial_inertia, B.inertial_mass, B.mass, B.moment, B.position,
+                         B.prescribed_spin, B.prescribed_velocity, B.radius, B.rotation, B.spin, B.velocity,
+                         F[CF_FORCE_X], F[CF_FORCE_Y], F[CF_MOMENT_B], j_start, j_list, reference_position, P)
+        unstable += u
+        moved += v
     return unstable, moved
 
 
 @njit(cache=True, error_model="numpy")
 def first_unstable_ball(B, P):
     """Index of the first ball whose last step failed the guard of
-    :func:`gather_and_integrate` (-1 if none)."""
+    :func:`move_ball` (-1 if none)."""
     fraction2 = P.max_step_fraction * P.max_step_fraction
     for b in range(B.radius.shape[0]):
         sx = B.velocity[b, 0] * P.dt
@@ -173,12 +261,42 @@ def first_unstable_ball(B, P):
 
 
 @njit(cache=True, error_model="numpy")
-def advance(steps, B, W, contact_j, F, I, WC, i_start, j_start, j_list, wc_start, reference_position, P, clock):
+def collect_breaks(step, time, contact_i, contact_j, kind, break_mode, break_x, break_y, log_int, log_float, count):
+    """Append the rows flagged in ``break_mode`` (increasing row index, so the order does
+    not depend on the threads) to the crack log and clear the flags.
+
+    ``log_int[r] = (step, ball_i, ball_j, mode, kind)``, ``log_float[r] = (time, x, y)``;
+    ``count[0]`` is the number of records, advanced here. The caller guarantees room.
+    """
+    r = count[0]
+    for k in range(break_mode.shape[0]):
+        mode = break_mode[k]
+        if mode != 0:
+            log_int[r, 0] = step
+            log_int[r, 1] = contact_i[k]
+            log_int[r, 2] = contact_j[k]
+            log_int[r, 3] = mode
+            # a broken parallel bond is LINEAR by now; a smooth joint stays SMOOTH_JOINT
+            log_int[r, 4] = SMOOTH_JOINT if kind[k] == SMOOTH_JOINT else BONDED
+            log_float[r, 0] = time
+            log_float[r, 1] = break_x[k]
+            log_float[r, 2] = break_y[k]
+            break_mode[k] = 0
+            r += 1
+    count[0] = r
+
+
+@njit(cache=True, error_model="numpy")
+def advance(steps, B, W, contact_i, contact_j, F, I, WC, i_start, j_start, j_list, wc_start, reference_position, P,
+            clock, step0, chunk_start, deferred, deferred_list, break_mode, break_x, break_y, log_int, log_float,
+            log_count):
     """Run up to ``steps`` cycles without leaving compiled code.
 
-    Cycle: contact forces from x(t), v(t - dt/2) -> wall reactions, wall motion ->
-    gather + law of motion -> time += dt. Stops early after a step that needs a
-    neighbour rebuild or failed the instability guard.
+    Cycle: contact forces from x(t), v(t - dt/2) and law of motion of the balls
+    (:func:`step_pass`, then :func:`move_deferred`), wall reactions and wall motion
+    (:func:`dem.forces.wall_pass`), time += dt, broken bonds appended to the crack log.
+    Stops early after a step that needs a neighbour rebuild or failed the instability
+    guard. The caller gives the crack log room for every bond that can still break.
 
     Returns
     -------
@@ -190,11 +308,18 @@ def advance(steps, B, W, contact_j, F, I, WC, i_start, j_start, j_list, wc_start
         First unstable ball (STATUS_UNSTABLE) else -1.
     """
     for s in range(steps):
-        contact_pass(B, W, contact_j, F, I, WC, i_start, wc_start, P)
+        unstable, moved, breaks = step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list,
+                                            reference_position, P, chunk_start, deferred, break_mode, break_x,
+                                            break_y)
+        if deferred_list.shape[0] > 0:
+            u, v = move_deferred(B, F, j_start, j_list, reference_position, P, deferred_list)
+            unstable += u
+            moved += v
         wall_moved2 = wall_pass(W, WC, P.dt)
-        unstable, moved = gather_and_integrate(B, F[CF_FORCE_X], F[CF_FORCE_Y], F[CF_MOMENT_B], j_start, j_list,
-                                               reference_position, P)
         clock[0] += P.dt
+        if breaks > 0:
+            collect_breaks(step0 + s + 1, clock[0], contact_i, contact_j, I[CI_KIND], break_mode, break_x, break_y,
+                           log_int, log_float, log_count)
         if unstable > 0:
             return s + 1, STATUS_UNSTABLE, first_unstable_ball(B, P)
         if moved > 0 or wall_moved2 > P.half_skin2:

@@ -3,7 +3,9 @@
 Everything that determines the future of a run is stored: balls, walls,
 contacts and wall contacts with their history, the Verlet reference positions
 (so the next neighbour rebuild happens at the same step), step, time,
-parameters and the energy ledger. A loaded run continues bit-identically.
+parameters, the energy ledger and the crack log (``cracks/integers``,
+``cracks/floats``: the records of :class:`dem.state.CrackLog`; files without
+them load with an empty log). A loaded run continues bit-identically.
 The CSR adjacency is derived data and is recomputed on load.
 """
 
@@ -17,7 +19,8 @@ import numpy as np
 from profiles.atomic import atomic_path
 
 from .errors import DEMInputError
-from .state import STIFFNESS_CONVENTION, Balls, Contacts, Neighbours, Parameters, State, WallContacts, Walls
+from .state import (CRACK_FLOAT_COLUMNS, CRACK_INT_COLUMNS, STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Neighbours,
+                    Parameters, State, WallContacts, Walls)
 
 FORMAT = "jointlab-dem-state"
 FORMAT_VERSION = 1
@@ -32,6 +35,8 @@ def save_state(state: State, path: str | os.PathLike) -> None:
     arrays.update(state.wall_contacts.to_dict("wall_contacts/"))
     arrays["neighbours/reference_position"] = state.neighbours.reference_position
     arrays["ledger"] = state.ledger
+    arrays["cracks/integers"] = state.cracks.integers[:len(state.cracks)]
+    arrays["cracks/floats"] = state.cracks.floats[:len(state.cracks)]
     header = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
@@ -79,6 +84,15 @@ def load_state(path: str | os.PathLike) -> State:
             wall_contacts = WallContacts.from_dict(data, "wall_contacts/")
             reference = np.ascontiguousarray(data["neighbours/reference_position"])
             ledger = np.array(data["ledger"], dtype=np.float64)
+            cracks = CrackLog.empty()
+            if "cracks/integers" in data.files:  # files written before the crack log have none
+                integers = np.array(data["cracks/integers"], dtype=np.int64)
+                floats = np.array(data["cracks/floats"], dtype=np.float64)
+                if (integers.ndim != 2 or integers.shape[1] != len(CRACK_INT_COLUMNS) or floats.shape !=
+                        (integers.shape[0], len(CRACK_FLOAT_COLUMNS))):
+                    raise DEMInputError(f"{path}: crack log arrays of shape {integers.shape} and {floats.shape}, "
+                                        f"expected (n, {len(CRACK_INT_COLUMNS)}) and (n, {len(CRACK_FLOAT_COLUMNS)})")
+                cracks = CrackLog(integers, floats, np.array([integers.shape[0]], np.int64))
         except KeyError as error:
             raise DEMInputError(f"{path}: missing array {error}") from None
     n = len(balls)
@@ -87,7 +101,7 @@ def load_state(path: str | os.PathLike) -> State:
     state = State(balls=balls, walls=walls, contacts=contacts, wall_contacts=wall_contacts, neighbours=neighbours,
                   params=Parameters.from_json_dict(header["params"]), step=int(header["step"]),
                   time=float.fromhex(header["time"]), ledger=ledger,
-                  energy_reference=float.fromhex(header["energy_reference"]))
+                  energy_reference=float.fromhex(header["energy_reference"]), cracks=cracks)
     for block in (balls, walls, contacts, wall_contacts):
         try:
             block.validate()

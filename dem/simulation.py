@@ -26,9 +26,10 @@ from . import energy as _energy
 from .errors import DEMInputError, InstabilityError
 from .integrate import STATUS_REBUILD, STATUS_UNSTABLE, advance
 from .io import load_state, save_state
+from .laws.parallel_bond import BOND_BROKEN_SHEAR, BOND_BROKEN_TENSION
 from .laws.registry import BONDED, LINEAR, SMOOTH_JOINT
 from .laws.smooth_joint import segment_under_point
-from .neighbours import build_csr, empty_neighbours, rebuild
+from .neighbours import build_csr, chunk_plan, empty_neighbours, rebuild
 from .state import STIFFNESS_CONVENTION, Balls, Contacts, Parameters, State, WallContacts, Walls
 from .timestep import critical_timestep, density_scaling
 
@@ -62,10 +63,14 @@ class Simulation:
     #: below this many balls a run uses one thread: the two barriers per step cost more than
     #: they save on small systems (and stall badly on a busy machine); results are identical
     parallel_min_balls = 4000
+    #: number of ball chunks of the step kernel (None: one per Numba thread). Results do not
+    #: depend on it (tests set it to check that); more chunks than threads only adds serial work
+    step_chunks = None
 
     def __init__(self, state: State):
         self.state = state
         self._needs_rebuild = True
+        self._plan = None
         #: folder where a state is written when the instability guard fires
         self.dump_folder = tempfile.gettempdir()
 
@@ -270,6 +275,12 @@ class Simulation:
         s.wall_contacts = wc.take(np.nonzero(keep_w)[0])
         s.wall_contacts.ball[:] = new_index[s.wall_contacts.ball]
         s.balls = s.balls.take(np.nonzero(keep)[0])
+        log = s.cracks.integers[:len(s.cracks)]
+        for column in (1, 2):  # crack-log ball indices follow the renumbering; removed balls -> -1
+            index = log[:, column]
+            alive = index >= 0
+            alive[alive] = keep[index[alive]]
+            log[:, column] = np.where(alive, new_index[np.maximum(index, 0)], -1)
         s.neighbours.reference_position = s.neighbours.reference_position[keep].copy()
         build_csr(s)
 
@@ -457,6 +468,23 @@ class Simulation:
         finally:
             numba.set_num_threads(threads)
 
+    def _step_plan(self) -> tuple:
+        """Chunks / deferred balls of the step kernel for the present thread count and the
+        scratch rows of the crack flags; cached until the neighbour lists change."""
+        s = self.state
+        nb = s.neighbours
+        threads = numba.get_num_threads() if self.step_chunks is None else int(self.step_chunks)
+        cached = self._plan
+        if cached is not None and cached[0] is nb.j_start and cached[1] is s.contacts and cached[2] == threads:
+            return cached[3]
+        c = s.contacts
+        chunk_start, deferred, deferred_list = chunk_plan(c.i, nb.i_start, nb.j_start, nb.j_list, nb.wc_start,
+                                                          threads)
+        m = len(c)
+        plan = (chunk_start, deferred, deferred_list, np.zeros(m, np.int8), np.zeros(m), np.zeros(m))
+        self._plan = (nb.j_start, s.contacts, threads, plan)
+        return plan
+
     def _advance_steps(self, steps: int) -> None:
         self._check_params(self.state.params)
         self._ensure_built()
@@ -467,10 +495,16 @@ class Simulation:
         while remaining > 0:
             nb = s.neighbours
             c = s.contacts
-            done, status, ball = advance(remaining, s.balls.kernel_view(), s.walls.kernel_view(), c.j,
+            chunk_start, deferred, deferred_list, break_mode, break_x, break_y = self._step_plan()
+            breakable = np.count_nonzero(((c.kind == BONDED) & (c.pb_state == 0)) |
+                                         ((c.kind == SMOOTH_JOINT) & (c.sj_state == 1)))
+            s.cracks.reserve(breakable)  # every bond that can break has a record waiting
+            log = s.cracks
+            done, status, ball = advance(remaining, s.balls.kernel_view(), s.walls.kernel_view(), c.i, c.j,
                                          c.float_arrays(), c.int8_arrays(), s.wall_contacts.kernel_view(),
                                          nb.i_start, nb.j_start, nb.j_list, nb.wc_start, nb.reference_position, P,
-                                         clock)
+                                         clock, s.step, chunk_start, deferred, deferred_list, break_mode, break_x,
+                                         break_y, log.integers, log.floats, log.count)
             s.step += int(done)
             s.time = float(clock[0])
             remaining -= int(done)
@@ -492,11 +526,18 @@ class Simulation:
         else:
             what = (f"moved {step_length:.3e} m in one step, more than {s.params.max_step_fraction} of its "
                     f"radius {b.radius[ball]:.3e} m")
+        speed = float(np.hypot(*b.velocity[ball]))
         if s.params.dt > dt_crit:
             cause = f"timestep dt = {s.params.dt:.3e} s exceeds the critical estimate {dt_crit:.3e} s"
+            change = ("reduce the timestep below the estimate: sim.set_timestep(safety=0.8) sets dt to 0.8 x the "
+                      "critical estimate (or scale_density for quasi-static runs); or lower the contact / bond "
+                      "stiffness (kn, ks, kn_bar, ks_bar)")
         else:
-            cause = (f"excessive velocity ({np.hypot(*b.velocity[ball]):.3e} m/s) or stiffness "
+            cause = (f"excessive velocity ({speed:.3e} m/s) or stiffness "
                      f"(dt = {s.params.dt:.3e} s, critical estimate {dt_crit:.3e} s)")
+            change = ("lower the prescribed, wall or initial velocities (loading rate) or the gravity, start from "
+                      "balls that do not overlap deeply, lower the contact / bond stiffness (kn, ks, kn_bar, ks_bar),"
+                      " or take a smaller timestep safety factor (sim.set_timestep(safety=0.5))")
         path = os.path.join(self.dump_folder, f"jointlab_unstable_step{s.step}_ball{ball}_pid{os.getpid()}.npz")
         try:
             save_state(s, path)
@@ -504,7 +545,7 @@ class Simulation:
             path = None
         raise InstabilityError(
             f"DEM instability at step {s.step}: ball {ball} {what}; likely cause: {cause}. "
-            f"State saved to {path}", step=s.step, ball=ball, saved_path=path)
+            f"To fix: {change}. State saved to {path}", step=s.step, ball=ball, saved_path=path)
 
     def run(self, steps: int, callback=None, every: int | None = None) -> None:
         """Advance ``steps`` cycles; call ``callback(sim)`` after every ``every`` steps."""
@@ -603,6 +644,56 @@ class Simulation:
         if kind is not None:
             live &= c.kind == kind
         return int(np.count_nonzero(live))
+
+    def crack_log(self) -> dict:
+        """Every bond broken so far, recorded by the engine in the cycle it broke (unlike
+        :func:`dem.observables.crack_list`, which sees only rows still in the contact list).
+
+        Returns
+        -------
+        dict of numpy arrays, one entry per broken bond, in order of breakage (within one
+        cycle, in contact-row order; the same with any number of threads)
+            ``step`` (int64)
+                ``state.step`` at the end of the breaking cycle.
+            ``time`` (float64, s)
+                ``state.time`` at the end of that cycle.
+            ``x``, ``y`` (float64, m)
+                Contact point at breakage, ``x_A + (R_A - overlap/2) n`` from the positions
+                at which the breaking force was evaluated (start of the cycle).
+            ``mode`` (int8)
+                1 tension, 2 shear: the break codes ``BOND_BROKEN_TENSION`` /
+                ``BOND_BROKEN_SHEAR`` of :mod:`dem.laws.parallel_bond` (tension is checked
+                first: ``σ̄ = -F̄n/Ā + |M̄|R̄/Ī ≥ σ̄c``, then shear ``|F̄s|/Ā ≥ τ̄c``). A bonded
+                smooth joint that fails (``sj_state`` 2 / 3) is logged as 1 / 2 likewise.
+            ``kind`` (int8)
+                Contact kind of the bond: BONDED (1) parallel bond, SMOOTH_JOINT (2) bonded
+                smooth joint.
+            ``ball_i``, ``ball_j`` (int64)
+                The two balls, ``ball_i < ball_j`` (renumbered by :meth:`remove_balls`;
+                -1 for a removed ball).
+
+        The log is saved and loaded with the state (:meth:`save`, :meth:`load`).
+
+        References
+        ----------
+        Potyondy, D.O. & Cundall, P.A. (2004). A bonded-particle model for rock. Int. J. Rock
+        Mech. Min. Sci. 41:1329-1364, section 2.2 (bond failure in tension or shear =
+        microcrack at the contact).
+        """
+        return self.state.cracks.columns()
+
+    def crack_count(self, kind: int | None = BONDED) -> dict:
+        """Number of logged breakages by mode, ``{"tension": n1, "shear": n2, "total": n}``,
+        for parallel bonds (default), bonded smooth joints (``kind=SMOOTH_JOINT``) or all
+        (``kind=None``). Cheap: counts the log without copying it."""
+        log = self.state.cracks
+        n = len(log)
+        mode = log.integers[:n, 3]
+        if kind is not None:
+            mode = mode[log.integers[:n, 4] == kind]
+        tension = int(np.count_nonzero(mode == BOND_BROKEN_TENSION))
+        shear = int(np.count_nonzero(mode == BOND_BROKEN_SHEAR))
+        return {"tension": tension, "shear": shear, "total": tension + shear}
 
 
 __all__ = ["Simulation", "Parameters", "KernelParams", "LINEAR", "BONDED", "SMOOTH_JOINT", "build_csr"]

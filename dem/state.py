@@ -438,6 +438,65 @@ class Neighbours:
         return (self.i_start, self.j_start, self.j_list, self.wc_start)
 
 
+#: columns of :attr:`CrackLog.integers` and :attr:`CrackLog.floats`
+CRACK_INT_COLUMNS = ("step", "ball_i", "ball_j", "mode", "kind")
+CRACK_FLOAT_COLUMNS = ("time", "x", "y")
+
+
+@dataclasses.dataclass
+class CrackLog:
+    """Bonds broken during the run, recorded by the engine in the step they break
+    (so the record outlives the contact row, which a neighbour rebuild drops once the
+    balls separate).
+
+    Record ``r`` is ``integers[r] = (step, ball_i, ball_j, mode, kind)`` and
+    ``floats[r] = (time, x, y)`` for ``r < count[0]``; rows beyond are spare capacity.
+    ``step``/``time`` are ``State.step``/``State.time`` at the end of the breaking cycle,
+    ``x, y`` the contact point (m) at the start of it (where the force was evaluated),
+    ``mode`` 1 tension / 2 shear (:mod:`dem.laws.parallel_bond` codes), ``kind`` the
+    contact kind of the bond (BONDED = 1 parallel bond, SMOOTH_JOINT = 2 bonded smooth
+    joint), ``ball_i < ball_j`` the ball indices. Records are in step order and, within
+    a step, in contact-row order (independent of the number of threads).
+    """
+
+    integers: np.ndarray
+    floats: np.ndarray
+    count: np.ndarray
+
+    @classmethod
+    def empty(cls, capacity: int = 0) -> "CrackLog":
+        return cls(np.zeros((capacity, len(CRACK_INT_COLUMNS)), np.int64),
+                   np.zeros((capacity, len(CRACK_FLOAT_COLUMNS)), np.float64), np.zeros(1, np.int64))
+
+    def __len__(self) -> int:
+        return int(self.count[0])
+
+    def reserve(self, extra: int) -> None:
+        """Make room for at least ``extra`` more records (capacity grows geometrically)."""
+        need = len(self) + int(extra)
+        if need <= self.integers.shape[0]:
+            return
+        capacity = max(need, 2 * self.integers.shape[0], 64)
+        integers = np.zeros((capacity, self.integers.shape[1]), np.int64)
+        floats = np.zeros((capacity, self.floats.shape[1]), np.float64)
+        integers[:len(self)] = self.integers[:len(self)]
+        floats[:len(self)] = self.floats[:len(self)]
+        self.integers = integers
+        self.floats = floats
+
+    def columns(self) -> dict:
+        """The records as named columns (copies): int64 ``step, ball_i, ball_j``, int8
+        ``mode, kind``, float64 ``time, x, y``."""
+        n = len(self)
+        out = {}
+        for index, name in enumerate(CRACK_INT_COLUMNS):
+            dtype = np.int8 if name in ("mode", "kind") else np.int64
+            out[name] = self.integers[:n, index].astype(dtype)
+        for index, name in enumerate(CRACK_FLOAT_COLUMNS):
+            out[name] = self.floats[:n, index].copy()
+        return out
+
+
 @dataclasses.dataclass
 class Parameters:
     """Run parameters (SI).
@@ -493,7 +552,8 @@ class Parameters:
 @dataclasses.dataclass
 class State:
     """Everything that defines a run; ``ledger`` holds cumulative energy terms of
-    contacts that no longer exist: [slip work, bond breakage energy]."""
+    contacts that no longer exist: [slip work, bond breakage energy]; ``cracks`` the
+    log of broken bonds."""
 
     balls: Balls
     walls: Walls
@@ -505,3 +565,4 @@ class State:
     time: float = 0.0
     ledger: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     energy_reference: float = 0.0
+    cracks: CrackLog = dataclasses.field(default_factory=CrackLog.empty)

@@ -117,6 +117,7 @@ def test_instability_guard_names_step_ball_and_saves_state(tmp_path):
         sim.run(1000)
     message = str(info.value)
     assert "step" in message and "ball" in message and "timestep" in message
+    assert "To fix: reduce the timestep" in message and "set_timestep(safety=" in message  # what to change
     assert info.value.step > 0 and info.value.ball in (0, 1)
     assert info.value.saved_path and os.path.exists(info.value.saved_path)
     assert info.value.saved_path in message

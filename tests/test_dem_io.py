@@ -20,7 +20,8 @@ def scenario():
     sim.add_wall((0.026, 0), (0.026, 0.03), kn=2e6, friction=0.5, velocity=(-0.01, 0.0))
     sim.run(1)
     pairs = sim.touching_pairs(max_gap=0.0)[:20]
-    sim.install_bonds(pairs, kn_bar=1e9, ks_bar=4e8, tensile_strength=2e5, shear_strength=2e5)
+    strength = np.where(np.arange(len(pairs)) % 2 == 0, 3e3, 2e5)  # every other bond weak: some break
+    sim.install_bonds(pairs, kn_bar=1e9, ks_bar=4e8, tensile_strength=strength, shear_strength=strength)
     return sim
 
 
@@ -31,20 +32,24 @@ def assert_same(a, b):
             np.testing.assert_array_equal(getattr(x, name), getattr(y, name), err_msg=f"{block}.{name}")
     assert a.state.step == b.state.step and a.state.time == b.state.time
     assert a.energy() == b.energy()
+    for name, values in a.crack_log().items():
+        np.testing.assert_array_equal(values, b.crack_log()[name], err_msg=f"crack_log.{name}")
 
 
 def test_save_load_continue_is_bit_identical(tmp_path):
     reference = scenario()
     reference.run(3000)
     interrupted = scenario()
-    interrupted.run(1300)
+    interrupted.run(130)
     path = tmp_path / "state.npz"
     interrupted.save(path)
     restored = Simulation.load(path)
-    restored.run(1700)
+    restored.run(2870)
     assert_same(restored, reference)
-    # something happened worth preserving
+    # something happened worth preserving, bond breaks on both sides of the save included
     assert (reference.state.contacts.pb_state != 0).any() or (reference.state.contacts.slip_work > 0).any()
+    steps = reference.crack_log()["step"]
+    assert np.any(steps <= 130) and np.any(steps > 130)
 
 
 def test_saved_file_is_complete_and_atomic(tmp_path):

@@ -22,17 +22,19 @@ def settling(threads_note=""):
     sim.add_wall((0, 0), (0, 0.05), kn=2e6, friction=0.5)
     sim.add_wall((0.055, 0), (0.055, 0.05), kn=2e6, friction=0.5)
     sim.run(1)
-    sim.install_bonds(sim.touching_pairs(0.0)[::3], kn_bar=1e9, ks_bar=4e8, tensile_strength=1e5,
-                      shear_strength=1e5)
+    pairs = sim.touching_pairs(0.0)[::3]
+    strength = np.where(np.arange(len(pairs)) % 2 == 0, 3e3, 1e5)  # every other bond weak: some break
+    sim.install_bonds(pairs, kn_bar=1e9, ks_bar=4e8, tensile_strength=strength, shear_strength=strength)
     return sim
 
 
-def run_with(threads, steps=2500):
+def run_with(threads, steps=2500, chunks=None):
     previous = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
         sim = settling()
         sim.parallel_min_balls = 0  # really run the parallel kernels on `threads` threads
+        sim.step_chunks = chunks
         sim.run(steps)
     finally:
         numba.set_num_threads(previous)
@@ -45,11 +47,28 @@ def test_one_and_two_threads_bit_identical():
     two = run_with(2)
     c = one.state.contacts
     assert (c.kind == 2).any() and (c.kind == 1).any() and (c.slip_work > 0).any()  # all laws exercised
+    assert one.crack_count()["tension"] > 0 and one.crack_count()["shear"] > 0
+    assert_same(one, two)
+
+
+def assert_same(one, two):
     for block in ("balls", "contacts", "wall_contacts", "walls"):
         x, y = getattr(one.state, block), getattr(two.state, block)
         for name in x.SPEC:
             np.testing.assert_array_equal(getattr(x, name), getattr(y, name), err_msg=f"{block}.{name}")
     assert one.energy() == two.energy()
+    for name, values in one.crack_log().items():
+        np.testing.assert_array_equal(values, two.crack_log()[name], err_msg=f"crack_log.{name}")
+
+
+def test_any_number_of_ball_chunks_gives_the_same_result():
+    """The step kernel defers the balls whose rows straddle a chunk boundary; with many chunks
+    (many deferred balls) on one thread the run must still equal the one-chunk run."""
+    one = run_with(1, steps=1500, chunks=1)
+    many = run_with(1, steps=1500, chunks=7)
+    deferred = many._step_plan()[2]
+    assert len(many._step_plan()[0]) == 8 and len(deferred) > 20
+    assert_same(one, many)
 
 
 def test_same_input_same_output():

@@ -111,6 +111,10 @@ def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us,
         Total force on B (A receives the negative).
     moment_a, moment_b : float
         Total moments about the centres of A and B.
+    broke : int
+        0, or the mode of a bond that broke in this update: 1 tension, 2 shear
+        (:data:`dem.laws.parallel_bond.BOND_BROKEN_TENSION` / ``BOND_BROKEN_SHEAR``; a
+        bonded smooth joint that fails, ``sj_state`` 2 or 3, reports 1 or 2 likewise).
 
     References
     ----------
@@ -121,6 +125,7 @@ def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us,
     fx = 0.0
     fy = 0.0
     contact_moment = 0.0
+    broke = 0
     if kind == SMOOTH_JOINT:
         upper_is_b = I[CI_SJ_UPPER_IS_B][k] == 1
         # displacement increment of the surface-2 ball wrt the surface-1 ball
@@ -134,6 +139,7 @@ def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us,
             F[CF_SJ_KS][k], F[CF_SJ_AREA][k], F[CF_SJ_FRICTION][k], F[CF_SJ_TAN_DILATION][k], I[CI_SJ_STATE][k],
             F[CF_SJ_TENSILE][k], F[CF_SJ_COHESION][k], F[CF_SJ_TAN_BOND_FRICTION][k])
         if I[CI_SJ_STATE][k] == 1 and state != 1:
+            broke = state - 1
             F[CF_BREAKAGE_ENERGY][k] += 0.5 * F[CF_SJ_FN][k] ** 2 / (F[CF_SJ_KN][k] * F[CF_SJ_AREA][k]) + \
                 0.5 * F[CF_SJ_FS][k] ** 2 / (F[CF_SJ_KS][k] * F[CF_SJ_AREA][k])
         F[CF_SJ_FN][k] = fn
@@ -175,6 +181,7 @@ def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us,
             F[CF_PB_FS][k] = bfs
             F[CF_PB_MOMENT][k] = bm
             if state != 0:
+                broke = state
                 I[CI_PB_STATE][k] = state
                 I[CI_KIND][k] = LINEAR
                 F[CF_BREAKAGE_ENERGY][k] += bond_strain_energy(F[CF_PB_KN][k], F[CF_PB_KS][k], F[CF_PB_RADIUS][k],
@@ -186,4 +193,4 @@ def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us,
     f_t = fx * tx + fy * ty
     moment_b = -arm_b * f_t + contact_moment
     moment_a = -arm_a * f_t - contact_moment
-    return fx, fy, moment_a, moment_b
+    return fx, fy, moment_a, moment_b, broke
