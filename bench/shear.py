@@ -1,38 +1,45 @@
-"""Acceptance benchmark of the virtual direct shear test (issue 5), printing one table.
+"""Acceptance benchmark of the virtual direct shear test (issue 5): prints one table per suite.
 
-Cases (thesis chapters 3.4, 5.1, 6.1): planar joint, isosceles and right-angle saw-tooth joints
-of 10° and 20° (3 teeth over L = 60 mm), box 60 × 30 mm, R_min = 0.375 mm, σ_n = 1 MPa,
-smooth joints with μ = 0.61 (φ_b = atan 0.61 = 31.38°) and the thesis stiffnesses (lab K / L_rat
-1.59), unbreakable bonds (asperities cannot break, so Patton applies). Each row: particles,
-steps (seating + shearing), seconds (sample genesis and test separately; wall and CPU), peak
-grip and joint shear stress, Patton ``σ_n tan(φ_b + i)``, error of the grip peak against
-Patton, grip–joint mismatch. ``--halve`` reruns a case at half the grip speed (quasi-static
-check: the peak should change by < 1 %).
+Suites (``--suite``):
+
+``patton`` (default)
+    Planar joint and saw-tooth joints (isosceles and right-angle, 10° and 20°, 3 teeth over
+    L = 60 mm), box 60 × 30 mm, R_min 0.375 mm, σ_n = 1 MPa, unbreakable bonds (Patton applies),
+    two-block genesis. Peak grip stress against Patton ``σ_n tan(φ_b + i)``, grip–joint mismatch.
+    ``--halve`` reruns each case at half the grip speed (quasi-static check, < 1 %).
+``real``
+    The mid profile of the bundled scan (data/synthetic_joint_scan.txt, through
+    :func:`studies.study.plan_study`, i.e. the same profiles and R_min rule
+    :func:`studies.study.radius_for_step` as a study) at the steps ``--steps`` (mm), both genesis
+    approaches, thesis granite bonds (breakable), σ_n = 1 MPa. Criteria: the grip and joint curves
+    agree within 5 % up to the peak (largest |τ_grip − τ_joint| over the records up to the grip
+    peak, divided by the grip peak), and the peak lies between Patton(φ_b + i_avg) and
+    Patton(φ_b + i_max) of that step (+x facets, :func:`profiles.roughness.inclination_stats`).
+``degradation``
+    20° isosceles teeth with the thesis granite bonds at the normal stresses ``--sigmas`` (MPa):
+    peak against Patton, cracks (broken bonds) on the facing (+x-rising) facets, on the other
+    facets and in the bulk (:func:`dem.shearbox.damage.classify_cracks`, band 2 R_max).
+``length-ratio``
+    The joint calibration's length ratio (thesis eq. 4.1) of a planar joint in the thesis box
+    (:data:`dem.shearbox.sample.JOINT_LENGTH_RATIO`) and the active length ratio of the
+    two-block interface after seating.
+
+Every row: particles, steps (seating + shearing), genesis and test seconds (wall and CPU: the
+machine is shared, CPU seconds of this one-thread process are the better measure).
+Samples of the ``patton`` suite are cached in ``--cache`` by case, genesis, R_min and seed.
 
 Usage::
 
-    python bench/shear.py                          # all five cases, two-block genesis
-    python bench/shear.py --cases iso20 --halve    # one case and its half-speed rerun
-    python bench/shear.py --genesis inserted --json
+    python bench/shear.py                                   # patton suite
+    python bench/shear.py --cases iso20 --halve
+    python bench/shear.py --suite real --steps 10 3 1.5
+    python bench/shear.py --suite degradation --sigmas 10 30
 
-Measured 2026-12-13 on this project's 2-core machine (shared, load average 2-5; one thread),
-two-block genesis, seed 1, default speed 1.25e-5 R_min per step (4.7 nm), 1 mm of shear:
-
-======== ========= ======== ======= ========= ========= ======= ====== ======
-case     particles steps    CPU s   peak grip peak jnt  Patton  err %  g-j %
-======== ========= ======== ======= ========= ========= ======= ====== ======
-planar   2091      235 930  64.1    0.6104    0.6100    0.6100  +0.07  -0.07
-iso10    2088      234 760  58.2    0.8853    0.8852    0.8811  +0.48  -0.02
-iso20    2084      233 850  55.3    1.2546    1.2539    1.2519  +0.21  -0.05
-right10  2093      235 060  56.9    0.8931    0.8829    0.8811  +1.36  -1.14
-right20  2089      234 290  63.3    1.2585    1.2545    1.2519  +0.53  -0.32
-======== ========= ======== ======= ========= ========= ======= ====== ======
-
-(MPa; CPU s of the test without the genesis, ~12-16 s CPU per sample; iso20 at half speed,
-447 180 steps, 97 s CPU: peak 1.2540 MPa, -0.04 % against full speed.)
-
-Samples are cached in ``--cache`` (default /tmp/jointlab_shear_cache) by case, genesis, R_min
-and seed, so that the test timing can be rerun without the genesis.
+Measured 2026-12-13 on the project's shared 2-core machine (load average 3-6 from other
+sessions; one thread; CPU seconds), default grip advance 2.5e-5 R_min per step with the grip
+damper (ζ 0.5), calibrated smooth joints (k_n 24.2 GPa/m, k_s 9.14 GPa/m, μ 0.6104 = tan 31.4°).
+See the report of issue 5 in the repository history for the tables; the figures are also in
+dem/shearbox/test.py's module docstring (how the speed was chosen).
 """
 from __future__ import annotations
 
@@ -42,6 +49,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -50,15 +58,25 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 CASES = {"planar": (None, 0.0), "iso10": ("isosceles", 10.0), "iso20": ("isosceles", 20.0),
          "right10": ("right", 10.0), "right20": ("right", 20.0)}
+SCAN = Path(__file__).resolve().parents[1] / "data" / "synthetic_joint_scan.txt"
 
 
+def _threads(n):
+    import numba
+
+    numba.set_num_threads(n)
+
+
+# ---------------------------------------------------------------------------- patton
 def build_or_load(case, genesis, radius_min, seed, cache):
-    from dem.shearbox.sample import build_sample, load_sample, sawtooth_profile
+    from dem.shearbox.sample import build_sample, calibrated_joint_properties, load_sample, sawtooth_profile
+    from dem.shearbox.sample import set_joint_properties
 
     kind, angle = CASES[case]
     path = Path(cache) / f"{case}_{genesis}_r{radius_min:.4g}_s{seed}.npz"
     if path.exists() and Path(f"{path}.sample.json").exists():
-        return load_sample(path), 0.0, 0.0, True
+        # the blocks do not depend on the joint: cached samples get today's default joint
+        return set_joint_properties(load_sample(path), calibrated_joint_properties(genesis)), 0.0, 0.0, True
     if kind is None:
         x, z = np.array([0.0, 0.060]), np.zeros(2)
     else:
@@ -71,7 +89,7 @@ def build_or_load(case, genesis, radius_min, seed, cache):
     return load_sample(path), wall, cpu, False
 
 
-def run_case(case, genesis, radius_min, seed, cache, shear_displacement, speed_factor=1.0, out=None):
+def run_patton_case(case, genesis, radius_min, seed, cache, shear_displacement, speed_factor=1.0, out=None):
     from dem.shearbox.test import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
 
@@ -95,40 +113,25 @@ def run_case(case, genesis, radius_min, seed, cache, shear_displacement, speed_f
             "displacement_per_step_m": a["displacement_per_step_m"]}
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", default="planar,iso10,iso20,right10,right20")
-    parser.add_argument("--genesis", default="two-block", choices=["two-block", "inserted"])
-    parser.add_argument("--rmin", type=float, default=0.375e-3)
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--shear-displacement", type=float, default=1e-3)
-    parser.add_argument("--halve", action="store_true", help="rerun each case at half the grip speed")
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--cache", default="/tmp/jointlab_shear_cache")
-    parser.add_argument("--out", default=None, help="folder for the netCDF histories")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args(argv)
-    import numba
-
-    numba.set_num_threads(args.threads)
+def patton_suite(args):
     rows = []
     for case in args.cases.split(","):
         if case not in CASES:
-            parser.error(f"unknown case {case!r}; expected {', '.join(CASES)}")
-        rows.append(run_case(case, args.genesis, args.rmin, args.seed, args.cache, args.shear_displacement,
-                             out=args.out))
+            raise SystemExit(f"unknown case {case!r}; expected {', '.join(CASES)}")
+        rows.append(run_patton_case(case, args.genesis, args.rmin, args.seed, args.cache, args.shear_displacement,
+                                    out=args.out))
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
         if args.halve:
-            rows.append(run_case(case, args.genesis, args.rmin, args.seed, args.cache, args.shear_displacement,
-                                 speed_factor=0.5, out=args.out))
+            rows.append(run_patton_case(case, args.genesis, args.rmin, args.seed, args.cache,
+                                        args.shear_displacement, speed_factor=0.5, out=args.out))
             full, half = rows[-2]["peak_grip_pa"], rows[-1]["peak_grip_pa"]
             rows[-1]["halving_change_pct"] = 100.0 * (half - full) / full
-        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
-        return 0
-    print(f"jointlab shear bench: genesis {args.genesis}, R_min {args.rmin * 1e3:.3f} mm, sigma_n 1 MPa, "
-          f"{args.shear_displacement * 1e3:g} mm shear, {args.threads} thread(s), load average "
-          f"{os.getloadavg()[0]:.1f}")
+        return
+    print(f"patton suite: genesis {args.genesis}, R_min {args.rmin * 1e3:.3f} mm, sigma_n 1 MPa, "
+          f"{args.shear_displacement * 1e3:g} mm shear, one thread, load average {os.getloadavg()[0]:.1f}")
     print(f"{'case':8} {'speed':>5} {'particles':>9} {'steps':>7} {'gen s':>6} {'test s':>7} {'test cpu':>8} "
           f"{'peak grip':>9} {'peak jnt':>9} {'Patton':>8} {'err %':>6} {'g-j %':>6} {'u_pk mm':>7} {'half %':>6}")
     for r in rows:
@@ -139,6 +142,156 @@ def main(argv=None):
               f"{r.get('halving_change_pct', math.nan):6.2f}")
     print("stresses in MPa; err = (peak grip - Patton) / Patton; g-j = (peak joint - peak grip) / peak grip; "
           "half = peak change when the grip speed is halved; gen s = sample genesis wall seconds (0: cached)")
+
+
+# ---------------------------------------------------------------------------- real profile
+def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-3, radius_min=None, out=None):
+    """One real-profile run (mid profile of the bundled scan at ``step`` m); returns a table row."""
+    from dem.shearbox.sample import ShearBoxWarning, build_sample, default_material
+    from dem.shearbox.test import ShearTestConfig, run_shear_test, write_result
+    from profiles.criteria import patton_shear_strength
+    from profiles.roughness import inclination_stats
+    from studies.study import plan_study
+
+    plan = plan_study(SCAN, steps=[step], normal_stresses=[normal_stress])
+    spec = plan[0]
+    x, z = np.asarray(spec.profile_x), np.asarray(spec.profile_z)
+    r_min = spec.radius_min if radius_min is None else float(radius_min)
+    stats = inclination_stats(x, z, +1)
+    clock, cpu = time.perf_counter(), time.process_time()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ShearBoxWarning)
+        sample = build_sample(x, z, genesis=genesis, material=default_material(r_min), seed=seed)
+    genesis_wall, genesis_cpu = time.perf_counter() - clock, time.process_time() - cpu
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=shear_displacement))
+    if out:
+        write_result(ds, Path(out) / f"real_{genesis}_{step * 1e3:g}mm.nc")
+    a = ds.attrs
+    phi = sample.joint.basic_friction_deg
+    low = float(patton_shear_strength(normal_stress, phi, stats["iavg"]))
+    high = float(patton_shear_strength(normal_stress, phi, stats["imax"]))
+    peak = a["peak_shear_stress_grip_pa"]
+    curve = a["curve_mismatch_to_peak_pct"]
+    return {"genesis": genesis, "step_m": step, "radius_min_m": r_min, "particles": a["particles"],
+            "min_particles_per_segment": sample.report["min_particles_per_segment"],
+            "steps": a["steps"], "genesis_wall_s": genesis_wall, "genesis_cpu_s": genesis_cpu,
+            "test_wall_s": a["wall_seconds"], "test_cpu_s": a["cpu_seconds"], "peak_grip_pa": peak,
+            "peak_joint_pa": a["peak_shear_stress_joint_pa"], "u_peak_m": a["shear_displacement_at_peak_m"],
+            "imax_deg": stats["imax"], "iavg_deg": stats["iavg"], "patton_iavg_pa": low, "patton_imax_pa": high,
+            "within_patton_bounds": bool(low <= peak <= high), "peak_mismatch_pct": a["grip_joint_mismatch_pct"],
+            "curve_mismatch_to_peak_pct": curve, "curves_agree": bool(curve <= 5.0),
+            "broken_bonds": int(ds["broken_bonds"].values[-1]),
+            "cross_joint_linear_contacts_max": int(ds["cross_joint_linear_contacts"].values.max()),
+            "warnings": [str(w.message) for w in caught]}
+
+
+def real_suite(args):
+    rows = []
+    for step_mm in args.steps:
+        for genesis in args.geneses.split(","):
+            rows.append(run_real(step_mm * 1e-3, genesis, seed=args.seed, shear_displacement=args.shear_displacement,
+                                 out=args.out))
+            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return
+    print(f"real suite: mid profile of {SCAN.name}, sigma_n 1 MPa, {args.shear_displacement * 1e3:g} mm shear, "
+          f"thesis granite bonds, one thread, load average {os.getloadavg()[0]:.1f}")
+    print(f"{'genesis':9} {'step':>5} {'Rmin':>6} {'p/seg':>5} {'particles':>9} {'steps':>7} {'gen cpu':>7} "
+          f"{'test wall':>9} {'test cpu':>8} {'peak grip':>9} {'peak jnt':>9} {'P(iavg)':>7} {'P(imax)':>7} "
+          f"{'bounds':>6} {'curve %':>7} {'g-j %':>6} {'u_pk':>5} {'cracks':>6} {'xlin':>4}")
+    for r in rows:
+        print(f"{r['genesis']:9} {r['step_m'] * 1e3:5.1f} {r['radius_min_m'] * 1e3:6.3f} "
+              f"{r['min_particles_per_segment']:5.1f} {r['particles']:9d} {r['steps']:7d} {r['genesis_cpu_s']:7.0f} "
+              f"{r['test_wall_s']:9.0f} {r['test_cpu_s']:8.0f} {r['peak_grip_pa'] / 1e6:9.4f} "
+              f"{r['peak_joint_pa'] / 1e6:9.4f} {r['patton_iavg_pa'] / 1e6:7.3f} {r['patton_imax_pa'] / 1e6:7.3f} "
+              f"{'yes' if r['within_patton_bounds'] else 'NO':>6} {r['curve_mismatch_to_peak_pct']:7.2f} "
+              f"{r['peak_mismatch_pct']:6.2f} {r['u_peak_m'] * 1e3:5.2f} {r['broken_bonds']:6d} "
+              f"{r['cross_joint_linear_contacts_max']:4d}")
+    print("MPa, mm, seconds; p/seg = fewest particles on a profile segment; curve = largest |grip - joint| up to "
+          "the peak in % of the peak (criterion <= 5); bounds = Patton(phi_b + i_avg) <= peak <= Patton(phi_b + "
+          "i_max); xlin = most linear contacts across the joint at a record")
+
+
+# ---------------------------------------------------------------------------- degradation
+def run_degradation(normal_stress, *, angle=20.0, seed=1, radius_min=0.375e-3, shear_displacement=1e-3, out=None):
+    from dem.shearbox.damage import classify_cracks
+    from dem.shearbox.sample import build_sample, sawtooth_profile
+    from dem.shearbox.test import ShearTestConfig, run_shear_test, write_result
+    from profiles.criteria import patton_shear_strength
+
+    x, z = sawtooth_profile("isosceles", angle, n_teeth=3, length=0.060)
+    clock, cpu = time.perf_counter(), time.process_time()
+    sample = build_sample(x, z, radius_min=radius_min, seed=seed)
+    genesis_wall, genesis_cpu = time.perf_counter() - clock, time.process_time() - cpu
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=shear_displacement))
+    if out:
+        write_result(ds, Path(out) / f"degradation_{normal_stress / 1e6:g}MPa.nc")
+    a = ds.attrs
+    patton = float(patton_shear_strength(normal_stress, sample.joint.basic_friction_deg, angle))
+    cracks = classify_cracks(ds["crack_x"].values, ds["crack_y"].values, sample.profile_x, sample.profile_z,
+                             band=2.0 * 2.0 * a["radius_max_m"])
+    k = int(np.argmax(ds["grip_shear_stress"].values))
+    return {"normal_stress_pa": normal_stress, "particles": a["particles"], "steps": a["steps"],
+            "genesis_cpu_s": genesis_cpu, "genesis_wall_s": genesis_wall, "test_wall_s": a["wall_seconds"],
+            "test_cpu_s": a["cpu_seconds"], "peak_grip_pa": a["peak_shear_stress_grip_pa"],
+            "peak_joint_pa": a["peak_shear_stress_joint_pa"], "patton_pa": patton,
+            "peak_over_patton": a["peak_shear_stress_grip_pa"] / patton, "u_peak_m": a["shear_displacement_at_peak_m"],
+            "cracks_at_peak": int(ds["broken_bonds"].values[k]), "mismatch_pct": a["grip_joint_mismatch_pct"],
+            **{f"cracks_{key}": value for key, value in cracks.items()}}
+
+
+def degradation_suite(args):
+    rows = []
+    for sigma in args.sigmas:
+        rows.append(run_degradation(sigma * 1e6, seed=args.seed, shear_displacement=args.shear_displacement,
+                                    out=args.out))
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return
+    print(f"degradation suite: isosceles 20 deg, 3 teeth, R_min 0.375 mm, thesis granite bonds, "
+          f"{args.shear_displacement * 1e3:g} mm shear, load average {os.getloadavg()[0]:.1f}")
+    print(f"{'sigma_n':>7} {'particles':>9} {'steps':>7} {'test cpu':>8} {'peak':>8} {'Patton':>8} {'pk/P':>5} "
+          f"{'u_pk':>5} {'cracks':>6} {'facing':>6} {'other':>5} {'bulk':>5} {'fac %':>5} {'conc':>5}")
+    for r in rows:
+        print(f"{r['normal_stress_pa'] / 1e6:7.1f} {r['particles']:9d} {r['steps']:7d} {r['test_cpu_s']:8.0f} "
+              f"{r['peak_grip_pa'] / 1e6:8.3f} {r['patton_pa'] / 1e6:8.3f} {r['peak_over_patton']:5.3f} "
+              f"{r['u_peak_m'] * 1e3:5.2f} {r['cracks_cracks']:6d} {r['cracks_facing']:6d} {r['cracks_other']:5d} "
+              f"{r['cracks_bulk']:5d} {100 * r['cracks_facing_fraction']:5.1f} {r['cracks_concentration']:5.2f}")
+    print("MPa, mm; facing/other = cracks within 2 R_max diameters of a +x-rising / other facet, bulk = farther; "
+          "fac % = facing / (facing + other); conc = fac % / share of the profile length facing +x (50 %)")
+
+
+def length_ratio_suite(args):
+    from dem.calibration.joint import shear_box_length_ratio
+    from dem.shearbox.sample import default_material
+
+    for genesis in ("inserted", "two-block"):
+        for seed in (0, 1):
+            print(json.dumps(shear_box_length_ratio(genesis, default_material(args.rmin), seed=seed)), flush=True)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--suite", default="patton", choices=["patton", "real", "degradation", "length-ratio"])
+    parser.add_argument("--cases", default="planar,iso10,iso20,right10,right20")
+    parser.add_argument("--genesis", default="two-block", choices=["two-block", "inserted"])
+    parser.add_argument("--geneses", default="two-block,inserted", help="real suite: genesis approaches")
+    parser.add_argument("--steps", type=float, nargs="*", default=[10, 3, 1.5, 1, 0.5], help="real suite: mm")
+    parser.add_argument("--sigmas", type=float, nargs="*", default=[10, 30], help="degradation suite: MPa")
+    parser.add_argument("--rmin", type=float, default=0.375e-3)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--shear-displacement", type=float, default=1e-3)
+    parser.add_argument("--halve", action="store_true", help="rerun each case at half the grip speed")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--cache", default="/tmp/jointlab_shear_cache")
+    parser.add_argument("--out", default=None, help="folder for the netCDF histories")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    _threads(args.threads)
+    {"patton": patton_suite, "real": real_suite, "degradation": degradation_suite,
+     "length-ratio": length_ratio_suite}[args.suite](args)
     return 0
 
 

@@ -206,25 +206,32 @@ def test_bad_settings_are_rejected(sample_files):
 
 
 # ------------------------------------------------------------------ slow acceptance (full thesis box)
+# Issue 5 acceptance on the thesis box (60 x 30 mm, R_min 0.375 mm, ~2.08 k disks, two-block,
+# unbreakable bonds, calibrated smooth joints, 1 mm of shear at the default speed): six runs
+# of ~15 s genesis + ~30 s CPU each (one core, quiet machine; about twice that under load).
 FULL_RMIN = 0.375e-3
+_FULL_RUNS = {}
 
 
 def _full_run(kind, angle, speed_factor=1.0):
-    numba.set_num_threads(1)
-    if kind is None:
-        x, z = np.array([0.0, 0.060]), np.zeros(2)
-    else:
-        x, z = sawtooth_profile(kind, angle, n_teeth=3, length=0.060, drop_width=FULL_RMIN)
-    sample = build_sample(x, z, genesis="two-block", radius_min=FULL_RMIN, seed=1, strong_bonds=True)
-    config = ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3,
-                             displacement_per_step=DEFAULT_STEP_FRACTION * FULL_RMIN * speed_factor)
-    return sample, run_shear_test(sample, config)
+    key = (kind, angle, speed_factor)
+    if key not in _FULL_RUNS:  # the halving test reuses the iso20 run of the Patton test
+        numba.set_num_threads(1)
+        if kind is None:
+            x, z = np.array([0.0, 0.060]), np.zeros(2)
+        else:
+            x, z = sawtooth_profile(kind, angle, n_teeth=3, length=0.060, drop_width=FULL_RMIN)
+        sample = build_sample(x, z, genesis="two-block", radius_min=FULL_RMIN, seed=1, strong_bonds=True)
+        config = ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3,
+                                 displacement_per_step=DEFAULT_STEP_FRACTION * FULL_RMIN * speed_factor)
+        _FULL_RUNS[key] = (sample, run_shear_test(sample, config))
+    return _FULL_RUNS[key]
 
 
 @pytest.mark.slow
 def test_full_box_planar_joint_friction_within_one_percent():
     sample, ds = _full_run(None, 0.0)
-    # issue 5: planar joint, sigma_n = 1 MPa, mu = 0.61 -> peak tau / sigma_n = mu within 1 %
+    # issue 5: planar joint, sigma_n = 1 MPa, mu = tan 31.4 deg = 0.610 -> peak tau / sigma_n = mu within 1 %
     assert ds.attrs["peak_shear_stress_grip_pa"] / 1e6 == pytest.approx(sample.joint.friction, rel=0.01)
     assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 2.0
 

@@ -28,16 +28,29 @@ Procedure (physics.md §7.2).
 Quasi-static loading. The run uses density scaling (physics.md §4.4; fictitious
 inertia, the test ends in — and passes through — quasi-static states) at the
 timestep ``dt`` of the sample's critical estimate (true masses, safety 0.8), so
-every ball has the same critical step. What decides whether the shear is
-quasi-static is then the grip advance per step compared with the elastic
-relaxation of the sample. The default ``displacement_per_step`` is
-``1.25e-5 R_min`` (4.7 nm at R_min = 0.375 mm; 1 mm of shear in about 215 k
-steps), after a 10 000-step ramp. How it was chosen (thesis box, 20° isosceles
-teeth, ~2 k disks, measured): at twice this speed the upper block falls into a
-slow stick-slip with the grip (period ~10 k steps) and the grip peak exceeds
-Patton by 2.4 %; at this speed the peak is within 0.3 % of Patton, the rise to
-peak (~0.4 mm) spans ~90 k steps, i.e. hundreds of sample-crossing times.
-Halving it is the check of quasi-static response (bench/shear.py, slow tests).
+every ball has the same critical step. With scaled masses ``m ∝ k dt²`` the inertial
+forces ``m v²/ℓ`` at a grip advance ``δ = v dt`` per step are ``∝ k δ²``: independent of
+``dt``; what decides whether the shear is quasi-static is the grip advance per step.
+The default ``displacement_per_step`` is ``2.5e-5 R_min`` (9.4 nm at R_min = 0.375 mm;
+1 mm of shear in about 112 k steps) after a 10 000-step ramp, with the **grip damper**
+(``ShearTestConfig.grip_damping_ratio`` 0.5). How it was chosen (thesis box, two-block,
+20° isosceles teeth, ~2.08 k disks, σ_n 1 MPa, measured 2026-12-13):
+
+* without the damper the upper block rattles against the stiff grip (a rigid-body mode,
+  period ``2π √(M_upper/K_grip)`` ≈ 220 steps, which local damping does not reach); at
+  2.5e-5 R_min per step the grip peak was +2.35 % over Patton and −1.4 % off the joint's
+  (at 5e-5: +11 %), at 1.25e-5 +0.21 % (the previous default, 235 k steps, 55–64 s CPU);
+* the damper — the grip yields to force *fluctuations* like a dashpot in series with its
+  contacts, ``v_grip = v − (F − F̄)/c`` — removes the rattle: at 2.5e-5 R_min the grip and
+  joint curves agree to < 0.2 % and the sliding ratio τ/σ_n equals tan(φ_b + i) to 4 digits;
+  what remains is the upper block's slow bounce on the joint (joint normal stress ±1 %
+  around σ_n, excited by the onset of dilation; it scales with δ²), which sets the peak
+  error: iso20 +0.90 % (grip), see bench/shear.py for all cases and the halving check;
+* damping that bounce through the loading plate (counting the block's mass in its damper)
+  resisted the onset of dilation instead (+7 %), and stiffer smooth joints (shorter elastic
+  transition) make it larger (k_n 52 GPa/m: +3.4 %).
+
+Halving the speed is the quasi-static check (bench/shear.py ``--halve``, slow tests).
 
 Stress measures (physics.md §7.3): grip shear stress = x-force of the upper-box walls on the
 upper block / (L t); joint stresses = sum of the smooth-joint contact forces on the
@@ -1059,7 +1072,10 @@ def summary(ds: xr.Dataset) -> dict:
     (maximum of atan(du_n/du_s) over 5 % windows of the shear displacement, after the ramp),
     ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
     ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
-    ``peak_friction_ratio`` = peak grip stress / normal stress.
+    ``peak_friction_ratio`` = peak grip stress / normal stress,
+    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ_joint| / peak_grip over the records up to
+    the grip peak (do the two curves agree all the way to the peak? issue 5: within 5 % on real
+    profiles).
     """
     u = ds["shear_displacement"].values
     grip = ds["grip_shear_stress"].values
@@ -1084,6 +1100,8 @@ def summary(ds: xr.Dataset) -> dict:
         "residual_shear_stress_pa": float(np.mean(grip[tail])),
         "grip_joint_mismatch_pct": float(100.0 * (peak_joint - peak_grip) / peak_grip) if peak_grip else float("nan"),
         "peak_friction_ratio": peak_grip / sigma if sigma > 0 else float("nan"),
+        "curve_mismatch_to_peak_pct": (float(100.0 * np.nanmax(np.abs(grip[:k + 1] - joint[:k + 1])) / peak_grip)
+                                       if peak_grip else float("nan")),
     }
 
 

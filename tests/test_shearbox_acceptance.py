@@ -1,0 +1,73 @@
+"""Issue 5 acceptance on real profiles and asperity degradation (all ``@pytest.mark.slow``).
+
+Covered here (budget: about 12 minutes of slow tests for the shear box in total on 2 cores,
+together with the five Patton runs and the halving run of tests/test_shearbox.py):
+
+* real profile, two-block genesis, the coarser steps 10 mm and 3 mm fully (R_min 0.375 mm,
+  ~1.8-2 k disks, ~45 s each) and one finer step, 1.5 mm (R_min 0.25 mm by the study's rule,
+  ~4.5 k disks, ~3-4 min); the 1 mm and 0.5 mm steps (R_min 0.167 / 0.1 mm, 10 k / 29 k disks,
+  estimated 10 min / 40+ min of one core) and the inserted-genesis runs are in bench/shear.py
+  (``--suite real``) only;
+* asperity degradation: 20° isosceles teeth with the thesis granite bonds at σ_n = 30 MPa.
+
+The real profile is the mid profile of data/synthetic_joint_scan.txt sampled at the step
+(through :func:`studies.study.plan_study`, which also gives R_min, as in a study).
+"""
+import numba
+import numpy as np
+import pytest
+
+from dem.shearbox.damage import classify_cracks
+from dem.shearbox.sample import DATA_FOLDER, build_sample, default_material, sawtooth_profile
+from dem.shearbox.test import ShearTestConfig, run_shear_test
+from profiles.criteria import patton_shear_strength
+from profiles.roughness import inclination_stats
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    numba.set_num_threads(1)
+
+
+def _real_run(step):
+    from studies.study import plan_study
+
+    spec = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[step], normal_stresses=[1e6])[0]
+    x, z = np.asarray(spec.profile_x), np.asarray(spec.profile_z)
+    sample = build_sample(x, z, genesis="two-block", material=default_material(spec.radius_min), seed=1)
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3))
+    return sample, inclination_stats(x, z, +1), ds
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("step", [10e-3, 3e-3, 1.5e-3])
+def test_real_profile_two_block_curves_agree_and_peak_lies_between_the_patton_bounds(step):
+    sample, stats, ds = _real_run(step)
+    phi = sample.joint.basic_friction_deg
+    low = patton_shear_strength(1e6, phi, stats["iavg"])
+    high = patton_shear_strength(1e6, phi, stats["imax"])
+    # issue 5: grip and joint curves agree within 5 % (of the peak) up to the peak at every step
+    # (the thesis' inserted joints failed at all steps but 10 mm) ...
+    assert ds.attrs["curve_mismatch_to_peak_pct"] < 5.0
+    # ... and the peak lies between Patton(phi_b + i_avg) and Patton(phi_b + i_max) of the step
+    assert low <= ds.attrs["peak_shear_stress_grip_pa"] <= high
+    # the two-block joint never lets a ball of one block touch the other with a linear contact
+    assert ds["cross_joint_linear_contacts"].values.max() == 0
+
+
+@pytest.mark.slow
+def test_asperity_degradation_peak_below_patton_and_cracks_on_the_facing_facets():
+    x, z = sawtooth_profile("isosceles", 20.0, n_teeth=3, length=0.060)
+    sample = build_sample(x, z, radius_min=0.375e-3, seed=1)  # thesis granite bonds (breakable)
+    sigma = 30e6
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=sigma, shear_displacement=1e-3))
+    patton = patton_shear_strength(sigma, sample.joint.basic_friction_deg, 20.0)
+    # issue 5 (no fixed tolerance): with breakable asperities the peak falls below Patton ...
+    assert ds.attrs["peak_shear_stress_grip_pa"] < patton
+    assert ds["broken_bonds"].values[-1] > 0
+    # ... and the cracks concentrate on the facets facing the shear (+x-rising): more than their
+    # 50 % share of the profile length among the cracks near the joint, and most cracks near it
+    cracks = classify_cracks(ds["crack_x"].values, ds["crack_y"].values, sample.profile_x, sample.profile_z,
+                             band=4.0 * ds.attrs["radius_max_m"])
+    assert cracks["facing_fraction"] > 0.5
+    assert cracks["facing"] + cracks["other"] > cracks["bulk"]
