@@ -1,5 +1,6 @@
 """``jointlab shear``: bad input leaves with status 2 and writes nothing; a small run writes its outputs."""
 import json
+import os
 
 import numba
 import numpy as np
@@ -30,6 +31,9 @@ def _run(argv, capsys):
     (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--shear-displacement", "nan"],
      "--shear-displacement"),
     (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--teeth", "0"], "--teeth"),
+    (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--seed=-1"], "--seed"),
+    (["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", "--rmin", "0.01"], "--rmin: R_max"),
+    (["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", "--height", "0.002"], "--height"),
 ])
 def test_bad_options_exit_2_and_write_nothing(argv, message, tmp_path, capsys):
     out = tmp_path / "run.nc"
@@ -55,6 +59,26 @@ def test_bad_files_exit_2(tmp_path, capsys):
                             "--out", str(tmp_path / "run.txt")], capsys)
     assert code == 2 and ".nc" in stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv"]
+
+
+def test_particles_larger_than_the_segments_exit_2(tmp_path, capsys):
+    profile = tmp_path / "fine.csv"
+    x = np.arange(0.0, 0.0601, 0.0005)  # 0.5 mm point sampling
+    write_profile_csv(profile, x, 1e-4 * np.sin(x * 700))
+    out = tmp_path / "run.nc"
+    code, _, stderr = _run(["--profile", str(profile), "--normal-stress", "1e6", "--rmin", "1e-3", "--out", str(out)],
+                           capsys)
+    assert code == 2 and "--rmin" in stderr and "segment length" in stderr and stderr.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fine.csv"]
+
+
+
+@pytest.mark.skipif(not os.path.isdir("/sys"), reason="needs Linux /sys (refuses new files even to root)")
+def test_unwritable_output_folder_exits_2_before_any_work(tmp_path, capsys):
+    code, _, stderr = _run(["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--out", "/sys/jl.nc"],
+                           capsys)
+    assert code == 2 and "--out" in stderr and "not writable" in stderr
+    assert "building" not in stderr  # no genesis started
 
 
 def test_profile_and_sawtooth_are_exclusive(capsys):

@@ -105,6 +105,42 @@ def _profile(args, radius_min):
     return x, z, f"sawtooth {args.sawtooth} {args.angle:g} deg, {args.teeth} teeth over 60 mm"
 
 
+def _check_writable(folder, option):
+    """Probe that ``folder`` takes a new file (before any work)."""
+    import tempfile
+
+    try:
+        handle, name = tempfile.mkstemp(dir=folder, prefix=".jointlab-probe-")
+    except OSError as error:
+        raise PermissionError(f"{option}: folder {folder} is not writable ({error.strerror})") from None
+    os.close(handle)
+    os.unlink(name)
+
+
+def _check_particle_size(x, z, material, height, source):
+    """--rmin against the profile's segments and the sample height (before the genesis)."""
+    from .sample import place_profile
+
+    px, pz = place_profile(x, z)
+    segments = np.hypot(np.diff(px), np.diff(pz))
+    # the median segment: a saw-tooth's drop segments are R_min wide by design
+    typical = float(np.median(segments))
+    r_min, r_max = material.radius_min, material.radius_min * material.radius_ratio
+    if r_min > typical:
+        raise DEMInputError(f"--rmin: {r_min * 1e3:.4g} mm is larger than the typical joint segment length "
+                            f"{typical * 1e3:.4g} mm of the {source}; expected R_min <= the segment length")
+    room = 0.5 * height - float(pz.max())  # block thickness above the highest profile point
+    if room < 6 * r_max:
+        if room <= 0:
+            raise DEMInputError(f"--height: {height * 1e3:.4g} mm does not hold the profile (amplitude "
+                                f"{2 * pz.max() * 1e3:.4g} mm); expected a height > {2 * pz.max() * 1e3:.4g} mm "
+                                f"plus six particle diameters")
+        bound = room / (6 * material.radius_ratio)
+        raise DEMInputError(f"--rmin: R_max {r_max * 1e3:.4g} mm leaves blocks thinner than three particle diameters "
+                            f"in a {height * 1e3:.4g} mm high sample; expected R_min <= {bound * 1e3:.4g} mm "
+                            f"(or a larger --height)")
+
+
 def _fingerprint(args) -> dict:
     """What decides the result of a run: every option but the output ones, and the profile file's
     sha256 (a checkpoint resumes only the same computation)."""
@@ -178,10 +214,14 @@ def run(args) -> int:
         raise FileNotFoundError(f"--out: folder {out.parent} does not exist")
     if out.is_dir():
         raise IsADirectoryError(f"--out: {out} is a folder, expected a file name")
+    _check_writable(out.parent, "--out")
+    if args.seed < 0:
+        raise DEMInputError(f"--seed: expected an integer >= 0, found {args.seed!r}")
     plot = Path(args.plot) if args.plot else None
     if plot is not None and plot.exists() and not plot.is_dir():
         raise NotADirectoryError(f"--plot: {plot} exists and is not a folder")
     x, z, source = _profile(args, material.radius_min)
+    _check_particle_size(x, z, material, height, source)
     joint = calibrated_joint_properties(args.genesis)
     config = ShearTestConfig(normal_stress=sigma, shear_displacement=shear, cns_stiffness=float(args.cns),
                              progress=True)

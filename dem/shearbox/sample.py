@@ -550,6 +550,10 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         raise DEMInputError(f"profile: amplitude {z.max():.4g} m leaves blocks thinner than three particle "
                             f"diameters in a sample of height {height!r} m (R_max {r_max:.4g} m); expected "
                             f"amplitude <= {half - 6 * r_max:.4g} m")
+    typical = float(np.median(np.hypot(np.diff(x), np.diff(z))))  # a saw-tooth's drops are R_min wide
+    if material.radius_min > typical:
+        raise DEMInputError(f"radius_min: {material.radius_min!r} m is larger than the typical (median) joint segment "
+                            f"length {typical:.4g} m; expected R_min <= the segment length")
     counts = check_profile_resolution(x, z, material.radius_min, material.radius_ratio)
     options = dict(genesis_options or {})
     options.setdefault("thickness", thickness)

@@ -612,8 +612,9 @@ class _ShearRun:
             data = np.load(path, allow_pickle=False)
         except FileNotFoundError:
             raise FileNotFoundError(f"{where}: no such shear-test checkpoint") from None
-        except (OSError, ValueError) as error:
-            raise DEMInputError(f"{where}: not a shear-test checkpoint (npz): {error}") from None
+        except (OSError, ValueError, EOFError):
+            raise DEMInputError(f"{where}: not a jointlab shear-test checkpoint (expected the .npz that an "
+                                f"interrupted run writes)") from None
         with data:
             try:
                 meta = json.loads(bytes(data["meta"]).decode("utf-8"))
