@@ -225,8 +225,9 @@ def load_material(path) -> Material:
     FileNotFoundError
         If ``path`` does not exist.
     dem.errors.DEMInputError
-        Invalid JSON (with line and column), unknown / missing keys, wrong
-        types or values out of range — the message names the file and key.
+        Not UTF-8 text, invalid JSON (with line and column), unknown / missing
+        keys, wrong types or values out of range — the message names the file
+        and key.
 
     References
     ----------
@@ -238,6 +239,11 @@ def load_material(path) -> Material:
             text = handle.read()
     except FileNotFoundError:
         raise FileNotFoundError(f"{where}: no such material file") from None
+    except IsADirectoryError:
+        raise DEMInputError(f"{where}: found a folder; expected a material JSON file") from None
+    except UnicodeDecodeError as error:
+        raise DEMInputError(f"{where}: byte offset {error.start}: not UTF-8 text; expected a material JSON "
+                            "file") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:

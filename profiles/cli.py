@@ -176,8 +176,12 @@ def _staged_folder(out: Path, *, overwrite: bool):
         raise ProfileInputError(f"--out: {probe} is not a folder")
     staging: Path | None = None
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+        except OSError as error:
+            raise ProfileInputError(f"--out: cannot create {out} ({error.strerror or error}); expected a "
+                                    "folder that can be written") from None
         yield staging
         if out.exists():
             retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=parent))
@@ -193,6 +197,29 @@ def _staged_folder(out: Path, *, overwrite: bool):
             with contextlib.suppress(OSError):
                 folder.rmdir()
         raise
+
+
+def _check_out_writable(out: Path) -> None:
+    """Fail before the slow part when ``out`` cannot be created: probe its nearest existing parent."""
+    probe = out.parent if str(out.parent) else Path(".")
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ProfileInputError(f"--out: {probe} is not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".probe", dir=probe))
+    except OSError as error:
+        raise ProfileInputError(f"--out: cannot create {out}: {probe} is not writable "
+                                f"({error.strerror or error}); expected a folder that can be written") from None
+
+
+def _check_points(x: np.ndarray, step_mm: float, option: str, what: str) -> None:
+    """At least 3 points (2 segments) at ``step_mm`` on a profile spanning ``x`` (m)."""
+    length_mm = float(x[-1] - x[0]) * 1e3
+    if step_mm > length_mm / 2.0:
+        raise ProfileInputError(
+            f"{option}: {step_mm:g} mm leaves fewer than 3 points on {what} ({length_mm:.4g} mm long); "
+            "expected a step of at most half the profile length")
 
 
 # ----------------------------------------------------------------------------- output helpers
@@ -287,6 +314,9 @@ def _run_profiles(args) -> int:
     out = Path(args.out)
     if out.exists() and not args.overwrite:  # checked again when staging; fail before the slow part
         raise ProfileInputError(f"--out: {out} already exists; choose a new folder or pass --overwrite")
+    if out.exists() and not out.is_dir():
+        raise ProfileInputError(f"--out: {out} exists and is not a folder")
+    _check_out_writable(out)
 
     points = read_scan(args.scan, units=args.units, columns=tuple(args.columns), delimiter=args.delimiter)
     if grid_warning:  # after reading, so that a bad scan still gives a one-line error only
@@ -294,7 +324,12 @@ def _run_profiles(args) -> int:
     points = orient_points(points, shear_angle_deg=0.0 if args.appendix_orientation else args.shear_angle,
                            convention="appendix" if args.appendix_orientation else None,
                            remove_plane=args.remove_plane)
-    surface = grid_surface(points, step=grid_step_mm * 1e-3, method=args.method)
+    try:
+        surface = grid_surface(points, step=grid_step_mm * 1e-3, method=args.method)
+    except ProfileInputError as error:
+        if not str(error).startswith("step:"):
+            raise
+        raise ProfileInputError(f"--grid-step {grid_step_mm:g} mm: {str(error)[len('step:'):].strip()}") from None
     fine_profiles = extract_profiles(surface, n_profiles=args.n_profiles, crop=True, to_origin=True,
                                      detrend=args.detrend)
 
@@ -311,6 +346,7 @@ def _run_profiles(args) -> int:
         per_step, per_rough = [], []
         for step_mm in steps_mm:
             where = f"profile {number} (y = {y_m * 1e3:.2f} mm) at step {step_mm:g} mm"
+            _check_points(x_fine, step_mm, "--steps", f"profile {number} (y = {y_m * 1e3:.2f} mm)")
             try:
                 x, z = resample_profile(x_fine, z_fine, step_mm * 1e-3)
                 result = _roughness_quietly(x, z, step_mm * 1e-3, warned)
@@ -397,13 +433,19 @@ def _run_roughness(args) -> int:
             raise ProfileInputError(f"--step: must be a positive length in mm, got {args.step:g}")
         from profiles.extract import resample_profile
 
+        _check_points(x, args.step, "--step", str(args.profile))
         step_m = args.step * 1e-3
         x, z = resample_profile(x, z, step_m)
         x, z = np.asarray(x, float), np.asarray(z, float)
     if args.detrend:
         z = _detrended(x, z)
     warned: list[str] = []
-    result = _roughness_quietly(x, z, step_m, warned)
+    try:
+        result = _roughness_quietly(x, z, step_m, warned)
+    except ProfileInputError as error:
+        if args.step is not None or "uniformly spaced" not in str(error):
+            raise
+        raise ProfileInputError(f"{args.profile}: {error}, e.g. with --step MM") from None
     row = {"profile": str(args.profile), "step_mm": result["step_mm"] if args.step is None else args.step}
     row.update((k, v) for k, v in result.items() if k != "step_mm")
     if warned:

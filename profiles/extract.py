@@ -140,8 +140,8 @@ def extract_profiles(surface, *, n_profiles: int | None = None, y_positions=None
         outside = ~np.isfinite(positions) | (positions < y_min - 1e-12) | (positions > y_max + 1e-12)
         if outside.any():
             raise ProfileInputError(
-                f"y_positions: found {positions[outside][0]!r} m; expected finite values within the "
-                f"surface's y range [{y_min!r}, {y_max!r}] m"
+                f"y_positions: found {float(positions[outside][0])!r} m; expected finite values within the "
+                f"surface's y range [{float(y_min)!r}, {float(y_max)!r}] m"
             )
         positions = np.clip(positions, y_min, y_max)
 
@@ -247,7 +247,7 @@ def resample_profile(x, z, step: float) -> tuple[np.ndarray, np.ndarray]:
     if not np.all(np.diff(x) > 0):
         where = int(np.flatnonzero(np.diff(x) <= 0)[0])
         raise ProfileInputError(
-            f"x: found x[{where + 1}] = {x[where + 1]!r} <= x[{where}] = {x[where]!r}; expected "
+            f"x: found x[{where + 1}] = {float(x[where + 1])!r} <= x[{where}] = {float(x[where])!r}; expected "
             "strictly increasing x"
         )
     try:
@@ -259,7 +259,7 @@ def resample_profile(x, z, step: float) -> tuple[np.ndarray, np.ndarray]:
         raise ProfileInputError(f"step: found {step!r} m; expected a finite interval > 0 m")
     if step >= length:
         raise ProfileInputError(
-            f"step: found {step!r} m, not shorter than the profile length {length!r} m; expected "
+            f"step: found {step:.6g} m, not shorter than the profile length {length:.6g} m; expected "
             "step < length (at least one interval)"
         )
     intervals = int(np.floor(length / step + 1e-9))

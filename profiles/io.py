@@ -1,6 +1,6 @@
 """Read scanned joint surfaces (text point clouds and meshes) into metres.
 
-The only public entry point is :func:`read_scan`. Everything returned is an
+The public entry point is :func:`read_scan`. Everything returned is an
 ``(N, 3)`` float64 array of ``x, y, z`` in metres; the user's length unit
 (default millimetres, the unit of laser-scanner exports) is converted here, at
 the file boundary, and nowhere else.
@@ -22,7 +22,7 @@ import numpy as np
 
 from profiles.errors import ProfileInputError
 
-__all__ = ["read_scan", "UNIT_TO_METRE", "MESH_SUFFIXES", "TEXT_SUFFIXES"]
+__all__ = ["read_scan", "binary_kind", "UNIT_TO_METRE", "MESH_SUFFIXES", "TEXT_SUFFIXES"]
 
 #: Length of one unit in metres (``units=`` argument of :func:`read_scan`).
 UNIT_TO_METRE = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "in": 0.0254}
@@ -95,7 +95,33 @@ def _first_data_delimiter(body: str, where: str) -> tuple[bool, str | None]:
     return False, None
 
 
+#: Leading bytes of binary formats a user may pass by mistake, and what to call them.
+BINARY_SIGNATURES = (
+    (b"\x89HDF\r\n\x1a\n", "a netCDF-4/HDF5 file"),
+    (b"CDF\x01", "a netCDF-3 file"),
+    (b"CDF\x02", "a netCDF-3 (64-bit offset) file"),
+    (b"PK\x03\x04", "a zip archive (e.g. a .npz state)"),
+    (b"\x93NUMPY", "a NumPy .npy file"),
+    (b"%PDF", "a PDF document"),
+    (b"\x89PNG", "a PNG image"),
+)
+
+
+def binary_kind(raw: bytes) -> str | None:
+    """Name of a known binary format from the first bytes of a file, or None."""
+    for signature, name in BINARY_SIGNATURES:
+        if raw.startswith(signature):
+            return name
+    return None
+
+
 def _decode(raw: bytes, path: Path) -> str:
+    kind = binary_kind(raw)
+    if kind is not None:
+        raise ProfileInputError(
+            f"{path}: found {kind}, not a scan; expected a text file of x y z lines or a mesh "
+            "(.stl/.ply/.obj)"
+        )
     # A NUL anywhere, or another control byte near the start, means a binary file.
     nul = raw.find(b"\x00")
     control = _CONTROL_BYTES.search(raw, 0, 1 << 20)

@@ -82,7 +82,7 @@ def _validate_profile(x, z, *, increasing: bool = True) -> tuple[np.ndarray, np.
         bad = np.flatnonzero(~np.isfinite(array))
         if bad.size:
             raise ProfileInputError(
-                f"{name}: expected finite values, found {array[bad[0]]!r} at index {bad[0]}"
+                f"{name}: expected finite values, found {float(array[bad[0]])!r} at index {int(bad[0])}"
             )
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         dx = np.diff(x)
@@ -92,7 +92,7 @@ def _validate_profile(x, z, *, increasing: bool = True) -> tuple[np.ndarray, np.
             if bad.size:
                 i = bad[0]
                 raise ProfileInputError(
-                    f"x: expected strictly increasing values, found x[{i}]={x[i]!r} >= x[{i + 1}]={x[i + 1]!r}"
+                    f"x: expected strictly increasing values, found x[{i}]={float(x[i])!r} >= x[{i + 1}]={float(x[i + 1])!r}"
                 )
             slopes = dz / dx
         else:
@@ -105,7 +105,7 @@ def _validate_profile(x, z, *, increasing: bool = True) -> tuple[np.ndarray, np.
     if not np.all(np.isfinite(slopes)):
         i = int(np.flatnonzero(~np.isfinite(slopes))[0])
         raise ProfileInputError(
-            f"x: spacing {dx[i]!r} m at index {i} is too small for the height step {dz[i]!r} m "
+            f"x: spacing {float(dx[i])!r} m at index {i} is too small for the height step {float(dz[i])!r} m "
             "(slope overflows float64)"
         )
     if not np.all(np.isfinite(lengths)) or not np.isfinite(np.sum(lengths)):
@@ -136,7 +136,7 @@ def _require_uniform(x: np.ndarray, what: str) -> float:
         spacing = np.diff(x)
         raise ProfileInputError(
             f"x: {what} needs uniformly spaced x (within {UNIFORM_RTOL:g} relative), found spacings from "
-            f"{spacing.min()!r} to {spacing.max()!r} m; resample the profile first"
+            f"{float(spacing.min()):.6g} to {float(spacing.max()):.6g} m; resample the profile first"
         )
     return step
 
@@ -776,9 +776,9 @@ def fractal_dimension_divider(x, z, *, divider_lengths=None) -> dict:
         low = max(1e-6 * chord, shortest)
         if unit_rulers[0] < low or unit_rulers[-1] > chord:
             raise ProfileInputError(
-                f"divider_lengths: expected values between {low * scale!r} and {chord * scale!r} m "
+                f"divider_lengths: expected values between {float(low * scale)!r} and {float(chord * scale)!r} m "
                 f"(at least 1e-6 times the end-to-end distance and 5e-7 times the polyline length, at most "
-                f"the end-to-end distance), got {rulers[0]!r} to {rulers[-1]!r}"
+                f"the end-to-end distance), got {float(rulers[0])!r} to {float(rulers[-1])!r}"
             )
     px = np.ascontiguousarray(ux)
     pz = np.ascontiguousarray(uz)
@@ -810,8 +810,8 @@ def _sample_lags(name: str, values, step: float, intervals: int) -> np.ndarray:
     samples = np.unique(np.rint(lags_m / step).astype(np.int64))
     if samples[0] < 1 or samples[-1] > intervals:
         raise ProfileInputError(
-            f"{name}: expected values between one step ({step!r} m) and the profile length "
-            f"({intervals * step!r} m), got {lags_m.min()!r} to {lags_m.max()!r}"
+            f"{name}: expected values between one step ({float(step)!r} m) and the profile length "
+            f"({float(intervals * step)!r} m), got {float(lags_m.min())!r} to {float(lags_m.max())!r}"
         )
     return samples
 
@@ -920,7 +920,7 @@ def hurst_roughness_length(x, z, *, windows=None) -> dict:
     else:
         spans = _sample_lags("windows", windows, step, intervals)
         if spans[0] < 2:
-            raise ProfileInputError(f"windows: expected spans of at least 2 steps ({2 * step!r} m), got {windows!r}")
+            raise ProfileInputError(f"windows: expected spans of at least 2 steps ({float(2 * step)!r} m), got {windows!r}")
     s = np.empty(spans.size)
     height_scale = float(np.max(np.abs(z)))
     unit_z = z / height_scale if height_scale > 0 else z
@@ -1050,7 +1050,7 @@ def profile_roughness(x, z, *, direction: int = +1, step: float | None = None) -
     else:
         dx = _positive_number("step", step)
         if uniform is not None and abs(uniform - dx) > UNIFORM_RTOL * dx:
-            raise ProfileInputError(f"step: {dx!r} m disagrees with the uniform x spacing {uniform!r} m")
+            raise ProfileInputError(f"step: {float(dx)!r} m disagrees with the uniform x spacing {float(uniform)!r} m")
     forward = inclination_stats(x, z, sign)
     reverse = inclination_stats(x, z, -sign)
     z2_value = z2(x, z)

@@ -249,8 +249,8 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
     extent = upper - lower
     if step > extent.min():
         raise ProfileInputError(
-            f"step: found {step!r} m, larger than the scan extent "
-            f"({extent[0]!r} m in x, {extent[1]!r} m in y); expected a spacing below both"
+            f"step: found {step:.6g} m, larger than the scan extent "
+            f"({float(extent[0]):.6g} m in x, {float(extent[1]):.6g} m in y); expected a spacing below both"
         )
     x_nodes = _grid_axis(lower[0], upper[0], step)
     y_nodes = _grid_axis(lower[1], upper[1], step)

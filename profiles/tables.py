@@ -61,6 +61,9 @@ _CSV_HEADER = ("x_mm", "z_mm")
 # header spellings accepted by the reader, with the length unit they imply (m per unit)
 _CSV_HEADERS = {("x_mm", "z_mm"): _MM, ("x_m", "z_m"): 1.0, ("x", "z"): _MM}  # m per file unit
 _SPLIT = re.compile(r"[,;\s]+")
+_DECIMAL_COMMA = re.compile(r"[+-]?\d+,\d+(?:[eE][+-]?\d+)?")
+# control bytes that never occur in a text file (tab, LF, CR, FF, VT allowed)
+_CONTROL_BYTES = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f]")
 
 
 def jointlab_version() -> str:
@@ -172,10 +175,12 @@ def read_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
        182–189 (profile heights z(x) as a single-valued function of x).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as error:
-        raise ProfileInputError(f"{path}: not a text file ({error.reason})") from None
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: profile file not found")
+    if path.is_dir():
+        raise ProfileInputError(f"{path}: found a folder; expected a profile CSV file (x_mm,z_mm)")
+    raw = path.read_bytes()
+    text = _profile_text(raw, path)
     scale = _MM
     xs: list[float] = []
     zs: list[float] = []
@@ -196,8 +201,11 @@ def read_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
             continue
         seen_data = True
         if len(fields) != 2:
+            hint = ""
+            if any(_DECIMAL_COMMA.fullmatch(f) for f in re.split(r"[;\s]+", line) if f):
+                hint = " (numbers with a decimal comma? expected '.' as the decimal separator)"
             raise ProfileInputError(
-                f"{path}:{number}: expected 2 columns (x, z), found {len(fields)} in {line!r}")
+                f"{path}:{number}: expected 2 columns (x, z), found {len(fields)} in {line!r}{hint}")
         values = []
         for name, field in zip(("x", "z"), fields):
             try:
@@ -220,6 +228,26 @@ def read_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     # mm -> m by one division by 1000 (the exact inverse of the writer's multiplication up to 1 ulp)
     divisor = 1.0 if scale == 1.0 else 1e3
     return np.asarray(xs) / divisor, np.asarray(zs) / divisor
+
+
+def _profile_text(raw: bytes, path: Path) -> str:
+    """Decode a profile CSV; binary files (netCDF, NUL or control bytes) are refused by name."""
+    from profiles.io import binary_kind
+
+    kind = binary_kind(raw)
+    if kind is not None:
+        raise ProfileInputError(f"{path}: found {kind}; expected a text profile CSV (x_mm,z_mm)")
+    control = _CONTROL_BYTES.search(raw)
+    if control is not None:
+        raise ProfileInputError(
+            f"{path}: found binary data (control byte 0x{raw[control.start()]:02x} at byte offset "
+            f"{control.start()}); expected a text profile CSV (x_mm,z_mm)")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise ProfileInputError(
+            f"{path}: found bytes that are not UTF-8 text at byte offset {error.start}; expected a text "
+            "profile CSV (x_mm,z_mm)") from None
 
 
 def _looks_numeric(field: str) -> bool:

@@ -8,6 +8,7 @@ a one-line message on stderr; argparse uses the same status for bad options.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import importlib.util
 import sys
@@ -18,11 +19,16 @@ COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli", "s
 EXIT_BAD_INPUT = 2
 
 
+#: errno values of an OSError that mean a path the user gave cannot be used (bad input, exit 2).
+PATH_ERRNOS = frozenset({errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.EISDIR, errno.ENOTDIR,
+                         errno.EEXIST, errno.ENAMETOOLONG, errno.ELOOP})
+
+
 def _input_error_types() -> tuple[type[BaseException], ...]:
     from profiles.errors import ProfileInputError
 
     types: list[type[BaseException]] = [ProfileInputError, FileNotFoundError, PermissionError,
-                                        IsADirectoryError, NotADirectoryError]
+                                        IsADirectoryError, NotADirectoryError, FileExistsError]
     try:
         from dem.errors import DEMInputError
 
@@ -49,8 +55,24 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except _input_error_types() as error:
-        print(f"jointlab {args.command}: error: {error}", file=sys.stderr)
+        print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as error:
+        if error.errno not in PATH_ERRNOS:  # e.g. a full disk or an I/O error: not bad input
+            raise
+        print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _one_line(error: BaseException) -> str:
+    """The message of an input error on one line; an OSError from the OS as ``PATH: reason``."""
+    if isinstance(error, OSError) and error.filename is not None and error.strerror:
+        text = f"{error.filename}: {error.strerror}"
+        if error.filename2 is not None:
+            text = f"{error.filename} -> {error.filename2}: {error.strerror}"
+    else:
+        text = str(error)
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":  # pragma: no cover

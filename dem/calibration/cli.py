@@ -8,10 +8,16 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
 
 from ..errors import DEMInputError
 
 TESTS = ("ucs", "biaxial", "brazilian")
+#: Fewest mean particle diameters across the shorter specimen edge (the thesis used 15 and more):
+#: below this the specimen is a handful of grains and the genesis may find no room for a disk.
+MIN_RESOLUTION = 5.0
+#: Most particles a command-line specimen may need (about 2 GB of engine state and hours of CPU).
+MAX_PARTICLES = 1_000_000
 
 
 def _positive(name, value, allow_none=True):
@@ -38,14 +44,72 @@ def _material(path, default=None):
     return load_material(path)
 
 
-def _radius(args, material, length):
+def _seed(value):
+    if value < 0:
+        raise DEMInputError(f"--seed: expected an integer >= 0, found {value!r}")
+    return value
+
+
+def _radius(args, material, length, area):
+    """R_min from --rmin, --resolution or the material, checked against the specimen size."""
     from .tests import resolution_radius
 
     if args.rmin is not None:
-        return _positive("--rmin", args.rmin)
-    if args.resolution is not None:
-        return resolution_radius(length, _positive("--resolution", args.resolution), material.radius_ratio)
-    return material.radius_min
+        radius, option = _positive("--rmin", args.rmin), "--rmin"
+    elif args.resolution is not None:
+        radius = resolution_radius(length, _positive("--resolution", args.resolution), material.radius_ratio)
+        option = "--resolution"
+    else:
+        radius, option = material.radius_min, f"radius_min of material {material.name!r}"
+    mean_diameter = radius * (1.0 + material.radius_ratio)
+    resolution = length / mean_diameter
+    if resolution < MIN_RESOLUTION:
+        raise DEMInputError(
+            f"{option}: R_min {radius:.4g} m gives {resolution:.3g} mean particle diameters across the "
+            f"{length:.4g} m specimen edge; expected at least {MIN_RESOLUTION:g} (R_min <= "
+            f"{length / (MIN_RESOLUTION * (1.0 + material.radius_ratio)):.4g} m)")
+    particles = area * (1.0 - material.porosity) / (math.pi * (0.5 * mean_diameter) ** 2)
+    if particles > MAX_PARTICLES:
+        raise DEMInputError(
+            f"{option}: R_min {radius:.4g} m needs about {particles:.3g} particles in the specimen; expected at "
+            f"most {MAX_PARTICLES:,} (a larger R_min or a lower --resolution)")
+    return radius
+
+
+def _check_lab(lab, where):
+    """Each planar test of the lab file (already read by load_planar_lab, so its layout is right):
+    stiffnesses and normal stress finite and > 0, friction angles in (0, 90) deg."""
+    with open(where, encoding="utf-8") as handle:
+        planar = json.load(handle)["planar_joint_tests"]
+    for test in lab["tests"]:
+        for key in ("normal_stiffness_Pa_per_m", "shear_stiffness_Pa_per_m", "normal_stress_Pa",
+                    "basic_friction_angle_deg"):
+            value = planar[test][key]
+            degrees = key.endswith("_deg")
+            good = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+                    and value > 0 and (value < 90 or not degrees))
+            if not good:
+                raise DEMInputError(f"{where}: planar_joint_tests.{test}.{key}: found {value!r}; expected "
+                                    + ("0 < angle < 90 deg" if degrees else "a finite value > 0"))
+    angle = lab["friction_angle_deg"]
+    if not (isinstance(angle, (int, float)) and math.isfinite(angle) and 0 < angle < 90):
+        raise DEMInputError(f"{where}: basic friction angle {angle!r} deg; expected 0 < angle < 90 deg")
+
+
+def _check_output(output):
+    """The folder of ``output`` exists and can be written (probed before the long calibration)."""
+    folder = os.path.dirname(os.path.abspath(output))
+    if not os.path.isdir(folder):
+        raise FileNotFoundError(f"--output: folder {folder} does not exist")
+    if os.path.isdir(output):
+        raise IsADirectoryError(f"--output: {output} is a folder, expected a file name")
+    try:
+        handle, probe = tempfile.mkstemp(prefix=".jointlab-probe.", dir=folder)
+        os.close(handle)
+        os.unlink(probe)
+    except OSError as error:
+        raise PermissionError(f"--output: folder {folder} is not writable ({error.strerror or error}); expected "
+                              "a folder that can be written") from None
 
 
 def _run_test(args) -> int:
@@ -57,6 +121,7 @@ def _run_test(args) -> int:
     material = _material(args.material)
     width = _positive("--width", args.width)
     height = _positive("--height", args.height)
+    _seed(args.seed)
     if args.confinement is not None and not (math.isfinite(args.confinement) and args.confinement > 0):
         raise DEMInputError(f"--confinement: expected a confining stress > 0 Pa (compression positive), "
                             f"found {args.confinement!r}")
@@ -67,10 +132,10 @@ def _run_test(args) -> int:
     if args.kind == "brazilian":
         diameter = width
         vessel = disk_vessel(diameter, (0.5 * diameter, 0.5 * diameter))
-        rmin = _radius(args, material, diameter)
+        rmin = _radius(args, material, diameter, math.pi * diameter ** 2 / 4.0)
     else:
         vessel = rectangle_vessel(width, height)
-        rmin = _radius(args, material, min(width, height))
+        rmin = _radius(args, material, min(width, height), width * height)
     sim, report = make_specimen(material, vessel, seed=args.seed, radius_min=rmin, cache=False)
     if args.kind == "ucs":
         _, summary = ucs_test(sim)
@@ -116,11 +181,11 @@ def _calibrate_rock(args) -> int:
     height = _positive("--height", args.height)
     for name in ("target_young", "target_ucs"):
         _positive("--" + name.replace("_", "-"), getattr(args, name), allow_none=False)
-    rmin = _radius(args, material, min(width, height)) if (args.rmin or args.resolution) else None
+    _seed(args.seed)
+    given = args.rmin is not None or args.resolution is not None
+    rmin = _radius(args, material, min(width, height), width * height) if given else None
     output = args.output or f"{material.name}_calibrated.json"
-    folder = os.path.dirname(os.path.abspath(output))
-    if not os.path.isdir(folder):
-        raise FileNotFoundError(f"--output: folder {folder} does not exist")
+    _check_output(output)
     result = calibrate_rock(args.target_young, args.target_poisson, args.target_ucs, material, width=width,
                             height=height, radius_min=rmin, resolution=None if rmin else 15.0, seed=args.seed,
                             tolerance=args.tolerance, max_tests=args.max_tests)
@@ -150,11 +215,15 @@ def _calibrate_joint(args) -> int:
         raise DEMInputError("--lab: expected the lab data JSON (e.g. data/thesis_lab_data.json)")
     lab = load_planar_lab(args.lab)
     if args.friction_angle is not None:
+        if not (math.isfinite(args.friction_angle) and 0 < args.friction_angle < 90):
+            raise DEMInputError(f"--friction-angle: expected 0 < angle < 90 deg, found {args.friction_angle!r}")
         lab["friction_angle_deg"] = float(args.friction_angle)
+    _check_lab(lab, args.lab)
     material = _material(args.material, DEFAULT_MATERIAL)
     width = _positive("--width", args.width)
     height = _positive("--height", args.height)
-    rmin = _radius(args, material, height)
+    _seed(args.seed)
+    rmin = _radius(args, material, min(width, height), width * height)
     result = calibrate_joint(lab, material, width=width, height=height, radius_min=rmin, seed=args.seed,
                              verify=not args.no_verify)
     out = {"length_ratio": result["length_ratio"], "sj_normal_stiffness_pa_per_m": result["sj_normal_stiffness"],
