@@ -311,6 +311,8 @@ def _run_profiles(args) -> int:
     if args.n_profiles < 1:
         raise ProfileInputError(f"--n-profiles: must be at least 1, got {args.n_profiles}")
     grid_step_mm, grid_warning = _validated_grid_step(args.grid_step, steps_mm)
+    if not math.isfinite(args.shear_angle):
+        raise ProfileInputError(f"--shear-angle: found {args.shear_angle:g}; expected a finite angle in degrees")
     out = Path(args.out)
     if out.exists() and not args.overwrite:  # checked again when staging; fail before the slow part
         raise ProfileInputError(f"--out: {out} already exists; choose a new folder or pass --overwrite")
@@ -346,7 +348,7 @@ def _run_profiles(args) -> int:
         per_step, per_rough = [], []
         for step_mm in steps_mm:
             where = f"profile {number} (y = {y_m * 1e3:.2f} mm) at step {step_mm:g} mm"
-            _check_points(x_fine, step_mm, "--steps", f"profile {number} (y = {y_m * 1e3:.2f} mm)")
+            _check_points(x_fine, step_mm, "--steps", f"profile {number} at y = {y_m * 1e3:.2f} mm")
             try:
                 x, z = resample_profile(x_fine, z_fine, step_mm * 1e-3)
                 result = _roughness_quietly(x, z, step_mm * 1e-3, warned)

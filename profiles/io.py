@@ -258,7 +258,9 @@ def _read_text(path: Path, columns: tuple[int, int, int], delimiter: str | None)
         line_number += 1
     if first is None:
         what = f"{header_lines} non-numeric line(s)" if header_lines else "only comments or blank lines"
-        raise ProfileInputError(f"{path}: found {what} and no data lines; expected x y z data lines")
+        given = "" if delimiter is None else (
+            f" separated by the given delimiter {_DELIMITER_NAMES.get(delimiter, repr(delimiter))}")
+        raise ProfileInputError(f"{path}: found {what} and no data lines; expected x y z data lines{given}")
 
     first_tokens = _split(first_body, delimiter)
     ncols = len(first_tokens)
