@@ -366,16 +366,21 @@ def place_disks(vertices, radii, rng, *, wall_margin=None, max_tries=20_000) -> 
     position = np.zeros((len(radii), 2))
     vx, vy = v[:, 0].copy(), v[:, 1].copy()
     placed = 0
+    # Candidates tried for the current disk since the last success; counted across batches
+    # so that a disk that fits nowhere ends in an error instead of drawing batches forever.
+    tries_without_progress = 0
     while placed < len(radii):
         batch = max(1024, 8 * (len(radii) - placed))
         candidates = np.column_stack([rng.uniform(lo[0], hi[0], batch), rng.uniform(lo[1], hi[1], batch)])
         start = 0
         while placed < len(radii) and start < batch:
-            before = placed
+            before, start_before = placed, start
             placed, start = _place(sorted_radii, sorted_margin, candidates, start, vx, vy, cell,
                                    float(lo[0]), float(lo[1]),
                                    nx, ny, head, nxt, position, placed, max_tries)
-            if placed < len(radii) and start < batch and placed == before:
+            tries_without_progress = 0 if placed > before else tries_without_progress + start - start_before
+            if placed < len(radii) and (start < batch and placed == before
+                                        or tries_without_progress >= max_tries):
                 raise DEMInputError(f"place_disks: could not place disk {placed} of {len(radii)} "
                                     f"(radius {sorted_radii[placed]:.3e} m) after {max_tries} tries; "
                                     f"the vessel is too full or too narrow for the disks")

@@ -276,3 +276,11 @@ def test_profile_vessel_geometry():
     z_at = np.interp(probe[0, 0], x, z)
     probe[0, 1] = z_at - 1e-6
     assert G.points_in_polygon(probe, below)[0] and not G.points_in_polygon(probe, above)[0]
+
+
+def test_placement_of_a_disk_too_large_for_the_vessel_fails_instead_of_looping():
+    # Every candidate point is rejected (the disk is wider than the vessel), so the tries must
+    # add up across candidate batches and end in an error naming the disk.
+    vessel = G.rectangle_vessel(0.01, 0.01)
+    with pytest.raises(DEMInputError, match="could not place disk 0 of 1"):
+        G.place_disks(vessel, np.array([0.02]), np.random.default_rng(0), max_tries=5000)
