@@ -105,6 +105,7 @@ def main(argv=None) -> int:
     parser.add_argument("--stop-after-peak", action="store_true", help="studies.study.StopAfterPeak (defaults)")
     parser.add_argument("--estimate-full", action="store_true",
                         help="also print the full study's wall time predicted from these runs (1 and 2 workers)")
+    parser.add_argument("--out", metavar="STUDY.nc", help="write the (last worker count's) study Dataset here")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
 
@@ -144,9 +145,15 @@ def main(argv=None) -> int:
                          "area_m2": float(spec.profile_x[-1] - spec.profile_x[0]) * spec.height,
                          "estimated_cost": spec.estimated_cost, "steps": int(run.attrs["steps"]),
                          "stopped_early": int(run.attrs.get("stopped_early", 0)),
+                         "peak_shear_stress_grip_pa": float(run.attrs["peak_shear_stress_grip_pa"]),
+                         "shear_displacement_at_peak_m": float(run.attrs["shear_displacement_at_peak_m"]),
                          "stop_shear_displacement_m": float(run.attrs.get("stop_shear_displacement_m", float("nan"))),
                          "run_wall_seconds": float(run.attrs["wall_seconds"]),
                          "genesis_wall_seconds": float(run.attrs.get("genesis_seconds", 0.0))})
+    if args.out:
+        from studies.study import write_study
+
+        write_study(ds, args.out)
     estimate = None
     if args.estimate_full and measured:
         full = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[0.5e-3, 1e-3, 1.5e-3, 3e-3, 10e-3],
@@ -172,7 +179,8 @@ def main(argv=None) -> int:
               f"{row['runs_ok']:>4}/{row['runs']:<3}  {peaks_text}  {row['identical_to_first']}")
     for m in measured:
         print(f"  step {m['step_m'] * 1e3:g} mm: R_min {m['radius_min_m'] * 1e3:.3g} mm, {m['particles']} particles, "
-              f"{m['steps']} steps, shear test {m['run_wall_seconds']:.1f} s, genesis {m['genesis_wall_seconds']:.1f} s"
+              f"{m['steps']} steps, shear test {m['run_wall_seconds']:.1f} s, genesis {m['genesis_wall_seconds']:.1f} s, "
+              f"peak {m['peak_shear_stress_grip_pa'] / 1e6:.3f} MPa at {m['shear_displacement_at_peak_m'] * 1e3:.3f} mm"
               + (f", stopped at {m['stop_shear_displacement_m'] * 1e3:.3f} mm" if m["stopped_early"] else ""))
     if estimate:
         print("full study (steps 0.5 1 1.5 3 10 mm, R_min rule) predicted from these runs:")

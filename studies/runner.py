@@ -31,6 +31,14 @@ worker process dies is retried once on a fresh worker (the LocalCluster's schedu
 failure; an external cluster applies its own ``distributed.scheduler.allowed-failures``), then
 recorded as failed. A progress bar over the runs goes to stderr.
 
+Stopping. :func:`request_stop` (``jointlab study`` calls it on the first SIGINT / SIGTERM) creates
+``cache_dir/STOP``: the shear tests running poll it, write their state to
+``cache_dir/checkpoint-<key>.npz`` and end; no new run starts; :func:`run_study` raises
+:class:`StudyStopped`. The next ``run_study`` on the same cache continues those tests from their
+checkpoints (bit-identical to uninterrupted tests) and computes the rest. Workers that do not
+share the cache folder's file system (a remote cluster) do not see the stop file: their runs are
+cancelled with the client and restart from the beginning.
+
 Fault injection (for tests only): the environment variable ``JOINTLAB_FAULT_INJECTION`` =
 ``crash:<run key>`` makes the process running that shear test exit at once (``os._exit``);
 ``crash-once:<run key>:<marker file>`` does so only while the marker file does not exist (it
@@ -51,13 +59,40 @@ import xarray as xr
 
 from . import study as _study
 
-__all__ = ["run_study", "cache_path", "sample_cache_path", "load_cached", "load_cached_sample", "Progress",
-           "FAULT_INJECTION_VARIABLE", "LOCAL_ALLOWED_FAILURES"]
+__all__ = ["run_study", "cache_path", "sample_cache_path", "checkpoint_path", "stop_file", "request_stop",
+           "load_cached", "load_cached_sample", "Progress", "StudyStopped", "FAULT_INJECTION_VARIABLE",
+           "LOCAL_ALLOWED_FAILURES"]
 
 #: environment variable of the test-only fault injection (module docstring)
 FAULT_INJECTION_VARIABLE = "JOINTLAB_FAULT_INJECTION"
 #: worker deaths a run survives on the LocalCluster before it is recorded as failed
 LOCAL_ALLOWED_FAILURES = 1
+
+
+class StudyStopped(KeyboardInterrupt):
+    """The study stopped on request (:func:`request_stop`) before every run was done; the
+    finished runs are cached, the interrupted ones have checkpoints."""
+
+
+def stop_file(cache_dir) -> Path:
+    """The file whose existence asks a running study to stop: ``cache_dir/STOP``."""
+    return Path(cache_dir) / "STOP"
+
+
+def request_stop(cache_dir) -> None:
+    """Ask the study using ``cache_dir`` to stop: running shear tests write a checkpoint and
+    end, no new run starts, :func:`run_study` raises :class:`StudyStopped`. Safe to call from
+    a signal handler; works across processes sharing the folder (the LocalCluster's workers)."""
+    stop_file(cache_dir).touch()
+
+
+def _stop_requested(path) -> bool:
+    return os.path.exists(path)
+
+
+def checkpoint_path(cache_dir, spec) -> Path:
+    """Where an interrupted shear test of the run saves its state: ``cache_dir/checkpoint-<key>.npz``."""
+    return Path(cache_dir) / f"checkpoint-{spec.key}.npz"
 
 
 def cache_path(cache_dir, spec) -> Path:
@@ -133,21 +168,31 @@ def _build(spec):
         return _failure(error)
 
 
-def _shear(spec, built):
-    """One shear test on a copy of ``built`` (or the genesis failure passed on)."""
+def _shear(spec, built, cache_dir=None):
+    """One shear test on a copy of ``built`` (or the genesis failure passed on). With a
+    ``cache_dir`` the test polls its stop file and, when asked, leaves a checkpoint there and
+    returns ``{"status": "interrupted"}``; an existing checkpoint is continued."""
     if isinstance(built, dict):
         return {"status": "failed", "error": f"sample genesis: {built['error']}",
                 "traceback": built.get("traceback", "")}
     _fault_injection(spec)
+    from dem.shearbox.test import ShearInterrupted
+
+    options = {}
+    if cache_dir is not None:
+        stop = os.fspath(stop_file(cache_dir))
+        options = {"should_stop": lambda: _stop_requested(stop), "checkpoint": os.fspath(checkpoint_path(cache_dir, spec))}
     try:
-        return _study.shear_run(spec, built)
+        return _study.shear_run(spec, built, **options)
+    except ShearInterrupted as stopped:
+        return {"status": "interrupted", "checkpoint": stopped.checkpoint}
     except Exception as error:  # recorded in the Dataset; BaseException (interrupts) propagates
         return _failure(error)
 
 
-def _execute(spec):
+def _execute(spec, cache_dir=None):
     """Build and shear one spec (no sharing); never raises an ``Exception``."""
-    return _shear(spec, _build(spec))
+    return _shear(spec, _build(spec), cache_dir)
 
 
 def _worker_setup(threads=1) -> str:
@@ -244,6 +289,9 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, threads=1, sh
     runs_per_sample = {}
     for spec in unique.values():
         runs_per_sample[spec.sample_key] = runs_per_sample.get(spec.sample_key, 0) + 1
+    stop = stop_file(cache_dir)
+    if stop.exists():
+        stop.unlink()  # left by an earlier, stopped invocation
     bar = Progress(len(unique), enabled=progress, stream=stream)
     results, todo = {}, []
     for key, spec in unique.items():
@@ -256,9 +304,13 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, threads=1, sh
     bar.show()
 
     def finish(spec, result):
+        if isinstance(result, dict) and result.get("status") == "interrupted":
+            bar.show(f"stopped: {spec.label()} (checkpoint kept)")
+            return  # not a result: the checkpoint continues it next time
         failed = isinstance(result, dict)
         if not failed:
             _write_cache(cache_dir, spec, result)
+            checkpoint_path(cache_dir, spec).unlink(missing_ok=True)
         results[spec.key] = result
         bar.update(failed=failed, note="" if not failed else f"failed: {spec.label()}")
 
@@ -281,25 +333,34 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, threads=1, sh
             scheduler = "synchronous"
         if scheduler == "synchronous":
             _run_synchronous(todo, cache_dir, share_samples, finish, keep_sample)
-            return results
-        _run_distributed(todo, cache_dir, scheduler, workers, int(threads), share_samples, finish, keep_sample)
+        else:
+            _run_distributed(todo, cache_dir, scheduler, workers, int(threads), share_samples, finish, keep_sample)
+        if len(results) < len(unique) and stop.exists():
+            raise StudyStopped(f"study stopped on request: {len(results)} of {len(unique)} runs done")
         return results
     finally:
         bar.close()
 
 
 def _run_synchronous(todo, cache_dir, share_samples, finish, keep_sample) -> None:
+    stop = stop_file(cache_dir)
     if not share_samples:
         for spec in sorted(todo, key=lambda s: -s.estimated_cost):
-            finish(spec, _execute(spec))
+            if stop.exists():
+                return
+            finish(spec, _execute(spec, cache_dir))
         return
     for _, specs in _groups(todo):
+        if stop.exists():
+            return
         built = load_cached_sample(cache_dir, specs[0])
         if built is None:
             built = _build(specs[0])
             keep_sample(specs[0], built)
         for spec in specs:
-            finish(spec, _shear(spec, built))
+            if stop.exists():
+                return
+            finish(spec, _shear(spec, built, cache_dir))
 
 
 def _start_local_cluster(workers, threads):
@@ -366,13 +427,17 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
             queue = [(spec.key, spec) for spec in sorted(todo, key=lambda s: -s.estimated_cost)]
         queue.reverse()  # pop() from the end
         sample_futures, samples, runs = {}, {}, {}
+        pending = {}  # runs left per sample key: a sample is released when its last run ends
+        for sample_key, _ in queue:
+            pending[sample_key] = pending.get(sample_key, 0) + 1
         tracker = as_completed()
 
         def submit_next():
             sample_key, spec = queue.pop()
             priority = int(min(spec.estimated_cost, 2 ** 62))
             if not share_samples:
-                future = client.submit(_execute, spec, key=f"jointlab-run-{spec.key}", pure=False, priority=priority)
+                future = client.submit(_execute, spec, os.fspath(cache_dir), key=f"jointlab-run-{spec.key}", pure=False,
+                                       priority=priority)
             else:
                 if sample_key not in sample_futures:
                     built = load_cached_sample(cache_dir, spec)
@@ -385,14 +450,15 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
                         if keep_sample.wanted(spec):
                             samples[sample] = spec  # fetched once to write the sample cache
                             tracker.add(sample)
-                future = client.submit(_shear, spec, sample_futures[sample_key], key=f"jointlab-run-{spec.key}",
-                                       pure=False, priority=priority)
+                future = client.submit(_shear, spec, sample_futures[sample_key], os.fspath(cache_dir),
+                                       key=f"jointlab-run-{spec.key}", pure=False, priority=priority)
             runs[future] = spec
             tracker.add(future)
 
         def slots():
             return max(1, sum(client.nthreads().values()))
 
+        stop = stop_file(cache_dir)
         while queue and len(runs) < slots():
             submit_next()
         for future in tracker:
@@ -407,7 +473,11 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
             except Exception as error:  # the worker died (KilledWorker) or the task could not run
                 result = _task_error(error)
             finish(spec, result)
-            while queue and len(runs) < slots():
+            sample_key = spec.sample_key if share_samples else spec.key
+            pending[sample_key] -= 1
+            if pending[sample_key] == 0:
+                sample_futures.pop(sample_key, None)  # frees the sample on the workers
+            while queue and len(runs) < slots() and not stop.exists():
                 submit_next()
     finally:
         client.close()

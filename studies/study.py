@@ -44,7 +44,8 @@ BARTON_REFERENCE_LENGTH = 0.100
 #: ShearTestConfig fields a study may set (besides normal_stress and shear_displacement).
 CONFIG_FIELDS = ("cns_stiffness", "displacement_per_step", "ramp_steps", "record_every", "servo_every", "gap",
                  "wall_stiffness_factor", "plate_stiffness_factor", "seating_tolerance", "seating_ratio",
-                 "max_seating_steps", "density_scaling", "grip_damping_ratio", "grip_mean_periods")
+                 "max_seating_steps", "density_scaling", "grip_damping_ratio", "grip_mean_periods",
+                 "plate_damping_ratio")
 GENESIS_CHOICES = ("two-block", "inserted")
 
 
@@ -515,9 +516,10 @@ class StopAfterPeak:
             return False
         return abs(float(second.mean()) - float(first.mean())) <= self.level_tolerance * peak
 
-    def callback(self):
-        """A fresh ``callback(sim, record)`` for one shear test."""
-        u, tau = [], []
+    def callback(self, u=(), tau=()):
+        """A fresh ``callback(sim, record)`` for one shear test (``u``, ``tau``: the records
+        before, for a test resumed from a checkpoint)."""
+        u, tau = [float(v) for v in u], [float(v) for v in tau]
 
         def check(sim, record):
             u.append(float(record["shear_displacement"]))
@@ -557,9 +559,27 @@ def build_run_sample(spec: RunSpec) -> BuiltSample:
                        warnings="; ".join(sorted({str(w.message) for w in caught})))
 
 
-def shear_run(spec: RunSpec, built: BuiltSample, callback=None) -> xr.Dataset:
+def _checkpoint_records(path):
+    """Shear displacement and grip stress of the records in a shear-test checkpoint (empty when
+    it was written while seating)."""
+    with np.load(path, allow_pickle=False) as data:
+        names = set(data.files)
+        if {"rows/shear_displacement", "rows/grip_shear_stress"} <= names:
+            return data["rows/shear_displacement"], data["rows/grip_shear_stress"]
+        meta = json.loads(bytes(data["meta"]).decode("utf-8"))
+        if meta.get("row_keys"):  # records exist but not under the names read here: do not guess
+            raise DEMInputError(f"{path}: checkpoint records lack shear_displacement / grip_shear_stress")
+        return np.empty(0), np.empty(0)
+
+
+def shear_run(spec: RunSpec, built: BuiltSample, callback=None, *, should_stop=None, checkpoint=None) -> xr.Dataset:
     """Shear a copy of a built sample at the spec's normal stress
     (:func:`dem.shearbox.test.run_shear_test`); ``built`` itself is left as it was.
+
+    ``should_stop`` / ``checkpoint``: as ``run_shear_test`` (an interrupted test writes its state
+    to ``checkpoint`` and raises ``ShearInterrupted``). If ``checkpoint`` exists, the test
+    continues from it (``resume_shear_test``, bit-identical to an uninterrupted test; the stop
+    rule gets the records before the interruption).
 
     Returns the shear-box history Dataset (its summary attrs included) with the spec added
     as attrs ``run_key``, ``sample_key`` and ``run_spec`` (JSON) and the sample warnings as
@@ -567,16 +587,22 @@ def shear_run(spec: RunSpec, built: BuiltSample, callback=None) -> xr.Dataset:
     """
     import copy
 
-    from dem.shearbox.test import ShearTestConfig, run_shear_test
+    from dem.shearbox.test import ShearTestConfig, resume_shear_test, run_shear_test
 
     if built.key != spec.sample_key:
         raise DEMInputError(f"built sample {built.key} is not the sample of run {spec.key} ({spec.sample_key})")
-    sample = copy.deepcopy(built.sample)  # run_shear_test advances the simulation in place
-    config = ShearTestConfig(normal_stress=spec.normal_stress, shear_displacement=spec.shear_displacement,
-                             **dict(spec.config))
+    resume = checkpoint is not None and os.path.exists(checkpoint)
     if callback is None and spec.stop_rule:
-        callback = StopAfterPeak(**dict(spec.stop_rule)).callback()
-    ds = run_shear_test(sample, config, callback=callback)
+        before = _checkpoint_records(checkpoint) if resume else ((), ())
+        callback = StopAfterPeak(**dict(spec.stop_rule)).callback(*before)
+    if resume:
+        ds = resume_shear_test(checkpoint, callback, should_stop=should_stop)
+    else:
+        sample = copy.deepcopy(built.sample)  # run_shear_test advances the simulation in place
+        config = ShearTestConfig(normal_stress=spec.normal_stress, shear_displacement=spec.shear_displacement,
+                                 **dict(spec.config))
+        ds = run_shear_test(sample, config, callback=callback, should_stop=should_stop, checkpoint=checkpoint,
+                            checkpoint_info={"run_key": spec.key})
     ds.attrs["run_key"] = spec.key
     ds.attrs["sample_key"] = spec.sample_key
     ds.attrs["run_spec"] = json.dumps(spec.computation(), sort_keys=True)

@@ -8,8 +8,9 @@
 SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
 (``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
 cached in ``--cache`` (default ``STUDY.cache/`` beside ``--out``): re-running the same command
-skips them, and an interrupted study resumes (Ctrl-C or SIGTERM ends the study with the finished
-runs kept, exit status 130 / 143, nothing else written). ``--json`` prints per profile, step and normal
+skips them, and an interrupted study resumes: Ctrl-C or SIGTERM ends the study with the finished
+runs kept and the running shear tests checkpointed (exit status 130 / 143, nothing else written; a
+second signal ends it at once), and the same command continues them to the same Dataset. ``--json`` prints per profile, step and normal
 stress the DEM peaks and the Patton and Barton values on stdout. Exit status: 0; 1 when some run
 failed (it is recorded in the Dataset and the report, which are still written); 2 on bad input,
 with a one-line message and nothing written; 130 / 143 when interrupted by SIGINT / SIGTERM.
@@ -130,8 +131,8 @@ def _check_workers(workers, threads=1):
 
 
 class StudyInterrupted(KeyboardInterrupt):
-    """SIGTERM turned into an interrupt, so that a study ends as after Ctrl-C (cluster closed,
-    finished runs kept in the cache)."""
+    """A second SIGINT / SIGTERM: the study ends at once (the cluster is closed, finished runs
+    stay cached; the runs in flight restart from their last checkpoint, if any)."""
 
     def __init__(self, signum):
         super().__init__(f"signal {signum}")
@@ -139,20 +140,31 @@ class StudyInterrupted(KeyboardInterrupt):
 
 
 @contextlib.contextmanager
-def _terminate_as_interrupt():
-    """While running: SIGTERM raises :class:`StudyInterrupted` (main thread only)."""
+def _stop_on_signals(cache):
+    """While running: the first SIGINT / SIGTERM asks the study to stop (running tests write a
+    checkpoint, :func:`studies.runner.request_stop`); a second one raises
+    :class:`StudyInterrupted`. Yields a dict whose ``signum`` is the first signal (main thread only)."""
+    from .runner import request_stop
+
+    received = {"signum": None}
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield received
         return
 
     def handler(signum, frame):
-        raise StudyInterrupted(signum)
+        if received["signum"] is not None:
+            raise StudyInterrupted(signum)
+        received["signum"] = signum
+        request_stop(cache)
+        print(f"\njointlab: {signal.Signals(signum).name}: stopping (running tests write a checkpoint; "
+              f"send it again to stop at once)", file=sys.stderr, flush=True)
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield received
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vtk=False, threads=1):
@@ -162,18 +174,22 @@ def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vt
 
     clock = time.perf_counter()
     print(f"jointlab {label}: {len(plan)} runs ({plan.source}); cache {cache}", file=sys.stderr, flush=True)
+    Path(cache).mkdir(parents=True, exist_ok=True)
+    received = {"signum": None}
     try:
-        with _terminate_as_interrupt():
+        with _stop_on_signals(cache) as received:
             results = run_study(plan, cache_dir=cache, scheduler=scheduler, workers=workers, threads=threads,
                                 progress=True)
     except KeyboardInterrupt as error:
-        from .runner import cache_path
+        from .runner import cache_path, checkpoint_path
 
-        signum = getattr(error, "signum", signal.SIGINT)
-        kept = sum(cache_path(cache, spec).is_file() for spec in {spec.key: spec for spec in plan}.values())
+        signum = getattr(error, "signum", None) or received["signum"] or signal.SIGINT
+        specs = {spec.key: spec for spec in plan}.values()
+        kept = sum(cache_path(cache, spec).is_file() for spec in specs)
+        paused = sum(checkpoint_path(cache, spec).is_file() for spec in specs)
         print(f"jointlab {label}: interrupted by {signal.Signals(signum).name}: {kept} of {len(plan)} runs are "
-              f"finished and kept in {cache}; nothing else written. Run the same command to resume.",
-              file=sys.stderr, flush=True)
+              f"finished and kept in {cache}" + (f", {paused} stopped with a checkpoint" if paused else "")
+              + "; nothing else written. Run the same command to resume.", file=sys.stderr, flush=True)
         return 128 + int(signum)
     ds = assemble(plan, results)
     ds.attrs["command"] = " ".join(["jointlab"] + sys.argv[1:])

@@ -203,11 +203,11 @@ def test_interrupted_study_resumes_without_recomputing(reference, profile_files,
     real_shear, real_build = study.shear_run, study.build_run_sample
     calls, builds = [], []
 
-    def interrupted(spec, built, callback=None):
+    def interrupted(spec, built, callback=None, **options):
         calls.append(spec.key)
         if len(calls) == 2:
             raise KeyboardInterrupt("simulated Ctrl-C in the 2nd run")
-        return real_shear(spec, built)
+        return real_shear(spec, built, callback, **options)
 
     def counted_build(spec):
         builds.append(spec.sample_key)
@@ -225,9 +225,9 @@ def test_interrupted_study_resumes_without_recomputing(reference, profile_files,
     calls.clear()
     builds.clear()
 
-    def counted(spec, built, callback=None):
+    def counted(spec, built, callback=None, **options):
         calls.append(spec.key)
-        return real_shear(spec, built)
+        return real_shear(spec, built, callback, **options)
 
     monkeypatch.setattr(study, "shear_run", counted)
     results = runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)

@@ -119,13 +119,15 @@ def _interrupt_and_resume(saw_csv, tmp_path, reference, extra, signum):
             process.wait()
     assert process.returncode == 128 + signum, stderr
     assert f"interrupted by {signal.Signals(signum).name}" in stderr and "1 of 2 runs" in stderr, stderr
+    assert "1 stopped with a checkpoint" in stderr, stderr    # the 2nd test was running: checkpointed
     assert not out.exists()                                   # nothing but the cache written
-    assert len(list(cache.glob("run-*.nc"))) == 1
+    assert len(list(cache.glob("run-*.nc"))) == 1 and len(list(cache.glob("checkpoint-*.npz"))) == 1
     assert not list(tmp_path.rglob(".*.tmp"))                 # no half-written file
     # the same command again: resumes (1 cached) and ends
     done = subprocess.run(command, cwd=tmp_path, env=_environment(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "1 cached" in done.stderr
+    assert not list(cache.glob("checkpoint-*.npz")) and not (cache / "STOP").exists()
     _, _, expected = reference
     with xr.open_dataset(out, engine="h5netcdf") as resumed:
         xr.testing.assert_identical(_dem_part(resumed.load()), _dem_part(expected))
@@ -157,6 +159,45 @@ def test_a_killed_worker_is_retried_once_then_the_run_is_recorded_failed(referen
     ds = study.assemble(plan, results)
     assert list(ds["run_status"].values.ravel()) == [study.RUN_OK, study.RUN_FAILED]
     assert "KilledWorker" in str(ds["run_error"].values.ravel()[1])
+
+
+def stop_at_poll(monkeypatch, count):
+    """Make the runner's stop-file poll ask for a stop at its ``count``-th call (and create the
+    stop file then, as :func:`studies.runner.request_stop` does)."""
+    calls = [0]
+    real = runner._stop_requested
+
+    def poll(path):
+        calls[0] += 1
+        if calls[0] == count:
+            Path(path).touch()
+        return real(path)
+
+    monkeypatch.setattr(runner, "_stop_requested", poll)
+    return calls
+
+
+def test_a_stopped_study_checkpoints_the_running_test_and_continues_it_bit_identical(reference, tmp_path,
+                                                                                       monkeypatch):
+    """A stop request in the middle of the first shear test: run_study raises StudyStopped, the
+    test's checkpoint is in the cache (taken while shearing), nothing else is run; the next
+    run_study continues it and runs the other, and both equal the reference bit for bit."""
+    from dem.shearbox.test import checkpoint_info
+
+    plan, results_ref, _ = reference
+    first = max(plan.runs, key=lambda s: s.estimated_cost)  # the runner's order: equal costs keep plan order
+    seat_polls = results_ref[first.key].attrs["seating_steps"] // 10  # polled every servo update (10 steps)
+    stop_at_poll(monkeypatch, seat_polls + 400)
+    with pytest.raises(runner.StudyStopped):
+        runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+    checkpoints = list(tmp_path.glob("checkpoint-*.npz"))
+    assert [p.name for p in checkpoints] == [f"checkpoint-{first.key}.npz"]
+    assert checkpoint_info(checkpoints[0])["phase"] == "shear"
+    assert not list(tmp_path.glob("run-*.nc"))
+    monkeypatch.undo()
+    results = runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+    _assert_same_runs(results, results_ref)
+    assert not list(tmp_path.glob("checkpoint-*.npz")) and not runner.stop_file(tmp_path).exists()
 
 
 @pytest.fixture()

@@ -64,25 +64,34 @@ def test_bad_rules_are_named(fields, name):
         study.plan_study([(x, z)], steps=[3e-3], normal_stresses=[1e6], stop_rule={"speed": 1})
 
 
-def test_a_stopped_test_is_the_prefix_of_the_full_test(tmp_path):
-    """A rule that stops as soon as its window is full (tolerances so wide that only the
-    displacement conditions count): the stopped run's records are the first records of the
-    full run, bit for bit, and it ends at the first record past minimum_displacement."""
+SETTINGS = dict(steps=[3e-3], normal_stresses=[1e6], radius_min=0.3e-3, height=0.010, shear_displacement=0.1e-3,
+                seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
+#: stops as soon as its window is full (tolerances so wide that only the displacement conditions count)
+EAGER_RULE = {"window": 0.02e-3, "peak_tolerance": 1e9, "level_tolerance": 1e9, "minimum_displacement": 0.04e-3,
+              "min_records": 2}
+
+
+@pytest.fixture(scope="module")
+def full_and_stopped(tmp_path_factory):
+    """The saw-tooth run without and with EAGER_RULE (one shared sample)."""
     previous = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
         x, z = sawtooth_profile("isosceles", 10.0, n_teeth=2, length=0.012)
-        settings = dict(steps=[3e-3], normal_stresses=[1e6], radius_min=0.3e-3, height=0.010,
-                        shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
-        rule = {"window": 0.02e-3, "peak_tolerance": 1e9, "level_tolerance": 1e9, "minimum_displacement": 0.04e-3,
-                "min_records": 2}
-        full_plan = study.plan_study([(x, z)], **settings)
-        stop_plan = study.plan_study([(x, z)], stop_rule=rule, **settings)
-        assert full_plan[0].key != stop_plan[0].key and full_plan[0].sample_key == stop_plan[0].sample_key
-        both = runner.run_study(list(full_plan) + list(stop_plan), cache_dir=tmp_path, scheduler="synchronous",
-                                progress=False)
+        full_plan = study.plan_study([(x, z)], **SETTINGS)
+        stop_plan = study.plan_study([(x, z)], stop_rule=EAGER_RULE, **SETTINGS)
+        both = runner.run_study(list(full_plan) + list(stop_plan), cache_dir=tmp_path_factory.mktemp("stop"),
+                                scheduler="synchronous", progress=False)
     finally:
         numba.set_num_threads(previous)
+    return full_plan, stop_plan, both
+
+
+def test_a_stopped_test_is_the_prefix_of_the_full_test(full_and_stopped):
+    """The stopped run's records are the first records of the full run, bit for bit, and it
+    ends at the first record past minimum_displacement."""
+    full_plan, stop_plan, both = full_and_stopped
+    assert full_plan[0].key != stop_plan[0].key and full_plan[0].sample_key == stop_plan[0].sample_key
     full, stopped = both[full_plan[0].key], both[stop_plan[0].key]
     assert stopped.attrs["stopped_early"] == 1 and full.attrs["stopped_early"] == 0
     n = stopped.sizes["record"]
@@ -95,3 +104,42 @@ def test_a_stopped_test_is_the_prefix_of_the_full_test(tmp_path):
     assert int(ds["stopped_early"].values.ravel()[0]) == 1
     curve = ds["grip_shear_stress"].values.ravel()
     assert np.isfinite(curve[0]) and np.isnan(curve[-1])  # nan beyond the stop, not extrapolated
+
+
+def test_a_stop_rule_run_continued_from_a_checkpoint_stops_at_the_same_record(full_and_stopped, tmp_path,
+                                                                              monkeypatch):
+    """Interrupted while shearing before its stop, the stopped run continues from its
+    checkpoint with the records before the interruption handed to the rule: the same records,
+    the same stop."""
+    from dem.shearbox.test import checkpoint_info
+
+    _, stop_plan, both = full_and_stopped
+    expected = both[stop_plan[0].key]
+    seat_polls = expected.attrs["seating_steps"] // 10
+    shear_polls = expected.attrs["shear_steps"] // 10
+    calls = [0]
+    real = runner._stop_requested
+
+    def poll(path):
+        calls[0] += 1
+        if calls[0] == seat_polls + (shear_polls * 17) // 20:  # near the stop: the rule needs the records before
+            open(path, "w").close()
+        return real(path)
+
+    monkeypatch.setattr(runner, "_stop_requested", poll)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        with pytest.raises(runner.StudyStopped):
+            runner.run_study(stop_plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+        (checkpoint,) = tmp_path.glob("checkpoint-*.npz")
+        assert checkpoint_info(checkpoint)["phase"] == "shear"
+        monkeypatch.undo()
+        results = runner.run_study(stop_plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+    finally:
+        numba.set_num_threads(previous)
+    resumed = results[stop_plan[0].key]
+    assert resumed.attrs["stopped_early"] == 1
+    assert resumed.sizes["record"] == expected.sizes["record"]
+    for name in ("shear_displacement", "grip_shear_stress", "joint_shear_stress", "normal_displacement"):
+        np.testing.assert_array_equal(resumed[name].values, expected[name].values, err_msg=name)
