@@ -198,3 +198,144 @@ def test_structure_function_matches_z2(profile):
     x, z = profile
     step = (x[-1] - x[0]) / (x.size - 1)
     assert math.sqrt(rough.structure_function(x, z)) / step == pytest.approx(rough.z2(x, z), rel=1e-6)
+
+
+# --------------------------------------------------------------------------- readers on any input
+# The scan reader and the profile CSV reader face files of every flavour: whatever the bytes, the
+# only exception they may raise is the documented ProfileInputError (a UserWarning for merged
+# duplicate points is allowed). Files are written into one module-scoped folder (hypothesis runs
+# many examples per test function, so pytest's function-scoped tmp_path does not fit).
+READER_SETTINGS = settings(
+    max_examples=int(os.environ.get("JOINTLAB_HYPOTHESIS_EXAMPLES", "40")),
+    derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SCAN_SUFFIXES = (".txt", ".xyz", ".csv", ".asc", ".dat", ".stl", ".ply", ".obj")
+
+
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory):
+    return tmp_path_factory.mktemp("readers")
+
+
+def _only_profile_input_errors(call):
+    """Run ``call``; return its result, or None for a ProfileInputError (any other error fails)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        try:
+            return call()
+        except ProfileInputError as error:
+            assert str(error), "a ProfileInputError must say what was wrong"
+            return None
+
+
+# tokens a scanner export (or a mistaken file) may contain
+number_text = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(min_value=-10**6, max_value=10**6).map(str),
+    st.from_regex(r"-?\d{1,3},\d{1,4}", fullmatch=True),            # decimal comma
+    st.from_regex(r"-?\d{1,3}\.\d{1,6}[eE][+-]?\d{1,3}", fullmatch=True),
+)
+word_text = st.sampled_from(["x", "Y", "z[mm]", "intensity", "nan", "inf", "-inf", "NaN", "1_0", "0x1f", "", "µm",
+                             "#", "# comment", "1e", ".", "-", "+", "e5", "1.2.3"])
+token = st.one_of(number_text, number_text, number_text, word_text)
+separator = st.sampled_from([" ", "  ", "\t", ",", ";", ", ", " ;", ""])
+
+
+@st.composite
+def scan_text(draw):
+    """Lines of tokens joined by one or several delimiters; blank, comment and header lines."""
+    lines = []
+    for _ in range(draw(st.integers(min_value=0, max_value=30))):
+        tokens = draw(st.lists(token, min_size=0, max_size=6))
+        sep = draw(separator)
+        line = sep.join(tokens) if draw(st.booleans()) else "".join(t + draw(separator) for t in tokens)
+        lines.append(line)
+    ending = draw(st.sampled_from(["\n", "\r\n", "\r"]))
+    return ending.join(lines) + draw(st.sampled_from(["", ending]))
+
+
+@READER_SETTINGS
+@given(st.binary(max_size=3000), st.sampled_from(SCAN_SUFFIXES))
+def test_read_scan_any_bytes(scratch, raw, suffix):
+    from profiles.io import read_scan
+
+    path = scratch / f"bytes{suffix}"
+    path.write_bytes(raw)
+    points = _only_profile_input_errors(lambda: read_scan(path))
+    if points is not None:
+        assert points.ndim == 2 and points.shape[1] == 3 and points.shape[0] >= 3
+        assert np.all(np.isfinite(points))
+
+
+@READER_SETTINGS
+@given(scan_text(), st.sampled_from([".txt", ".csv"]), st.sampled_from([None, ",", ";", "\t"]),
+       st.sampled_from(["mm", "m", "in"]))
+def test_read_scan_any_lines(scratch, text, suffix, delimiter, units):
+    from profiles.io import read_scan
+
+    path = scratch / f"lines{suffix}"
+    path.write_text(text, encoding="utf-8")
+    points = _only_profile_input_errors(lambda: read_scan(path, delimiter=delimiter, units=units))
+    if points is not None:
+        assert points.shape[1] == 3 and points.shape[0] >= 3 and np.all(np.isfinite(points))
+
+
+@st.composite
+def scan_points(draw):
+    """3-40 finite points with distinct (x, y), not all on one line, in mm."""
+    n = draw(st.integers(min_value=3, max_value=40))
+    coordinate = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False, allow_infinity=False)
+    xy = draw(st.lists(st.tuples(coordinate, coordinate), min_size=n, max_size=n, unique=True))
+    z = draw(st.lists(coordinate, min_size=n, max_size=n))
+    points = np.column_stack((np.asarray(xy, dtype=float), np.asarray(z, dtype=float)))
+    centred = points[:, :2] - points[:, :2].mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    assume(singular[0] > 0 and singular[1] > 1e-6 * singular[0])
+    return points
+
+
+@READER_SETTINGS
+@given(scan_points(), st.sampled_from([" ", "\t", ",", ";", " ; "]), st.booleans())
+def test_read_scan_round_trip(scratch, points, delimiter, header):
+    # Written with repr (the shortest text that reads back to the same double), the file reads
+    # back to the same numbers times 1e-3 (mm -> m), bit for bit, in the file's order.
+    from profiles.io import read_scan
+
+    path = scratch / "round_trip.txt"
+    lines = (["# exported points", "X Y Z"] if header else []) + [
+        delimiter.join(repr(float(v)) for v in row) for row in points]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    read = read_scan(path)
+    np.testing.assert_array_equal(read, points * 1e-3)
+
+
+@READER_SETTINGS
+@given(st.one_of(scan_text(), st.binary(max_size=2000)))
+def test_read_profile_csv_any_input(scratch, content):
+    from profiles.tables import read_profile_csv
+
+    path = scratch / "profile.csv"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content, encoding="utf-8")
+    result = _only_profile_input_errors(lambda: read_profile_csv(path))
+    if result is not None:
+        x, z = result
+        assert x.size == z.size >= 3 and np.all(np.diff(x) > 0)
+        assert np.all(np.isfinite(x)) and np.all(np.isfinite(z))
+
+
+@SETTINGS
+@given(profiles(), st.sampled_from([1e-3, 1e3, 0.0254, 7.0]))
+def test_unit_change_leaves_dimensionless_roughness(profile, factor):
+    # Scaling x and z by the same factor (a change of length unit, e.g. mm -> m) keeps every
+    # slope, so Z2, Rp and the inclination angles stay the same up to the rounding of one
+    # multiplication per coordinate (1e-9 relative / 1e-9 deg is far above it).
+    x, z = profile
+    xs, zs = factor * x, factor * z
+    assert rough.z2(xs, zs) == pytest.approx(rough.z2(x, z), rel=1e-9, abs=1e-12)
+    assert rough.rp(xs, zs) == pytest.approx(rough.rp(x, z), rel=1e-9)
+    for direction in (1, -1):
+        a, b = rough.inclination_stats(x, z, direction), rough.inclination_stats(xs, zs, direction)
+        for key in ("imax", "iavg", "imax_both", "iavg_both"):
+            assert b[key] == pytest.approx(a[key], rel=1e-9, abs=1e-9), key
