@@ -307,3 +307,23 @@ def test_large_file_parses_exactly(tmp_path):
 def test_error_line_numbers_with_windows_line_endings(tmp_path):
     text = "x y z\r\n1 2 3\r\n4 five 6\r\n7 8 9\r\n"
     _assert_error(_write(tmp_path, "crlf.txt", text.encode(), "wb"), r"'five'", line=3)
+
+
+@pytest.mark.parametrize("head,kind", [
+    (b"\x89HDF\r\n\x1a\n", "netCDF-4/HDF5"), (b"CDF\x01", "netCDF-3"), (b"CDF\x02", "netCDF-3"),
+    (b"PK\x03\x04", "zip archive"), (b"\x93NUMPY", "NumPy .npy"),
+])
+def test_known_binary_formats_are_named(tmp_path, head, kind):
+    # A netCDF (or an npz/npy) given instead of a scan is named as such, for any suffix.
+    for suffix in (".txt", ".nc", ".xyz"):
+        path = _write(tmp_path, f"file{suffix}", head + bytes(64), "wb")
+        with pytest.raises(ProfileInputError, match=re.escape(kind)) as caught:
+            read_scan(path)
+        assert str(path) in str(caught.value) and "expected a text file" in str(caught.value)
+
+
+def test_given_delimiter_that_matches_no_line_is_named(tmp_path):
+    path = _write(tmp_path, "blanks.txt", "\n".join(_lines(POINTS_MM)))
+    with pytest.raises(ProfileInputError, match="no data lines; expected x y z data lines separated by the "
+                                                "given delimiter semicolon"):
+        read_scan(path, delimiter=";")
