@@ -1,8 +1,11 @@
 """The ``jointlab`` command: one entry point, one sub-command per capability.
 
 Each package contributes its sub-commands through a ``register(subparsers)``
-function in its own ``cli`` module. Errors of bad input leave with status 2 and
-a one-line message on stderr; argparse uses the same status for bad options.
+function in its own ``cli`` module. Errors of bad input (and OS errors of paths
+the user gave: missing, not writable, not a folder) leave with status 2 and a
+one-line message on stderr; argparse uses the same status for bad options. A DEM
+run stopped by a numerical instability leaves with status 1 and the engine's
+one-line message (cause, what to change, where the state was saved).
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import sys
 COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli", "studies.study_cli")
 
 EXIT_BAD_INPUT = 2
+#: Exit status when a DEM run stopped on a numerical instability (the run failed; the message says what to change).
+EXIT_RUN_FAILED = 1
 
 
 #: errno values of an OSError that mean a path the user gave cannot be used (bad input, exit 2).
@@ -62,6 +67,17 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except _instability_type() as error:  # the message names the cause, the fix and the saved state
+        print(f"jointlab {args.command}: stopped: {_one_line(error)}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+
+
+def _instability_type() -> type[BaseException]:
+    try:
+        from dem.errors import InstabilityError
+    except ImportError:  # pragma: no cover - a tree without the DEM package
+        return type("NoInstability", (Exception,), {})
+    return InstabilityError
 
 
 def _one_line(error: BaseException) -> str:

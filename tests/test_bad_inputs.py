@@ -550,6 +550,50 @@ def test_api_bad_input(case, folders):
         assert _has(str(caught.value), fragment), f"{case.id}: {fragment!r} not in {caught.value}"
 
 
+def _raising_parser(error):
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="jointlab")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("boom").set_defaults(func=lambda args: (_ for _ in ()).throw(error))
+    return lambda: parser
+
+
+@pytest.mark.parametrize("error, status, fragment", [
+    (OSError(30, "Read-only file system", "/mnt/ro/out"), 2, "/mnt/ro/out: Read-only file system"),
+    (FileExistsError(17, "File exists", "out/x"), 2, "out/x: File exists"),
+    (PermissionError(13, "Permission denied", "out"), 2, "out: Permission denied"),
+])
+def test_dispatcher_path_errors_exit_2(error, status, fragment, monkeypatch, capsys):
+    import studies.cli
+
+    monkeypatch.setattr(studies.cli, "build_parser", _raising_parser(error))
+    assert studies.cli.main(["boom"]) == status
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("jointlab boom: error: ") and fragment in err
+
+
+def test_dispatcher_other_os_errors_are_not_bad_input(monkeypatch):
+    # an I/O error of the machine (here EIO) is not the user's input: it is not hidden as exit 2
+    import studies.cli
+
+    monkeypatch.setattr(studies.cli, "build_parser", _raising_parser(OSError(5, "Input/output error", "disk")))
+    with pytest.raises(OSError, match="Input/output error"):
+        studies.cli.main(["boom"])
+
+
+def test_dispatcher_instability_exits_1_with_the_engine_message(monkeypatch, capsys):
+    import studies.cli
+    from dem.errors import InstabilityError
+
+    error = InstabilityError("DEM instability at step 7: ball 3 non-finite position or velocity; likely cause: "
+                             "x. To fix: reduce the timestep. State saved to /tmp/s.npz", step=7, ball=3)
+    monkeypatch.setattr(studies.cli, "build_parser", _raising_parser(error))
+    assert studies.cli.main(["boom"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "jointlab boom: stopped: DEM instability at step 7" in err and "To fix" in err
+
+
 def _doc_rows() -> dict[str, list[str]]:
     rows = {}
     for line in DOC.read_text(encoding="utf-8").splitlines():
