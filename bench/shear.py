@@ -12,11 +12,14 @@ Suites (``--suite``):
     :func:`studies.study.plan_study`, i.e. the same profiles and R_min rule
     :func:`studies.study.radius_for_step` as a study) at the steps ``--steps`` (mm), both genesis
     approaches, thesis granite bonds (breakable), σ_n = 1 MPa. Criteria: the grip and joint curves
-    agree within 5 % up to the peak (largest |τ_grip − τ_joint| over the records up to the grip
-    peak, divided by the grip peak), and the peak lies between Patton(φ_b + i_avg) and
+    agree within 5 % up to the peak (largest |τ_grip − τ_joint| over the records of the shear at
+    constant grip velocity up to the grip peak, divided by the grip peak; the ramp, where the grip
+    also accelerates the upper block, is reported apart), and the peak lies between Patton(φ_b + i_avg) and
     Patton(φ_b + i_max) of that step (+x facets, :func:`profiles.roughness.inclination_stats`).
 ``degradation``
-    20° isosceles teeth with the thesis granite bonds at the normal stresses ``--sigmas`` (MPa):
+    20° isosceles teeth with the thesis granite bonds at the normal stresses ``--sigmas`` (MPa),
+    smooth-joint stiffnesses scaled by σ_n / 1 MPa
+    (:func:`dem.shearbox.sample.stress_scaled_joint_properties`):
     peak against Patton, cracks (broken bonds) on the facing (+x-rising) facets, on the other
     facets and in the bulk (:func:`dem.shearbox.damage.classify_cracks`, band 2 R_max).
 ``length-ratio``
@@ -180,6 +183,7 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
             "imax_deg": stats["imax"], "iavg_deg": stats["iavg"], "patton_iavg_pa": low, "patton_imax_pa": high,
             "within_patton_bounds": bool(low <= peak <= high), "peak_mismatch_pct": a["grip_joint_mismatch_pct"],
             "curve_mismatch_to_peak_pct": curve, "curves_agree": bool(curve <= 5.0),
+            "curve_mismatch_ramp_pct": a["curve_mismatch_ramp_pct"],
             "broken_bonds": int(ds["broken_bonds"].values[-1]),
             "cross_joint_linear_contacts_max": int(ds["cross_joint_linear_contacts"].values.max()),
             "warnings": [str(w.message) for w in caught]}
@@ -216,13 +220,13 @@ def real_suite(args):
 # ---------------------------------------------------------------------------- degradation
 def run_degradation(normal_stress, *, angle=20.0, seed=1, radius_min=0.375e-3, shear_displacement=1e-3, out=None):
     from dem.shearbox.damage import classify_cracks
-    from dem.shearbox.sample import build_sample, sawtooth_profile
+    from dem.shearbox.sample import build_sample, sawtooth_profile, stress_scaled_joint_properties
     from dem.shearbox.test import ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
 
     x, z = sawtooth_profile("isosceles", angle, n_teeth=3, length=0.060)
     clock, cpu = time.perf_counter(), time.process_time()
-    sample = build_sample(x, z, radius_min=radius_min, seed=seed)
+    sample = build_sample(x, z, radius_min=radius_min, seed=seed, joint=stress_scaled_joint_properties(normal_stress))
     genesis_wall, genesis_cpu = time.perf_counter() - clock, time.process_time() - cpu
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=shear_displacement))
     if out:
@@ -279,7 +283,7 @@ def main(argv=None):
     parser.add_argument("--genesis", default="two-block", choices=["two-block", "inserted"])
     parser.add_argument("--geneses", default="two-block,inserted", help="real suite: genesis approaches")
     parser.add_argument("--steps", type=float, nargs="*", default=[10, 3, 1.5, 1, 0.5], help="real suite: mm")
-    parser.add_argument("--sigmas", type=float, nargs="*", default=[10, 30], help="degradation suite: MPa")
+    parser.add_argument("--sigmas", type=float, nargs="*", default=[30, 60], help="degradation suite: MPa")
     parser.add_argument("--rmin", type=float, default=0.375e-3)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--shear-displacement", type=float, default=1e-3)

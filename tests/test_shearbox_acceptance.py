@@ -8,7 +8,8 @@ together with the five Patton runs and the halving run of tests/test_shearbox.py
   ~4.5 k disks, ~3-4 min); the 1 mm and 0.5 mm steps (R_min 0.167 / 0.1 mm, 10 k / 29 k disks,
   estimated 10 min / 40+ min of one core) and the inserted-genesis runs are in bench/shear.py
   (``--suite real``) only;
-* asperity degradation: 20° isosceles teeth with the thesis granite bonds at σ_n = 30 MPa.
+* asperity degradation: 20° isosceles teeth with the thesis granite bonds at σ_n = 30 MPa
+  (smooth joints stiffened by σ_n / 1 MPa, :func:`dem.shearbox.sample.stress_scaled_joint_properties`).
 
 The real profile is the mid profile of data/synthetic_joint_scan.txt sampled at the step
 (through :func:`studies.study.plan_study`, which also gives R_min, as in a study).
@@ -18,7 +19,8 @@ import numpy as np
 import pytest
 
 from dem.shearbox.damage import classify_cracks
-from dem.shearbox.sample import DATA_FOLDER, build_sample, default_material, sawtooth_profile
+from dem.shearbox.sample import (DATA_FOLDER, build_sample, default_material, sawtooth_profile,
+                                 stress_scaled_joint_properties)
 from dem.shearbox.test import ShearTestConfig, run_shear_test
 from profiles.criteria import patton_shear_strength
 from profiles.roughness import inclination_stats
@@ -58,8 +60,9 @@ def test_real_profile_two_block_curves_agree_and_peak_lies_between_the_patton_bo
 @pytest.mark.slow
 def test_asperity_degradation_peak_below_patton_and_cracks_on_the_facing_facets():
     x, z = sawtooth_profile("isosceles", 20.0, n_teeth=3, length=0.060)
-    sample = build_sample(x, z, radius_min=0.375e-3, seed=1)  # thesis granite bonds (breakable)
     sigma = 30e6
+    # thesis granite bonds (breakable); joints stiffened with sigma_n (closure as at 1 MPa)
+    sample = build_sample(x, z, radius_min=0.375e-3, seed=1, joint=stress_scaled_joint_properties(sigma))
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=sigma, shear_displacement=1e-3))
     patton = patton_shear_strength(sigma, sample.joint.basic_friction_deg, 20.0)
     # issue 5 (no fixed tolerance): with breakable asperities the peak falls below Patton ...

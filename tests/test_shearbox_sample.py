@@ -15,7 +15,7 @@ from dem.laws.registry import BONDED, SMOOTH_JOINT
 from dem.shearbox.sample import (DATA_FOLDER, JOINT_LENGTH_RATIO, LOWER_BLOCK, UPPER_BLOCK, JointProperties,
                                  ShearBoxWarning, build_sample, calibrated_joint_properties,
                                  check_profile_resolution, load_sample, place_profile, sawtooth_profile,
-                                 set_joint_properties, thesis_joint_properties)
+                                 set_joint_properties, stress_scaled_joint_properties, thesis_joint_properties)
 
 
 @pytest.fixture(autouse=True)
@@ -101,6 +101,18 @@ def test_calibrated_joint_properties_scale_the_lab_planar_tests_by_the_genesis_l
         calibrated_joint_properties("glued")
     with pytest.raises(DEMInputError, match="length_ratio"):
         calibrated_joint_properties("inserted", length_ratio=-1.0)
+
+
+def test_stress_scaled_joint_properties_keep_the_calibrated_closure():
+    base = calibrated_joint_properties("two-block")
+    scaled = stress_scaled_joint_properties(30e6)
+    # closure sigma_n / k_n and elastic shear displacement tau / k_s stay those at the lab's 1 MPa
+    assert 30e6 / scaled.normal_stiffness == pytest.approx(1e6 / base.normal_stiffness, rel=1e-12)
+    assert scaled.shear_stiffness / base.shear_stiffness == pytest.approx(30.0, rel=1e-12)
+    assert scaled.friction == base.friction
+    assert stress_scaled_joint_properties(0.5e6) == base.replace(source=stress_scaled_joint_properties(0.5e6).source)
+    with pytest.raises(DEMInputError, match="normal_stress"):
+        stress_scaled_joint_properties(-1.0)
 
 
 def test_set_joint_properties_updates_the_rule_and_every_installed_joint(two_block, inserted):

@@ -79,7 +79,7 @@ from ..simulation import Simulation
 from ..state import Parameters
 
 __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
-           "thesis_joint_properties", "calibrated_joint_properties", "JOINT_LENGTH_RATIO", "place_profile", "sawtooth_profile", "particles_per_segment",
+           "thesis_joint_properties", "calibrated_joint_properties", "stress_scaled_joint_properties", "JOINT_LENGTH_RATIO", "place_profile", "sawtooth_profile", "particles_per_segment",
            "check_profile_resolution",
            "ShearSample", "build_sample", "load_sample", "set_joint_properties", "default_material", "DATA_FOLDER"]
 
@@ -233,6 +233,33 @@ def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ra
                                   f"K_n = {lab['normal_stiffness']:.4g} Pa/m, K_s = {lab['shear_stiffness']:.4g} Pa/m "
                                   f"divided by L_rat = {ratio:.4g} (planar joint, eq. 4.1; {genesis} sample); "
                                   f"phi_b = {lab['friction_angle_deg']:.4g} deg")
+
+
+def stress_scaled_joint_properties(normal_stress, genesis="two-block", *, lab_path=None) -> JointProperties:
+    """:func:`calibrated_joint_properties` with k_n and k_s scaled by σ_n / σ_lab (σ_lab = the normal
+    stress of the laboratory planar tests, 1 MPa), for tests far above the calibration stress.
+
+    A constant-stiffness joint calibrated at 1 MPa closes σ_n / K_n: 0.8 mm at 10 MPa, 2.5 mm at
+    30 MPa on the two-block interface (measured: the blocks interpenetrate by several particle
+    diameters and the elastic shear displacement to the peak exceeds 1 mm). Real joints stiffen
+    with σ_n (Bandis et al. 1983: the closure tends to a maximum V_m, K_n grows hyperbolically,
+    K_s grows with σ_n too); scaling both by σ_n / σ_lab keeps the closure and the elastic shear
+    displacement at their calibrated values. No scaling below σ_lab.
+
+    References
+    ----------
+    .. [1] Bandis, S.C., Lumsden, A.C. & Barton, N.R. (1983). Fundamentals of rock joint
+       deformation. Int. J. Rock Mech. Min. Sci. 20(6):249-268.
+    """
+    from ..calibration.joint import load_planar_lab
+
+    if not (np.isfinite(normal_stress) and normal_stress > 0):
+        raise DEMInputError(f"normal_stress: expected a finite stress > 0 Pa, found {normal_stress!r}")
+    path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
+    joint = calibrated_joint_properties(genesis, lab_path=path)
+    scale = max(1.0, float(normal_stress) / load_planar_lab(path)["normal_stress"])
+    return joint.replace(normal_stiffness=joint.normal_stiffness * scale, shear_stiffness=joint.shear_stiffness * scale,
+                         source=f"{joint.source}; k_n, k_s x {scale:.4g} (sigma_n / sigma_lab)")
 
 
 def default_material(radius_min=None) -> Material:

@@ -721,6 +721,7 @@ class _ShearRun:
         s["force_samples"] = 0
         s["peak_grip"] = -math.inf
         s["shear_steps"] = 0
+        s["shear_start_step"] = int(sim.state.step)
         s["since_record"] = 0
         s["grip_force"] = -float(np.sum(walls.force[box.upper, 0]))
         s["grip_force_mean"] = s["grip_force"]
@@ -808,7 +809,9 @@ class _ShearRun:
                 self.broken_mode[(i, j)] = (int(cc.pb_state[row_index]), float(pa[0] + share * (pb[0] - pa[0])),
                                             float(pa[1] + share * (pb[1] - pa[1])), u_s, step)
         intact = int(np.count_nonzero((cc.kind == BONDED) & (cc.pb_state == 0)))
-        modes = np.array([v[0] for v in self.broken_mode.values()], dtype=np.int64)
+        log = self._shear_cracks()
+        modes = (log["mode"] if log is not None
+                 else np.array([v[0] for v in self.broken_mode.values()], dtype=np.int64))
         row = {
             "shear_displacement": u_s,
             "normal_displacement": float(w.p0[box.top, 1]) - s["top_seated"],
@@ -844,17 +847,34 @@ class _ShearRun:
         self._shear_progress.show(u_s / self.config.shear_displacement,
                                   f"u {u_s * 1e3:.3f} mm tau {row['grip_shear_stress'] / 1e6:.3f} MPa")
 
+    def _shear_cracks(self):
+        """Parallel bonds broken since seating from the engine's crack log (exact breakage point and
+        cycle), or None when the engine has no crack log (then the contact rows are scanned)."""
+        if not hasattr(self.sim, "crack_log"):
+            return None
+        log = self.sim.crack_log()
+        keep = (log["step"] > self.s["shear_start_step"]) & (log["kind"] == BONDED)
+        return {key: np.asarray(values)[keep] for key, values in log.items()}
+
     def _finish(self) -> xr.Dataset:
         sim, config, s, sample = self.sim, self.config, self.s, self.sample
         tangent, _, trend_angle = mean_joint_plane(sample.profile_x, sample.profile_z)
         ds = _to_dataset(self.rows, self.snapshots, sim.state.balls)
         crack = np.array(list(self.broken_mode.values()), dtype=float).reshape(-1, 5)
         pairs = np.array(list(self.broken_mode), dtype=np.int64).reshape(-1, 2)
+        log = self._shear_cracks()
+        if log is not None:  # engine crack log: the point and cycle of breakage
+            steps = np.array([r["step"] for r in self.rows], dtype=float) + s["start_step"]
+            u = np.array([r["shear_displacement"] for r in self.rows])
+            crack = np.column_stack([log["mode"], log["x"], log["y"],
+                                     np.interp(log["step"].astype(float), steps, u), log["step"]]).reshape(-1, 5)
+            pairs = np.column_stack([log["ball_i"], log["ball_j"]]).astype(np.int64).reshape(-1, 2)
         crack_fields = {"crack_x": (crack[:, 1], "m", "crack (broken bond) contact point x"),
                         "crack_y": (crack[:, 2], "m", "crack (broken bond) contact point y"),
                         "crack_mode": (crack[:, 0].astype(np.int8), "1", "crack mode: 1 tension, 2 shear"),
                         "crack_shear_displacement": (crack[:, 3], "m",
-                                                     "shear displacement of the record where the crack was first seen"),
+                                                     "shear displacement when the bond broke (interpolated between "
+                                                     "records)"),
                         "crack_ball_i": (pairs[:, 0], "1", "ball index A of the broken bond"),
                         "crack_ball_j": (pairs[:, 1], "1", "ball index B of the broken bond")}
         for name, (values, units, long_name) in crack_fields.items():
@@ -896,6 +916,11 @@ class _ShearRun:
             "basic_friction_angle_deg": float(sample.joint.basic_friction_deg),
             "sj_length_ratio_used": float(sample.joint.length_ratio),
             "joint_source": sample.joint.source,
+            "material_name": sample.material.name,
+            "material_source": sample.material.source,
+            "bond_tensile_strength_mean_pa": float(sample.material.bond_tensile_strength_mean),
+            "bond_shear_strength_mean_pa": float(sample.material.bond_shear_strength_mean),
+            "strong_bonds": int(bool(sample.report.get("strong_bonds", False))),
             "mean_joint_plane_angle_deg": float(math.degrees(math.atan2(tangent[1], tangent[0]))),
             "profile_trend_angle_deg": float(trend_angle),
             "stress_sign_convention": "compression positive; shear stress positive against the +x motion of the "
@@ -1074,9 +1099,12 @@ def summary(ds: xr.Dataset) -> dict:
     ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
     ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
     ``peak_friction_ratio`` = peak grip stress / normal stress,
-    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ_joint| / peak_grip over the records up to
-    the grip peak (do the two curves agree all the way to the peak? issue 5: within 5 % on real
-    profiles).
+    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ_joint| / peak_grip over the records of the
+    shear at constant grip velocity (records whose averaging interval lies after the ramp) up
+    to the grip peak (do the two curves agree all the way to the peak? issue 5: within 5 % on
+    real profiles); ``curve_mismatch_ramp_pct`` the same over the ramp, where the grip also
+    accelerates the (density-scaled) upper block, ``F_grip − F_joint = M a`` (measured on the
+    thesis box: 6–11 % of a 0.78 MPa peak in the first 5 µm).
     """
     u = ds["shear_displacement"].values
     grip = ds["grip_shear_stress"].values
@@ -1101,9 +1129,21 @@ def summary(ds: xr.Dataset) -> dict:
         "residual_shear_stress_pa": float(np.mean(grip[tail])),
         "grip_joint_mismatch_pct": float(100.0 * (peak_joint - peak_grip) / peak_grip) if peak_grip else float("nan"),
         "peak_friction_ratio": peak_grip / sigma if sigma > 0 else float("nan"),
-        "curve_mismatch_to_peak_pct": (float(100.0 * np.nanmax(np.abs(grip[:k + 1] - joint[:k + 1])) / peak_grip)
-                                       if peak_grip else float("nan")),
+        **_curve_mismatch(ds, u, grip, joint, k),
     }
+
+
+def _curve_mismatch(ds, u, grip, joint, k):
+    # a record averages the forces of the interval before it: steady once a whole interval follows the ramp
+    a = ds.attrs
+    first_steady = a.get("seating_steps", 0) + a.get("ramp_steps", 0) + a.get("record_every_steps", 0)
+    difference = np.abs(grip - joint) / grip[k] if grip[k] else np.full(grip.shape, np.nan)
+    ramp = ds["step"].values < first_steady
+    steady = ~ramp
+    steady[k + 1:] = False
+    ramp[k + 1:] = False
+    return {"curve_mismatch_to_peak_pct": float(100.0 * np.nanmax(difference[steady])) if steady.any() else float("nan"),
+            "curve_mismatch_ramp_pct": float(100.0 * np.nanmax(difference[ramp])) if ramp.any() else float("nan")}
 
 
 def write_result(ds: xr.Dataset, path) -> None:
