@@ -145,11 +145,14 @@ def orient_points(points, *, shear_angle_deg: float = 0.0, convention: str | Non
     return oriented
 
 
-def _grid_axis(lower: float, upper: float, step: float) -> np.ndarray:
+def _grid_count(lower: float, upper: float, step: float) -> int:
     # Nodes lower + k*step up to upper; a 1e-9 relative slack keeps the last
     # node when (upper - lower)/step is an integer up to rounding.
-    count = int(np.floor((upper - lower) / step * (1.0 + 1e-12) + 1e-9)) + 1
-    return lower + step * np.arange(count)
+    return int(np.floor((upper - lower) / step * (1.0 + 1e-12) + 1e-9)) + 1
+
+
+def _grid_axis(lower: float, upper: float, step: float) -> np.ndarray:
+    return lower + step * np.arange(_grid_count(lower, upper, step))
 
 
 def _spread_bits(values: np.ndarray) -> np.ndarray:
@@ -252,13 +255,16 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
             f"step: found {step:.6g} m, larger than the scan extent "
             f"({float(extent[0]):.6g} m in x, {float(extent[1]):.6g} m in y); expected a spacing below both"
         )
+    # count the nodes before allocating them: a scan in the wrong unit can ask for 10^13 nodes
+    n_x, n_y = _grid_count(lower[0], upper[0], step), _grid_count(lower[1], upper[1], step)
+    if n_x * n_y > MAX_GRID_NODES:
+        raise ProfileInputError(
+            f"step: found {step:.6g} m, giving a {n_y} x {n_x} grid over a scan of {float(extent[0]):.6g} m x "
+            f"{float(extent[1]):.6g} m; expected at most {MAX_GRID_NODES} nodes (use a larger step, or check the "
+            "scan's length unit)"
+        )
     x_nodes = _grid_axis(lower[0], upper[0], step)
     y_nodes = _grid_axis(lower[1], upper[1], step)
-    if x_nodes.size * y_nodes.size > MAX_GRID_NODES:
-        raise ProfileInputError(
-            f"step: found {step!r} m, giving a {y_nodes.size} x {x_nodes.size} grid; expected at "
-            f"most {MAX_GRID_NODES} nodes (use a larger step)"
-        )
     grid_x, grid_y = np.meshgrid(x_nodes, y_nodes)
     query = np.column_stack((grid_x.ravel(), grid_y.ravel()))
     # griddata itself falls back to a brute-force simplex search for every node
