@@ -23,6 +23,7 @@ Potyondy, D.O. & Cundall, P.A. (2004). Int. J. Rock Mech. Min. Sci. 41:1329-1364
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit, prange
 
 from .laws.registry import BONDED, SMOOTH_JOINT
@@ -61,7 +62,7 @@ def move_ball(b, fx, fy, m, b_boundary_work, b_damping_work, b_fixed, b_force, b
     gx = P.gravity_x
     gy = P.gravity_y
     track_energy = P.track_energy
-    for p in range(j_start[b], j_start[b + 1]):
+    for p in range(j_start[b], j_start[b + np.uint64(1)]):
         k = j_list[p]
         fx += c_force_x[k]
         fy += c_force_y[k]
@@ -135,12 +136,13 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
     """Contact forces and law of motion of one step, in one parallel pass.
 
     The balls are split into contiguous chunks ``chunk_start[c] : chunk_start[c + 1]``
-    (one per thread), each processed in increasing index: ball ``a`` updates its contact
-    rows ``(a, b > a)`` and wall rows, then, unless ``deferred[a]``, gathers the rows
-    ``(i < a, a)`` (all computed before, by the same thread) and moves. A row ``(a, b)``
-    therefore always sees ``b`` before its move: ``b > a`` is either later in the same
-    chunk or, in a later chunk, marked deferred (it has a partner in an earlier chunk)
-    and moved by :func:`move_deferred` after the pass. The force sums keep the order
+    (one per thread). A chunk first updates the contact rows ``(a, b > a)`` and wall rows
+    of its balls ``a``, then moves each of its balls that is not ``deferred``, gathering
+    its rows ``(i < a, a)``, all updated before by the same thread. A row never sees a
+    moved ball: its ``b`` is either in the same chunk (moved after all the chunk's rows)
+    or in a later chunk, where it is marked deferred (it has a partner in an earlier
+    chunk) and moved by :func:`move_deferred` after the pass; rows of a later chunk never
+    involve balls of an earlier one. The force sums keep the order
     A-side rows, walls, B-side rows (CSR), whatever the chunks, so any number of
     threads gives bit-identical results.
 
@@ -202,7 +204,11 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
         chunk_unstable = 0
         chunk_moved = 0
         chunk_breaks = 0
-        for a in range(chunk_start[c], chunk_start[c + 1]):
+        lo = chunk_start[c]
+        hi = chunk_start[c + 1]
+        # two tight loops (rows of the chunk, then its moves) rather than one fused loop:
+        # the fused body spills registers and measured slower on one core
+        for a in range(lo, hi):
             fx, fy, m, broke = ball_contact_rows(
                 a, b_block, b_position, b_radius, b_spin, b_velocity, c_j, F, I, c_active, c_fn, c_fs, c_kind,
                 c_force_x, c_force_y, c_moment_a, c_moment_b, i_start, break_mode, break_x, break_y, dt, thickness,
@@ -212,15 +218,16 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
                                        wc_kn, wc_ks, wc_point_x, wc_point_y, wc_slip_work, wc_wall, wc_start, dt,
                                        normal_mode)
             chunk_breaks += broke
+            b_force[a, 0] = fx
+            b_force[a, 1] = fy
+            b_moment[a] = m
+        for a in range(lo, hi):
             if deferred[a]:
-                b_force[a, 0] = fx
-                b_force[a, 1] = fy
-                b_moment[a] = m
                 continue
-            u, v = move_ball(a, fx, fy, m, b_boundary_work, b_damping_work, b_fixed, b_force, b_inertial_inertia,
-                             b_inertial_mass, b_mass, b_moment, b_position, b_prescribed_spin,
-                             b_prescribed_velocity, b_radius, b_rotation, b_spin, b_velocity, c_force_x, c_force_y,
-                             c_moment_b, j_start, j_list, reference_position, P)
+            u, v = move_ball(a, b_force[a, 0], b_force[a, 1], b_moment[a], b_boundary_work, b_damping_work, b_fixed,
+                             b_force, b_inertial_inertia, b_inertial_mass, b_mass, b_moment, b_position,
+                             b_prescribed_spin, b_prescribed_velocity, b_radius, b_rotation, b_spin, b_velocity,
+                             c_force_x, c_force_y, c_moment_b, j_start, j_list, reference_position, P)
             chunk_unstable += u
             chunk_moved += v
         unstable += chunk_unstable

@@ -296,25 +296,27 @@ def chunk_plan(contact_i: np.ndarray, i_start: np.ndarray, j_start: np.ndarray, 
 
     Returns
     -------
-    chunk_start : (chunks' + 1,) int64
-        Range boundaries (``chunks' <= chunks``: empty ranges are dropped).
+    chunk_start : (chunks' + 1,) uint64
+        Range boundaries (``chunks' <= chunks``: empty ranges are dropped). Unsigned, so
+        that the kernel's ball index is unsigned (no negative-index wraparound code).
     deferred : (n,) int8
         1 for a deferred ball.
-    deferred_list : int64 array
+    deferred_list : uint64 array
         The deferred balls, increasing.
     """
     n = i_start.shape[0] - 1
     chunks = max(1, min(int(chunks), n))
     deferred = np.zeros(n, np.int8)
     if chunks == 1:
-        return np.array([0, n], np.int64), deferred, np.zeros(0, np.int64)
+        return np.array([0, n], np.uint64), deferred, np.zeros(0, np.uint64)
     work = 1.0 + np.diff(i_start) + np.diff(wc_start) + 0.5 * np.diff(j_start)
     cumulative = np.cumsum(work)
     cuts = np.searchsorted(cumulative, cumulative[-1] * np.arange(1, chunks) / chunks)
     chunk_start = np.unique(np.concatenate([[0], cuts, [n]])).astype(np.int64)
+    starts = chunk_start
     has_b_rows = j_start[1:] > j_start[:-1]
     first_partner = np.full(n, n, np.int64)
     first_partner[has_b_rows] = contact_i[j_list[j_start[:-1][has_b_rows]]]
-    owner_start = chunk_start[np.searchsorted(chunk_start, np.arange(n), side="right") - 1]
+    owner_start = starts[np.searchsorted(starts, np.arange(n), side="right") - 1]
     deferred[first_partner < owner_start] = 1
-    return chunk_start, deferred, np.flatnonzero(deferred).astype(np.int64)
+    return chunk_start.astype(np.uint64), deferred, np.flatnonzero(deferred).astype(np.uint64)

@@ -30,7 +30,7 @@ from .laws.parallel_bond import BOND_BROKEN_SHEAR, BOND_BROKEN_TENSION
 from .laws.registry import BONDED, LINEAR, SMOOTH_JOINT
 from .laws.smooth_joint import segment_under_point
 from .neighbours import build_csr, chunk_plan, empty_neighbours, rebuild
-from .state import STIFFNESS_CONVENTION, Balls, Contacts, Parameters, State, WallContacts, Walls
+from .state import STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Parameters, State, WallContacts, Walls
 from .timestep import critical_timestep, density_scaling
 
 KernelParams = collections.namedtuple(
@@ -474,14 +474,16 @@ class Simulation:
         s = self.state
         nb = s.neighbours
         threads = numba.get_num_threads() if self.step_chunks is None else int(self.step_chunks)
-        cached = self._plan
+        cached = getattr(self, "_plan", None)  # absent on objects pickled by older versions
         if cached is not None and cached[0] is nb.j_start and cached[1] is s.contacts and cached[2] == threads:
             return cached[3]
         c = s.contacts
         chunk_start, deferred, deferred_list = chunk_plan(c.i, nb.i_start, nb.j_start, nb.j_list, nb.wc_start,
                                                           threads)
         m = len(c)
-        plan = (chunk_start, deferred, deferred_list, np.zeros(m, np.int8), np.zeros(m), np.zeros(m))
+        # unsigned views of the (non-negative) CSR offsets: unsigned indices compile without wraparound code
+        csr = tuple(np.ascontiguousarray(a).view(np.uint64) for a in (nb.i_start, nb.j_start, nb.j_list, nb.wc_start))
+        plan = (chunk_start, deferred, deferred_list, np.zeros(m, np.int8), np.zeros(m), np.zeros(m), csr)
         self._plan = (nb.j_start, s.contacts, threads, plan)
         return plan
 
@@ -492,17 +494,20 @@ class Simulation:
         clock = np.array([self.state.time])
         remaining = int(steps)
         s = self.state
+        if not hasattr(s, "cracks"):  # a State pickled before the crack log existed
+            s.cracks = CrackLog.empty()
         while remaining > 0:
             nb = s.neighbours
             c = s.contacts
-            chunk_start, deferred, deferred_list, break_mode, break_x, break_y = self._step_plan()
+            chunk_start, deferred, deferred_list, break_mode, break_x, break_y, csr = self._step_plan()
+            i_start, j_start, j_list, wc_start = csr
             breakable = np.count_nonzero(((c.kind == BONDED) & (c.pb_state == 0)) |
                                          ((c.kind == SMOOTH_JOINT) & (c.sj_state == 1)))
             s.cracks.reserve(breakable)  # every bond that can break has a record waiting
             log = s.cracks
             done, status, ball = advance(remaining, s.balls.kernel_view(), s.walls.kernel_view(), c.i, c.j,
                                          c.float_arrays(), c.int8_arrays(), s.wall_contacts.kernel_view(),
-                                         nb.i_start, nb.j_start, nb.j_list, nb.wc_start, nb.reference_position, P,
+                                         i_start, j_start, j_list, wc_start, nb.reference_position, P,
                                          clock, s.step, chunk_start, deferred, deferred_list, break_mode, break_x,
                                          break_y, log.integers, log.floats, log.count)
             s.step += int(done)
