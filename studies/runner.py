@@ -42,7 +42,8 @@ cancelled with the client and restart from the beginning.
 Fault injection (for tests only): the environment variable ``JOINTLAB_FAULT_INJECTION`` =
 ``crash:<run key>`` makes the process running that shear test exit at once (``os._exit``);
 ``crash-once:<run key>:<marker file>`` does so only while the marker file does not exist (it
-is created just before the exit); several orders are separated by ``;``. The variable is read
+is created just before the exit); ``fail:<run key>`` makes the run raise (recorded as failed);
+several orders are separated by ``;``. The variable is read
 in the worker process.
 """
 from __future__ import annotations
@@ -83,6 +84,7 @@ def request_stop(cache_dir) -> None:
     """Ask the study using ``cache_dir`` to stop: running shear tests write a checkpoint and
     end, no new run starts, :func:`run_study` raises :class:`StudyStopped`. Safe to call from
     a signal handler; works across processes sharing the folder (the LocalCluster's workers)."""
+    Path(cache_dir).mkdir(parents=True, exist_ok=True)
     stop_file(cache_dir).touch()
 
 
@@ -105,13 +107,35 @@ def sample_cache_path(cache_dir, spec) -> Path:
     return Path(cache_dir) / f"sample-{spec.sample_key}.pkl"
 
 
+def _not_a_run(path, why):
+    from dem.errors import DEMInputError
+
+    return DEMInputError(f"{path}: is not a jointlab run of this study ({why}; written by another program, or "
+                         f"damaged); delete it to recompute the run")
+
+
 def load_cached(cache_dir, spec):
-    """The cached Dataset of a run (loaded into memory), or None."""
+    """The cached Dataset of a run (loaded into memory), or None.
+
+    Raises
+    ------
+    DEMInputError
+        The file is not this run's (unreadable, another program's netCDF, another key), named.
+    """
     path = cache_path(cache_dir, spec)
     if not path.is_file():
         return None
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
-        return ds.load()
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            ds = ds.load()
+    except Exception as error:  # h5py/h5netcdf raise OSError, ValueError, KeyError... on foreign bytes
+        raise _not_a_run(path, f"unreadable as netCDF: {type(error).__name__}") from None
+    missing = [name for name in ("grip_shear_stress", "shear_displacement") if name not in ds.variables]
+    if missing:
+        raise _not_a_run(path, f"no variable {missing[0]!r}")
+    if ds.attrs.get("run_key") != spec.key:
+        raise _not_a_run(path, f"run_key {ds.attrs.get('run_key')!r}, expected {spec.key!r}")
+    return ds
 
 
 def load_cached_sample(cache_dir, spec):
@@ -120,8 +144,11 @@ def load_cached_sample(cache_dir, spec):
     path = sample_cache_path(cache_dir, spec)
     if not path.is_file():
         return None
-    with open(path, "rb") as handle:
-        built = pickle.load(handle)
+    try:
+        with open(path, "rb") as handle:
+            built = pickle.load(handle)
+    except Exception:  # damaged: the sample is rebuilt (same seed, same sample)
+        return None
     return built if getattr(built, "key", None) == spec.sample_key else None
 
 
@@ -153,6 +180,8 @@ def _fault_injection(spec) -> None:
         key, _, marker = rest.partition(":")
         if not order or key != spec.key:
             continue
+        if kind == "fail":
+            raise RuntimeError("injected failure (JOINTLAB_FAULT_INJECTION)")
         if kind == "crash":
             os._exit(70)
         if kind == "crash-once" and marker and not os.path.exists(marker):
@@ -175,7 +204,6 @@ def _shear(spec, built, cache_dir=None):
     if isinstance(built, dict):
         return {"status": "failed", "error": f"sample genesis: {built['error']}",
                 "traceback": built.get("traceback", "")}
-    _fault_injection(spec)
     from dem.shearbox.test import ShearInterrupted
 
     options = {}
@@ -183,6 +211,7 @@ def _shear(spec, built, cache_dir=None):
         stop = os.fspath(stop_file(cache_dir))
         options = {"should_stop": lambda: _stop_requested(stop), "checkpoint": os.fspath(checkpoint_path(cache_dir, spec))}
     try:
+        _fault_injection(spec)
         return _study.shear_run(spec, built, **options)
     except ShearInterrupted as stopped:
         return {"status": "interrupted", "checkpoint": stopped.checkpoint}
@@ -281,7 +310,17 @@ def run_study(plan, *, cache_dir, scheduler="local", workers=None, threads=1, sh
     if int(threads) != threads or threads < 1:
         raise DEMInputError(f"threads: expected an integer >= 1, found {threads!r}")
     cache_dir = Path(cache_dir)
+    created = not cache_dir.exists()
     cache_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        return _run_study(plan, cache_dir, scheduler, workers, threads, share_samples, progress, stream)
+    except BaseException:
+        if created and not any(cache_dir.iterdir()):
+            cache_dir.rmdir()  # nothing cached: leave nothing behind (e.g. an unreachable scheduler)
+        raise
+
+
+def _run_study(plan, cache_dir, scheduler, workers, threads, share_samples, progress, stream) -> dict:
     specs = list(plan)
     unique = {}
     for spec in specs:

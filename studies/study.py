@@ -161,7 +161,9 @@ class RunSpec:
         """Relative work of the run (for scheduling the largest first): particles × DEM steps,
         particles ∝ L H / R_min², steps ∝ shear displacement / (grip advance ∝ R_min)."""
         length = float(self.profile_x[-1] - self.profile_x[0])
-        per_step = dict(self.config).get("displacement_per_step") or 1.25e-5 * self.radius_min
+        from dem.shearbox.test import DEFAULT_STEP_FRACTION
+
+        per_step = dict(self.config).get("displacement_per_step") or DEFAULT_STEP_FRACTION * self.radius_min
         return length * self.height / self.radius_min ** 2 * (self.shear_displacement / per_step + 3e4)
 
     def label(self) -> str:
@@ -194,6 +196,29 @@ class StudyPlan:
 
     def __getitem__(self, index):
         return self.runs[index]
+
+
+def _check_run_geometry(x, z, *, radius, height, where):
+    """The sample conditions of :func:`dem.shearbox.sample.build_sample`, checked before any run:
+    R_min not larger than the typical (median) segment, blocks at least three particle diameters
+    thick at the profile's extremes."""
+    from dem.shearbox.sample import default_material, place_profile
+
+    px, pz = place_profile(x, z)
+    typical = float(np.median(np.hypot(np.diff(px), np.diff(pz))))
+    if radius > typical:
+        raise DEMInputError(f"radius_min: {radius * 1e3:.4g} mm is larger than the typical (median) segment "
+                            f"length {typical * 1e3:.4g} mm of {where}; expected R_min <= the segment length "
+                            f"(a smaller --rmin or a coarser step)")
+    r_max = radius * default_material(radius).radius_ratio
+    room = 0.5 * height - float(pz.max())
+    if room < 6 * r_max:
+        bound = (0.5 * height - float(pz.max())) / (6 * default_material(radius).radius_ratio)
+        raise DEMInputError(f"radius_min / height: {where} (amplitude {float(pz.max()) * 1e3:.4g} mm about its "
+                            f"mid-line) leaves blocks thinner than three particle diameters in a "
+                            f"{height * 1e3:g} mm high sample with R_min {radius * 1e3:.4g} mm; expected R_min <= "
+                            f"{max(bound, 0.0) * 1e3:.4g} mm or a height >= "
+                            f"{(float(pz.max()) + 6 * r_max) * 2e3:.4g} mm")
 
 
 def _sha256_file(path) -> str:
@@ -305,7 +330,9 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     strong_bonds : bool
         Unbreakable parallel bonds.
     joint : JointProperties, optional
-        Smooth-joint properties (default :func:`dem.shearbox.sample.thesis_joint_properties`).
+        Smooth-joint properties (default :func:`dem.shearbox.sample.calibrated_joint_properties`
+        of the genesis, as ``build_sample``; the thesis' own values:
+        :func:`dem.shearbox.sample.thesis_joint_properties`).
     jcs : float, optional
         Joint wall compressive strength JCS_0 [Pa] for Barton's criterion (default: the lab UCS
         in data/thesis_lab_data.json).
@@ -338,7 +365,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         Bad input, named.
     """
     from profiles.extract import resample_profile
-    from dem.shearbox.sample import thesis_joint_properties
+    from dem.shearbox.sample import calibrated_joint_properties
     from dem.shearbox.test import ShearTestConfig
 
     given_steps = steps
@@ -348,8 +375,12 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         raise DEMInputError(f"genesis: expected one of {GENESIS_CHOICES}, found {genesis!r}")
     height = _positive("height", height)
     shear_displacement = _positive("shear_displacement", shear_displacement)
-    if int(seed) != seed:
-        raise DEMInputError(f"seed: expected an integer, found {seed!r}")
+    try:
+        integral = int(seed) == seed
+    except (TypeError, ValueError):
+        integral = False
+    if not integral or seed < 0:
+        raise DEMInputError(f"seed: expected an integer >= 0, found {seed!r}")
     seed = int(seed)
     if int(curve_points) != curve_points or curve_points < 2:
         raise DEMInputError(f"curve_points: expected an integer >= 2, found {curve_points!r}")
@@ -375,7 +406,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     for sigma in sigmas:  # every setting checked before any work
         ShearTestConfig(normal_stress=float(sigma), shear_displacement=shear_displacement, **config).validate()
     if joint is None:
-        joint = thesis_joint_properties()
+        joint = calibrated_joint_properties(genesis)  # the default of build_sample / jointlab shear
     if jcs is None:
         with open(DATA_FOLDER / "thesis_lab_data.json", encoding="utf-8") as handle:
             jcs = float(json.load(handle)["intact_rock"]["uniaxial_compressive_strength_Pa"])
@@ -398,6 +429,8 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
                 raise DEMInputError(f"steps: {step * 1e3:g} mm is not shorter than profile {label} "
                                     f"({length * 1e3:g} mm long); expected steps < profile length")
             resampled[(p, s)] = resample_profile(x, z, float(step))
+            _check_run_geometry(*resampled[(p, s)], radius=float(radii[s]), height=height,
+                                where=f"profile {label} at step {step * 1e3:g} mm")
     joint_tuple = (float(joint.normal_stiffness), float(joint.shear_stiffness), float(joint.friction),
                    float(joint.tan_dilation), float(joint.length_ratio), str(joint.source))
     config_tuple = tuple(sorted((k, v) for k, v in config.items()))

@@ -174,7 +174,6 @@ def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vt
 
     clock = time.perf_counter()
     print(f"jointlab {label}: {len(plan)} runs ({plan.source}); cache {cache}", file=sys.stderr, flush=True)
-    Path(cache).mkdir(parents=True, exist_ok=True)
     received = {"signum": None}
     try:
         with _stop_on_signals(cache) as received:

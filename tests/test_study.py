@@ -7,6 +7,7 @@ strength (the curves are still rising); the tests check bookkeeping and consiste
 single-run API, and the criteria against their closed forms.
 """
 import math
+import os
 import warnings
 
 import numba
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from dem.shearbox.sample import build_sample, default_material, sawtooth_profile, thesis_joint_properties
+from dem.shearbox.sample import build_sample, calibrated_joint_properties, default_material, sawtooth_profile
 from dem.shearbox.test import ShearTestConfig, run_shear_test
 from profiles.tables import read_profile_csv, write_profile_csv
 from studies import runner, study
@@ -40,7 +41,7 @@ def _one_thread():
 @pytest.fixture(scope="module")
 def profile_files(tmp_path_factory):
     """A saw-tooth CSV (2 isosceles teeth of 10 deg over 12 mm), a 12 mm piece of the bundled
-    scan's mid profile, and a profile too tall for the 10 mm box (its runs must fail)."""
+    scan's mid profile, and a third saw-tooth (5 deg) whose runs are made to fail (fault injection)."""
     from profiles.extract import profiles_from_scan
 
     folder = tmp_path_factory.mktemp("profiles")
@@ -50,7 +51,8 @@ def profile_files(tmp_path_factory):
     px, pz = profiles[0]["x"].values, profiles[0].values
     keep = (px >= 0.020 - 1e-9) & (px <= 0.032 + 1e-9)
     write_profile_csv(folder / "real.csv", px[keep] - px[keep][0], pz[keep] - pz[keep].mean())
-    write_profile_csv(folder / "tall.csv", [0.0, 0.006, 0.012], [0.0, 0.006, 0.0])
+    x5, z5 = sawtooth_profile("isosceles", 5.0, n_teeth=2, length=0.012)
+    write_profile_csv(folder / "tall.csv", x5, z5)
     return {name: folder / f"{name}.csv" for name in ("sawtooth", "real", "tall")}
 
 
@@ -63,7 +65,17 @@ def reference(profile_files, tmp_path_factory):
     """The small study through a LocalCluster of 2 worker processes."""
     cache = tmp_path_factory.mktemp("cache")
     plan = study.plan_study(_source(profile_files, ["sawtooth", "real", "tall"]), **SETTINGS)
-    results = runner.run_study(plan, cache_dir=cache, scheduler="local", workers=2, progress=True)
+    # the third profile's runs raise in the worker (JOINTLAB_FAULT_INJECTION, read by the worker processes)
+    orders = ";".join(f"fail:{spec.key}" for spec in plan if spec.profile == 2)
+    previous = os.environ.get(runner.FAULT_INJECTION_VARIABLE)
+    os.environ[runner.FAULT_INJECTION_VARIABLE] = orders
+    try:
+        results = runner.run_study(plan, cache_dir=cache, scheduler="local", workers=2, progress=True)
+    finally:
+        if previous is None:
+            os.environ.pop(runner.FAULT_INJECTION_VARIABLE)
+        else:
+            os.environ[runner.FAULT_INJECTION_VARIABLE] = previous
     ds = study.assemble(plan, results)
     path = study.write_study(ds, cache.parent / "study.nc")
     with xr.open_dataset(path, engine="h5netcdf") as stored:
@@ -89,6 +101,9 @@ def test_plan_has_one_hashable_spec_per_run_and_the_radius_rule():
     ({"normal_stresses": [-1e6]}, "normal_stresses"), ({"genesis": "glued"}, "genesis"),
     ({"radius_min": [1e-4, 2e-4, 3e-4]}, "radius_min"), ({"config": {"speed": 1}}, "speed"),
     ({"config": {"ramp_steps": 0}}, "ramp_steps"), ({"shear_displacement": float("nan")}, "shear_displacement"),
+    ({"seed": -1}, "seed"), ({"seed": 1.5}, "seed"),
+    ({"radius_min": 2e-3}, "radius_min: 2 mm is larger than the typical"),     # > the 1 mm segments
+    ({"height": 0.003}, "radius_min / height"),                                   # blocks < 3 diameters
 ])
 def test_plan_rejects_bad_input_by_name(changes, message):
     x, z = sawtooth_profile("isosceles", ANGLE, n_teeth=2, length=0.012)
@@ -121,8 +136,8 @@ def test_a_failing_run_is_recorded_and_the_others_complete(reference):
     _, ds, _ = reference
     status = ds["run_status"].values
     assert (status[:2] == study.RUN_OK).all()            # saw-tooth and real piece: every run done
-    assert (status[2] == study.RUN_FAILED).all()         # the tall profile does not fit the 10 mm box
-    assert all("DEMInputError" in text for text in ds["run_error"].values[2].ravel())
+    assert (status[2] == study.RUN_FAILED).all()         # the injected failures
+    assert all("RuntimeError: injected failure" in text for text in ds["run_error"].values[2].ravel())
     assert np.isnan(ds["peak_shear_stress_grip"].values[2]).all()
     assert np.isfinite(ds["peak_shear_stress_grip"].values[:2]).all()
     assert ds.attrs["runs_ok"] == 8 and ds.attrs["runs_failed"] == 4
@@ -140,7 +155,7 @@ def test_values_equal_the_single_run_api(reference, profile_files):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sample = build_sample(xs, zs, height=0.010, material=default_material(0.3e-3),
-                              joint=thesis_joint_properties(), seed=1)
+                              joint=calibrated_joint_properties("two-block"), seed=1)
     direct = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.1e-3,
                                                     **SETTINGS["config"]))
     row = ds.sel(profile=0, step=3e-3, normal_stress=1e6)
@@ -158,7 +173,8 @@ def test_criteria_match_their_closed_forms(reference):
     """Saw-tooth of 10 deg sampled on its vertices: i_max = i_avg = 10 deg, Z2 = tan 10 deg.
     Tolerance 1e-9 relative: only rounding separates the code path from the formulas."""
     _, ds, _ = reference
-    phi_b = math.degrees(math.atan(0.61))  # thesis smooth-joint friction
+    friction = calibrated_joint_properties("two-block").friction  # the study's default joint (an input)
+    phi_b = math.degrees(math.atan(friction))
     saw = ds.isel(profile=0)
     z2 = math.tan(math.radians(ANGLE))
     jrc0 = 32.2 + 32.47 * math.log10(z2)  # Tse & Cruden (1979)
@@ -178,7 +194,7 @@ def test_criteria_match_their_closed_forms(reference):
         x = 10e6 / sigma
         ghazvinian = sigma * math.tan(math.radians(phi_b + (19.4 + 3.74 / x + jrc_n) * x / (1 + x)))
         for s in range(2):
-            assert saw["mohr_coulomb_planar"].values[s, k] == pytest.approx(sigma * 0.61, rel=1e-9)
+            assert saw["mohr_coulomb_planar"].values[s, k] == pytest.approx(sigma * friction, rel=1e-9)
             assert saw["ghazvinian"].values[s, k] == pytest.approx(ghazvinian, rel=1e-9)
     # Mohr-Coulomb line through two DEM peaks: the line through both points
     for p in range(2):
@@ -248,12 +264,11 @@ def test_interrupted_study_resumes_without_recomputing(reference, profile_files,
 
 def test_one_genesis_per_profile_and_step(reference):
     """The cluster study built each sample once for its two normal stresses: one sample cache
-    file per (profile, step) of the profiles whose genesis succeeded, and the two runs of a
-    sample carry the same sample key."""
+    file per (profile, step), and the two runs of a sample carry the same sample key."""
     plan, ds, cache = reference
     samples = sorted(p.name for p in cache.glob("sample-*.pkl"))
-    expected = sorted({f"sample-{spec.sample_key}.pkl" for spec in plan if spec.profile < 2})
-    assert samples == expected and len(samples) == 4
+    expected = sorted({f"sample-{spec.sample_key}.pkl" for spec in plan})  # profile 2 fails after its genesis
+    assert samples == expected and len(samples) == 6
     keys = {(spec.profile, spec.step): set() for spec in plan}
     for spec in plan:
         keys[(spec.profile, spec.step)].add(spec.sample_key)

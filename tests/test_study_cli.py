@@ -102,8 +102,12 @@ def test_one_run_study_writes_dataset_report_and_json(sawtooth_csv, tmp_path, ca
     with xr.open_dataset(out, engine="h5netcdf") as ds:
         assert record["peak_shear_stress_grip_pa"] == float(ds["peak_shear_stress_grip"].values.ravel()[0])
         assert record["patton_imax_pa"] == float(ds["patton_imax"].values.ravel()[0])
-        # Patton of a 10-degree saw-tooth with phi_b = atan 0.61: 1e6 tan(phi_b + 10 deg), 1e-9 relative
-        assert record["patton_imax_pa"] == pytest.approx(1e6 * np.tan(np.arctan(0.61) + np.radians(10.0)), rel=1e-9)
+        # Patton of a 10-degree saw-tooth with phi_b = atan(mu) of the default (calibrated) joint:
+        # 1e6 tan(phi_b + 10 deg), 1e-9 relative
+        from dem.shearbox.sample import calibrated_joint_properties
+
+        mu = calibrated_joint_properties("two-block").friction
+        assert record["patton_imax_pa"] == pytest.approx(1e6 * np.tan(np.arctan(mu) + np.radians(10.0)), rel=1e-9)
         assert ds.attrs["source_sha256"] == hashlib.sha256(sawtooth_csv.read_bytes()).hexdigest()
     names = {p.name for p in report.iterdir()}
     assert {"README.md", "shear_stress_profile0.png", "dilation_profile0.png", "peak_vs_step_profile0.png",

@@ -142,6 +142,7 @@ def test_sigterm_on_a_local_cluster_keeps_finished_runs_and_resumes(saw_csv, tmp
     _interrupt_and_resume(saw_csv, tmp_path, reference, ["--scheduler", "local", "--workers", "1"], signal.SIGTERM)
 
 
+@pytest.mark.slow  # ~30 s: three worker processes die and restart
 def test_a_killed_worker_is_retried_once_then_the_run_is_recorded_failed(reference, tmp_path, monkeypatch):
     """Run A kills its worker process on the first try only: retried on a fresh worker, its
     result equals the reference. Run B kills it on every try: after one retry it is recorded
@@ -235,6 +236,7 @@ def external_cluster(tmp_path):
         log.close()
 
 
+@pytest.mark.slow  # ~25 s: a scheduler and a worker process start and stop
 def test_scheduler_address_runs_the_study_on_an_external_cluster(saw_csv, tmp_path, reference, external_cluster,
                                                                  capsys):
     """``jointlab study ... --scheduler ADDRESS`` on a separately started scheduler and worker:
@@ -302,3 +304,17 @@ def test_a_failure_while_writing_leaves_no_file(saw_csv, tmp_path, monkeypatch):
     with xr.open_dataset(tmp_path / "study.nc", engine="h5netcdf") as stored:
         assert (stored["run_status"].values == study.RUN_MISSING).all()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["study.nc"]
+
+
+@pytest.mark.parametrize("content", [b"\x00\x01garbage" * 100, "netcdf"])
+def test_a_foreign_file_in_the_cache_is_named_before_any_run(saw_csv, tmp_path, content):
+    """A damaged file, or another program's netCDF, at a run's cache path: DEMInputError naming
+    the file (the CLI's exit 2), raised while reading the cache, before any run."""
+    plan = study.plan_study(saw_csv, **SETTINGS)
+    path = runner.cache_path(tmp_path, plan.runs[0])
+    if content == "netcdf":
+        xr.Dataset({"t": ("x", np.arange(3.0))}).to_netcdf(path, engine="h5netcdf")
+    else:
+        path.write_bytes(content)
+    with pytest.raises(ValueError, match=f"{path.name}.*not a jointlab run.*delete it"):
+        runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
