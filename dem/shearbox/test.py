@@ -343,6 +343,7 @@ class LoadingPlate:
         self.grip_velocity = 0.0
         self._column_value = 0.0
         self._column_age = self.column_every  # compute at the first update
+        self._upper = np.asarray(box.upper, dtype=np.int64)
 
     #: updates between re-evaluations of the column stiffness (it changes slowly: contacts form and
     #: open over hundreds of steps; evaluating it at every update cost ~10 % of a run)
@@ -400,9 +401,13 @@ class LoadingPlate:
             if self.follow and period > 0:
                 self.mean_velocity += (v - self.mean_velocity) * min(1.0, h / (self.mean_periods * period))
         self.velocity_down = v
-        velocity = (self.grip_velocity, -self.velocity_down)
-        for w in self.box.upper:
-            self.sim.set_wall_velocity(w, velocity)
+        if not (math.isfinite(self.grip_velocity) and math.isfinite(v)):
+            raise RuntimeError(f"loading plate: non-finite velocity (grip {self.grip_velocity!r}, plate {v!r} m/s)")
+        # one write for the three walls of the upper box (Simulation.set_wall_velocity validates each
+        # call; this runs every servo update)
+        walls = self.sim.state.walls.velocity
+        walls[self._upper, 0] = self.grip_velocity
+        walls[self._upper, 1] = -v
 
     def stop(self) -> None:
         self.velocity_down = 0.0
@@ -789,7 +794,9 @@ class _ShearRun:
             top_force = float(w.force[box.top, 1])  # balls push the plate up: force on the wall +y
         s["force_sum"] = [0.0, 0.0]
         s["force_samples"] = 0
-        tangent, normal, _ = mean_joint_plane(sample.profile_x, sample.profile_z)
+        if not hasattr(self, "_plane"):
+            self._plane = mean_joint_plane(sample.profile_x, sample.profile_z)
+        tangent, normal, _ = self._plane
         shear_j, normal_j, contact_length, active, total, shear_i, normal_i = joint_stresses(
             sim, tangent, normal, length)
         cc = sim.state.contacts
