@@ -287,8 +287,8 @@ CASES = [
     Case("C13", "--shear-angle nan", PROFILES, lambda i, o: _profiles(i, o, "--shear-angle", "nan"),
          ("--shear-angle", "finite angle")),
     Case("C14", "a scan in the wrong length unit (coordinates of 10^12 mm)", PROFILES,
-         lambda i, o: _profiles(i, o, "--steps", "1", scan=_write(
-             i, "metres_as_mm.txt", "".join(f"{x * 1e12:g} {y * 1e12:g} {x * y:g}\n" for x in range(5) for y in range(5)))),
+         lambda i, o: _profiles(i, o, "--steps", "1", scan=_write(i, "metres_as_mm.txt", "".join(
+             f"{x * 1e12:g} {y * 1e12:g} {x * y:g}\n" for x in range(5) for y in range(5)))),
          ("--grid-step", "expected at most", "length unit")),
     Case("C15", "--grid-step far too fine (1e-5 mm)", PROFILES,
          lambda i, o: _profiles(i, o, "--steps", "1", "--grid-step", "1e-5"), ("--grid-step", "expected at most")),
@@ -638,6 +638,17 @@ def _abridged(message: str, roots) -> str:
     return message if len(message) <= 230 else message[:227] + "..."
 
 
+def _reset_dask_config() -> None:
+    # distributed.Client sets dask's global "scheduler" option before it connects and leaves it
+    # set when the connection fails (row D19), so later xarray writes in this process would try
+    # that scheduler; each case of the doc starts from dask's configuration files again.
+    try:
+        import dask
+    except ImportError:
+        return
+    dask.config.refresh()
+
+
 def write_doc() -> None:  # pragma: no cover - run by hand: python tests/test_bad_inputs.py
     """Rewrite docs/bad-inputs.md from the messages the cases give now."""
     import contextlib
@@ -676,6 +687,7 @@ def write_doc() -> None:  # pragma: no cover - run by hand: python tests/test_ba
                             pass
                 finally:
                     os.chdir(old)
+                    _reset_dask_config()
                 message = (stream.getvalue().strip().splitlines() or [""])[-1]
         if case.pending:
             text = (f"*pending (NOTES {case.pending})*: expected a message with "
