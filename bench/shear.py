@@ -41,8 +41,25 @@ Usage::
 Measured 2026-12-13 on the project's shared 2-core machine (load average 3-6 from other
 sessions; one thread; CPU seconds), default grip advance 2.5e-5 R_min per step with the grip
 damper (ζ 0.5), calibrated smooth joints (k_n 24.2 GPa/m, k_s 9.14 GPa/m, μ 0.6104 = tan 31.4°).
-See the report of issue 5 in the repository history for the tables; the figures are also in
-dem/shearbox/test.py's module docstring (how the speed was chosen).
+Test CPU seconds exclude the genesis (9-17 s CPU per 2 k-disk sample); wall seconds were
+2-6 x the CPU seconds on the loaded machine.
+
+patton suite (two-block, R_min 0.375 mm, 1 mm shear):
+
+======== ===== ========= ======= ======= ========= ========= ======= ====== ======
+case     speed particles steps   CPU s   peak grip peak jnt  Patton  err %  g-j %
+======== ===== ========= ======= ======= ========= ========= ======= ====== ======
+planar   1     2091      128 260 45.2    0.6125    0.6105    0.6104  +0.34  -0.32
+iso10    1     2088      126 720 40.8    0.8897    0.8894    0.8816  +0.92  -0.04
+iso20    1     2084      126 380 29.0    1.2640    1.2623    1.2527  +0.90  -0.14
+iso20    0.5   2084      233 290 57.9    1.2565    1.2562    1.2527  +0.30  -0.02
+right10  1     2093      127 150 34.4    0.8887    0.8873    0.8816  +0.80  -0.16
+right20  1     2089      126 650 40.6    1.2679    1.2651    1.2527  +1.22  -0.22
+======== ===== ========= ======= ======= ========= ========= ======= ====== ======
+
+(MPa; halving the speed on iso20 changes the peak by -0.60 %. The CPU seconds of one
+configuration vary 29-45 s with the load on the shared cores: the same 126 k-step run took
+29.0 s at load 3 and 41.5 s at load 6; the previous default, half this speed, took 55-64 s.)
 """
 from __future__ import annotations
 

@@ -32,6 +32,8 @@ def _run(argv, capsys):
      "--shear-displacement"),
     (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--teeth", "0"], "--teeth"),
     (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--seed=-1"], "--seed"),
+    (["--sawtooth", "right", "--angle", "10", "--normal-stress", "1e6", "--shear-displacement", "0.03"],
+     "--shear-displacement"),
     (["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", "--rmin", "0.01"], "--rmin: R_max"),
     (["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", "--height", "0.002"], "--height"),
 ])

@@ -222,6 +222,11 @@ def run(args) -> int:
         raise NotADirectoryError(f"--plot: {plot} exists and is not a folder")
     x, z, source = _profile(args, material.radius_min)
     _check_particle_size(x, z, material, height, source)
+    length = float(x[-1] - x[0])
+    if shear >= 0.5 * length:
+        raise DEMInputError(f"--shear-displacement: {shear!r} m is not shorter than half the joint length "
+                            f"({length * 1e3:.4g} mm, {source}); expected < {0.5 * length!r} m (the blocks would "
+                            f"overlap on less than half the joint)")
     joint = calibrated_joint_properties(args.genesis)
     config = ShearTestConfig(normal_stress=sigma, shear_displacement=shear, cns_stiffness=float(args.cns),
                              progress=True)
