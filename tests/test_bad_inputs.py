@@ -511,6 +511,8 @@ def tripwire(monkeypatch):
     else:
         monkeypatch.setattr(distributed, "LocalCluster", stop)
     monkeypatch.setenv("JOINTLAB_NO_RENDER", "1")
+    yield
+    _reset_dask_config()  # a failed scheduler connection (row D19) must not leak into later tests
 
 
 def run_cli(argv, capsys, *, in_process=True, cwd=None):
