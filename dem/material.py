@@ -249,6 +249,8 @@ def load_material(path) -> Material:
     except json.JSONDecodeError as error:
         raise DEMInputError(f"{where}: line {error.lineno}, column {error.colno}: invalid JSON "
                             f"({error.msg})") from None
+    except RecursionError:
+        raise DEMInputError(f"{where}: JSON nested too deeply; expected a flat object of material keys") from None
     if not isinstance(data, dict):
         raise DEMInputError(f"{where}: expected a JSON object of material keys, found {type(data).__name__}")
     data = dict(data)

@@ -374,6 +374,9 @@ CASES = [
     Case("M10", "material: a JSON list, not an object", "jointlab test ucs --material",
          lambda i, o: ["test", "ucs", "--material", _write(i, "m.json", "[1, 2]")],
          ("m.json", "expected a JSON object")),
+    Case("M12", "material: JSON nested 100 000 deep", "jointlab test ucs --material",
+         lambda i, o: ["test", "ucs", "--material", _write(i, "m.json", "[" * 100_000 + "]" * 100_000)],
+         ("m.json", "nested too deeply", "expected a flat object")),
     Case("M11", "material file does not exist", "jointlab test ucs --material",
          lambda i, o: ["test", "ucs", "--material", str(i / "none.json")], ("none.json", "no such material file")),
     # ---- lab files (jointlab calibrate joint --lab)
@@ -392,6 +395,9 @@ CASES = [
     Case("L05", "--friction-angle < 0", "jointlab calibrate joint --lab",
          lambda i, o: ["calibrate", "joint", "--lab", str(LAB), "--friction-angle=-5"],
          ("--friction-angle", "0 < angle < 90")),
+    Case("L06", "lab file: JSON nested 100 000 deep", "jointlab calibrate joint --lab",
+         lambda i, o: ["calibrate", "joint", "--lab", _write(i, "lab.json", "[" * 100_000 + "]" * 100_000)],
+         ("lab.json", "nested too deeply|invalid JSON"), pending="S6"),
     # ---- DEM commands: parameters
     Case("D01", "normal stress 0", SHEAR, lambda i, o: _shear(i, o, sigma="0"), ("--normal-stress", "> 0")),
     Case("D02", "normal stress < 0", SHEAR, lambda i, o: _shear(i, o, sigma="-1e6"), ("--normal-stress", "> 0")),
