@@ -199,6 +199,25 @@ def _staged_folder(out: Path, *, overwrite: bool):
         raise
 
 
+def _check_overwrite(out: Path, inputs: list[Path]) -> None:
+    """--overwrite deletes DIR as a whole: refuse a DIR that holds an input, the current folder
+    (or one above it), the home folder or the file-system root."""
+    if not out.exists():
+        return
+    target = out.resolve()
+    cwd = Path.cwd().resolve()
+    if target == cwd or target in cwd.parents or target == Path.home().resolve() or target == Path(target.anchor):
+        raise ProfileInputError(
+            f"--out: {out} is the current folder, one above it, the home folder or the root, which --overwrite "
+            "would delete as a whole; expected a dedicated output folder")
+    for path in inputs:
+        resolved = Path(path).resolve()
+        if resolved == target or target in resolved.parents:
+            raise ProfileInputError(
+                f"--out: {out} holds the input {path}, which --overwrite would delete; expected an output folder "
+                "apart from the inputs")
+
+
 def _check_out_writable(out: Path) -> None:
     """Fail before the slow part when ``out`` cannot be created: probe its nearest existing parent."""
     probe = out.parent if str(out.parent) else Path(".")
@@ -318,6 +337,8 @@ def _run_profiles(args) -> int:
         raise ProfileInputError(f"--out: {out} already exists; choose a new folder or pass --overwrite")
     if out.exists() and not out.is_dir():
         raise ProfileInputError(f"--out: {out} exists and is not a folder")
+    if args.overwrite:
+        _check_overwrite(out, [Path(args.scan)])
     _check_out_writable(out)
 
     points = read_scan(args.scan, units=args.units, columns=tuple(args.columns), delimiter=args.delimiter)

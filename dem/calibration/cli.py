@@ -96,8 +96,12 @@ def _check_lab(lab, where):
         raise DEMInputError(f"{where}: basic friction angle {angle!r} deg; expected 0 < angle < 90 deg")
 
 
-def _check_output(output):
-    """The folder of ``output`` exists and can be written (probed before the long calibration)."""
+def _check_output(output, material_path):
+    """The folder of ``output`` exists and can be written (probed before the long calibration), and
+    ``output`` is not the material file the calibration starts from."""
+    if os.path.abspath(output) == os.path.abspath(material_path):
+        raise DEMInputError(f"--output: {output} is the material file the calibration starts from; expected a new "
+                            "file name (the starting values would be lost)")
     folder = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(folder):
         raise FileNotFoundError(f"--output: folder {folder} does not exist")
@@ -185,7 +189,7 @@ def _calibrate_rock(args) -> int:
     given = args.rmin is not None or args.resolution is not None
     rmin = _radius(args, material, min(width, height), width * height) if given else None
     output = args.output or f"{material.name}_calibrated.json"
-    _check_output(output)
+    _check_output(output, args.material or DEFAULT_MATERIAL)
     result = calibrate_rock(args.target_young, args.target_poisson, args.target_ucs, material, width=width,
                             height=height, radius_min=rmin, resolution=None if rmin else 15.0, seed=args.seed,
                             tolerance=args.tolerance, max_tests=args.max_tests)
