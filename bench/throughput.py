@@ -21,6 +21,10 @@ jointlab conventions used to reproduce those spring constants
 
 Metrics: particle-steps/s = N × steps / wall; contact-steps/s = contacts × steps / wall,
 contacts = touching ball pairs at the end (frictional) or number of bonds (bonded).
+``cpu_seconds`` (JSON) / ``cpu/wall`` (table) is the process CPU time of the timed phase:
+about 1 on one thread, up to 2 when a second thread works; on a busy machine a
+one-thread figure below 1 means the run was descheduled, and two-thread figures are
+then not meaningful (the threads meet at a barrier every step).
 
 Usage::
 
@@ -115,11 +119,15 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
     sim = build(xyr, width, bonds, track_energy)
     sim.run(warmup)
     walls = []
+    cpus = []
     for _ in range(repeat):  # repeated timed phases continue the same run; report the median
         start = time.perf_counter()
+        cpu_start = time.process_time()
         sim.run(steps)
         walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu_start)
     wall = float(np.median(walls))
+    cpu = float(cpus[int(np.argsort(walls)[len(walls) // 2])])
     contacts = touching_pairs(sim) if bonds is None else len(bonds)
     n = len(xyr)
     return {
@@ -131,6 +139,7 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
         "wall_seconds": wall,
         "particle_steps_per_s": n * steps / wall,
         "contact_steps_per_s": contacts * steps / wall,
+        "cpu_seconds": cpu,
     }
 
 
@@ -160,11 +169,11 @@ def main(argv=None) -> int:
         print(json.dumps(results, indent=1))
         return 0
     print(f"{'variant':<11}{'thr':>4}{'particles':>10}{'contacts':>10}{'steps':>8}{'wall s':>9}"
-          f"{'particle-steps/s':>18}{'contact-steps/s':>17}{'ns/particle-step':>18}")
+          f"{'particle-steps/s':>18}{'contact-steps/s':>17}{'ns/particle-step':>18}{'cpu/wall':>10}")
     for r in results:
         print(f"{r['variant']:<11}{r['threads']:>4}{r['particles']:>10}{r['contacts']:>10}{r['steps']:>8}"
               f"{r['wall_seconds']:>9.2f}{r['particle_steps_per_s']:>18.3e}{r['contact_steps_per_s']:>17.3e}"
-              f"{1e9 / r['particle_steps_per_s']:>18.1f}")
+              f"{1e9 / r['particle_steps_per_s']:>18.1f}{r['cpu_seconds'] / r['wall_seconds']:>10.2f}")
     return 0
 
 

@@ -56,10 +56,27 @@ class _ArrayBlock:
 
     @classmethod
     def empty(cls, count: int):
-        """Arrays of length ``count`` filled with the default of each field."""
-        arrays = {}
+        """Arrays of length ``count`` filled with the default of each field.
+
+        The fields are C-contiguous views into one shared buffer (each starting on a
+        64-byte boundary): a buffer of 4 MiB or more gets transparent huge pages from numpy
+        (madvise), so the kernels, which touch every field each step, need far fewer TLB
+        entries on large models. Nothing relies on it: a field replaced by another array
+        works the same.
+        """
+        layout = []
+        offset = 0
         for name, (dtype, tail, fill) in cls.SPEC.items():
-            arrays[name] = np.full((count,) + tail, fill, dtype=dtype)
+            nbytes = int(count * np.dtype(dtype).itemsize * int(np.prod(tail, dtype=np.int64)))
+            layout.append((name, dtype, tail, fill, offset, nbytes))
+            offset += -(-nbytes // 64) * 64
+        buffer = np.empty(offset + 64, dtype=np.uint8)
+        shift = (-buffer.ctypes.data) % 64
+        arrays = {}
+        for name, dtype, tail, fill, start, nbytes in layout:
+            array = buffer[shift + start:shift + start + nbytes].view(dtype).reshape((count,) + tail)
+            array[...] = fill
+            arrays[name] = array
         return cls(**arrays)
 
     def __len__(self) -> int:
@@ -68,10 +85,18 @@ class _ArrayBlock:
 
     def take(self, index: np.ndarray):
         """A new block with rows ``index`` (copies)."""
-        return type(self)(**{name: getattr(self, name)[index].copy() for name in self.SPEC})
+        index = np.asarray(index)
+        count = int(np.count_nonzero(index)) if index.dtype == np.bool_ else len(index)
+        out = type(self).empty(count)
+        for name in self.SPEC:
+            getattr(out, name)[...] = getattr(self, name)[index]
+        return out
 
     def copy(self):
-        return type(self)(**{name: getattr(self, name).copy() for name in self.SPEC})
+        out = type(self).empty(len(self))
+        for name in self.SPEC:
+            getattr(out, name)[...] = getattr(self, name)
+        return out
 
     def kernel_view(self):
         """The same arrays as a named tuple that Numba kernels accept."""
@@ -93,7 +118,15 @@ class _ArrayBlock:
 
     @classmethod
     def from_dict(cls, data, prefix: str):
-        return cls(**{name: np.ascontiguousarray(data[prefix + name]) for name in cls.SPEC})
+        arrays = {name: np.ascontiguousarray(data[prefix + name]) for name in cls.SPEC}
+        shapes = {array.shape[:1] for array in arrays.values()}
+        if len(shapes) != 1 or any(arrays[name].shape[1:] != tail or arrays[name].dtype != np.dtype(dtype)
+                                   for name, (dtype, tail, _fill) in cls.SPEC.items()):
+            return cls(**arrays)  # left to validate() to report
+        out = cls.empty(shapes.pop()[0])
+        for name, array in arrays.items():
+            getattr(out, name)[...] = array
+        return out
 
 
 F8 = np.float64
