@@ -24,7 +24,10 @@ contacts = touching ball pairs at the end (frictional) or number of bonds (bonde
 ``cpu_seconds`` (JSON) / ``cpu/wall`` (table) is the process CPU time of the timed phase:
 about 1 on one thread, up to 2 when a second thread works; on a busy machine a
 one-thread figure below 1 means the run was descheduled, and two-thread figures are
-then not meaningful (the threads meet at a barrier every step).
+then not meaningful (the threads meet at a barrier every step). ``cpus_available``
+(the process's CPU affinity) and ``load_average_1min`` (at the start of the case) say
+under which conditions a figure was taken; the table warns when threads exceed the
+available CPUs.
 
 Usage::
 
@@ -110,6 +113,7 @@ def touching_pairs(sim: Simulation) -> int:
 def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | None = None,
              track_energy: bool = False, repeat: int = 1) -> dict:
     numba.set_num_threads(threads)
+    load = os.getloadavg()[0]
     xyr, width = packing(target)
     bonds = None
     if variant == "bonded":
@@ -140,6 +144,8 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
         "particle_steps_per_s": n * steps / wall,
         "contact_steps_per_s": contacts * steps / wall,
         "cpu_seconds": cpu,
+        "cpus_available": len(os.sched_getaffinity(0)),
+        "load_average_1min": load,
     }
 
 
@@ -171,9 +177,12 @@ def main(argv=None) -> int:
     print(f"{'variant':<11}{'thr':>4}{'particles':>10}{'contacts':>10}{'steps':>8}{'wall s':>9}"
           f"{'particle-steps/s':>18}{'contact-steps/s':>17}{'ns/particle-step':>18}{'cpu/wall':>10}")
     for r in results:
+        if r["threads"] > r["cpus_available"]:
+            print(f"warning: {r['threads']} threads on {r['cpus_available']} available CPU(s) (taskset?)")
         print(f"{r['variant']:<11}{r['threads']:>4}{r['particles']:>10}{r['contacts']:>10}{r['steps']:>8}"
               f"{r['wall_seconds']:>9.2f}{r['particle_steps_per_s']:>18.3e}{r['contact_steps_per_s']:>17.3e}"
-              f"{1e9 / r['particle_steps_per_s']:>18.1f}{r['cpu_seconds'] / r['wall_seconds']:>10.2f}")
+              f"{1e9 / r['particle_steps_per_s']:>18.1f}{r['cpu_seconds'] / r['wall_seconds']:>10.2f}"
+              f"   (load {r['load_average_1min']:.1f} on {r['cpus_available']} CPUs)")
     return 0
 
 
