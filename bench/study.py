@@ -12,35 +12,52 @@ A reduced run (fixed coarse R_min, a lower box, less shear) for a quick figure::
 
     python bench/study.py --steps 3 10 --rmin 0.375e-3 --height 0.02 --shear-displacement 0.3e-3
 
-Measured 2026-12-13 on this project's 2-core machine, shared with other jobs (load average ~5):
-reduced study (steps 3 and 10 mm, R_min 0.375 mm, 20 mm box, 0.3 mm shear; 1326 and 1165 disks):
+Session 1 (2026-12-13 morning, grip advance 1.25e-5 R_min per step, box load 1-5):
+steps 3 and 10 mm at R_min 0.375 mm, 20 mm box, 0.3 mm shear: 75.2 s wall with 1 worker, 52.9 s
+with 2; steps 1.5, 3, 10 mm at the R_min rule, 30 mm box, 1 mm shear: 377.7 s (1 worker),
+397.1 s (2 workers; the 1.5 mm run is most of the work).
 
-======= ====== ===================
-workers wall s sum of run walls s
-======= ====== ===================
-1       75.2   69.8
-2       52.9   89.3
-======= ====== ===================
+Session 2 (11:15 UTC, dem/ at commit b89d2d7: fused contact/motion kernel, grip advance
+2.5e-5 R_min per step with the grip damper; box shared with four other jobs, load average 6-7):
+``python bench/study.py --steps 3 10 --workers 2 1 --estimate-full`` (R_min 0.375 mm, 30 mm box,
+1 mm shear, σn = 1 MPa; 1982 and 1752 disks, ~126 k DEM steps each):
 
-(peaks 0.700 and 0.719 MPa, bit-identical with 1 and 2 workers).
+======= ====== =================== ================================================
+workers wall s sum of run walls s  per run (shear test + genesis, s)
+======= ====== =================== ================================================
+2       181.6  324.1               both at once on the loaded box
+1       199.3  194.5               3 mm: 82.1 + 32.8, 10 mm: 57.2 + 22.4
+======= ====== =================== ================================================
 
-Steps 1.5, 3, 10 mm at the R_min rule (0.25, 0.375, 0.375 mm), 30 mm box, 1 mm shear, σn = 1 MPa
-(4577, 1982, 1752 disks; box load average 1-3 from other jobs):
+Peaks 0.866 and 0.783 MPa, bit-identical with 1 and 2 workers; both still at the end of the 1 mm
+of shear (the 10 mm curve rises steeply to 0.72 MPa at 0.3 mm, then creeps ~1 % per 0.1 mm), so
+``--stop-after-peak`` does not fire on this scan at these settings (measured: no run stopped).
 
-======= ====== ===================
-workers wall s sum of run walls s
-======= ====== ===================
-2       397.1  681.7
-1       377.7  375.2
-======= ====== ===================
+**Full study: estimated, not run** (the box was shared). ``--estimate-full`` scales the measured
+shear-test seconds by :attr:`studies.study.RunSpec.estimated_cost` (particles × steps ∝
+L H s / R_min³) and the genesis seconds by the particle count, and schedules largest first
+(:func:`lpt_makespan`). From the table's runs at load 6-7:
 
-(peaks 1.069, 0.851, 0.775 MPa, bit-identical with 1 and 2 workers). Two workers gave no gain
-here: each run took ~1.8x longer while two ran at once (the box was shared with other jobs), and
-the 1.5 mm run alone is most of the work. The full study (0.5 and 1 mm steps too) was *not* run.
-Estimate from bench/shear.py (R_min 0.375 mm, 30 mm box, 1 mm shear: ~2090 disks, ~235 k steps,
-~78 s CPU with the genesis) and cost ∝ disks × steps ∝ R_min^-3: 3 and 10 mm ~80 s each, 1.5 mm
-(0.25 mm) ~270 s, 1 mm (0.167 mm) ~900 s, 0.5 mm (0.1 mm) ~4100 s CPU, i.e. about 70 min wall on
-2 workers, bounded by the 0.5 mm run alone: the issue's 15 min target is not met at R_min 0.1 mm.
+========= ======== ========= ==========
+step [mm] R_min    particles run [s]
+========= ======== ========= ==========
+0.5       0.1 mm   ~28 850   ~3 800
+1         0.167 mm ~10 390   ~915
+1.5       0.25 mm  ~4 580    ~304
+3         0.375 mm 1 982     ~103
+10        0.375 mm ~1 740    ~90
+========= ======== ========= ==========
+
+i.e. ~63 min on 2 workers (bounded by the 0.5 mm run alone) and ~87 min on 1 worker at that
+load. The shear-box helper measured these same runs at 25-35 s CPU (shear test), about 0.4× the
+loaded wall times here, which puts the quiet-box estimate near 25 min on 2 workers — still above
+the issue's 15 min: the 0.5 mm run at R_min 0.1 mm alone is ~25 min on one core. What the study
+level adds: one genesis per (profile, step) shared by all normal stresses (no gain with one σn),
+largest runs first (the 0.5 mm run starts at once; the others fit beside it on the second worker),
+``--threads 2`` for a run above ``Simulation.parallel_min_balls`` (4000) particles (not measurable
+on the shared box: two threads there stall at every barrier), and ``--stop-after-peak`` where the
+curves level off. Reaching 15 min needs the 0.5 mm run ~2× cheaper (kernel or steps), or a coarser
+R_min floor at 0.5 mm.
 
 Each worker count starts from an empty cache (a temporary folder), so every run is computed.
 Wall times include the cluster start, the scan reading and the report-free assembling.
