@@ -655,14 +655,20 @@ def _abridged(message: str, roots) -> str:
 
 
 def _reset_dask_config() -> None:
-    # distributed.Client sets dask's global "scheduler" option before it connects and leaves it
-    # set when the connection fails (row D19), so later xarray writes in this process would try
-    # that scheduler; each case of the doc starts from dask's configuration files again.
+    # distributed.Client makes itself the default client and sets dask's global "scheduler"
+    # option before it connects, and a failed connection (row D19) leaves both behind, so later
+    # xarray writes in this process would take a lock on that scheduler (reported to the studies
+    # helper); every case starts from dask's configuration files and no default client again.
     try:
         import dask
     except ImportError:
         return
     dask.config.refresh()
+    try:
+        from distributed.client import _global_clients
+    except ImportError:
+        return
+    _global_clients.clear()
 
 
 def write_doc() -> None:  # pragma: no cover - run by hand: python tests/test_bad_inputs.py
