@@ -1,5 +1,6 @@
 """``jointlab shear``: bad input leaves with status 2 and writes nothing; a small run writes its outputs."""
 import json
+import math
 import os
 
 import numba
@@ -102,8 +103,8 @@ def test_small_run_writes_netcdf_plots_and_json(tmp_path, capsys):
     for key in ("peak_shear_stress_grip_pa", "peak_shear_stress_joint_pa", "shear_displacement_at_peak_m",
                 "peak_dilation_angle_deg", "grip_joint_mismatch_pct", "patton_pa", "particles", "wall_seconds"):
         assert key in summary
-    # flat profile: Patton with i = 0 is sigma_n mu
-    assert summary["patton_pa"] == pytest.approx(1e6 * 0.61, rel=1e-12)
+    # flat profile: Patton with i = 0 is sigma_n tan(phi_b), phi_b = 31.4 deg of the calibrated joint
+    assert summary["patton_pa"] == pytest.approx(1e6 * math.tan(math.radians(31.4)), rel=1e-12)
     assert summary["particles"] > 100
     assert "shear" in stderr  # progress on stderr
     ds = xr.open_dataset(out, engine="h5netcdf")
