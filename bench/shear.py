@@ -57,7 +57,43 @@ right10  1     2093      127 150 34.4    0.8887    0.8873    0.8816  +0.80  -0.1
 right20  1     2089      126 650 40.6    1.2679    1.2651    1.2527  +1.22  -0.22
 ======== ===== ========= ======= ======= ========= ========= ======= ====== ======
 
-(MPa; halving the speed on iso20 changes the peak by -0.60 %. The CPU seconds of one
+real suite (mid profile of the bundled scan, σ_n 1 MPa, 1 mm shear, R_min by the study's rule):
+
+========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
+genesis   step R_min p/seg particles steps   CPU s   peak g  peak j  P(iavg) P(imax) bounds curve ramp
+========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
+two-block 10   0.375 10.0  1752      125 970 26      0.7826  0.7821  0.741   0.850   yes    1.74  11.2
+two-block 3    0.375 3.0   1982      126 360 33      0.8661  0.8657  0.823   1.101   yes    2.62  9.1
+two-block 1.5  0.250 2.3   4577      186 100 139     1.0853  1.0836  0.831   1.326   yes    2.67  10.4
+inserted  10   0.375 10.0  1732      113 610 33      8.3218  0.1323  0.741   0.850   NO     100   64
+inserted  3    0.375 3.0   1984      113 870 35      6.6795  0.0664  0.823   1.101   NO     100   83
+========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
+
+(mm, MPa; CPU s of the test, genesis 9-17 s CPU at 0.375 mm, 42 s at 0.25 mm; curve = largest
+|grip − joint| in % of the peak on the constant-velocity shear up to the peak (criterion 5 %),
+ramp = the same during the 10 k-step ramp, where the grip also accelerates the upper block.
+The two-block curves still rise at 1 mm (peak = end value; the 10 mm curve creeps ~1 %/0.1 mm).
+The inserted joints lock at once: after seating 1-3 linear contacts across the joint (pairs
+that closed under σ_n; the standard approach gives them the linear model, ~3500 x stiffer than
+a smooth joint) carry nearly all the load: joint normal stress 0.02-0.09 MPa of 1 MPa, grip peaks
+of 6.7-8.3 MPa within 0.1 mm, then tooth breakage — the one-point force concentration the thesis
+saw at 0.5-3 mm, here at 10 mm too.)
+
+degradation suite (isosceles 20°, R_min 0.375 mm, ~2.08 k disks, thesis granite bonds,
+smooth joints stiffened by σ_n / 1 MPa, 1 mm shear; cracks within 2 R_max-diameters of the
+profile on +x-rising (facing) or other facets, else bulk):
+
+======= ======= ====== ======= ======= ====== ======== ====== ===== ====== ======
+σ_n MPa CPU s   peak   Patton  pk/P    u_pk   cracks   facing other bulk   fac %
+======= ======= ====== ======= ======= ====== ======== ====== ===== ====== ======
+30      35      38.78  37.58   1.032   0.90   18       16     2     0      89
+60      32      68.43  75.16   0.910   0.54   196      78     57    61     58
+======= ======= ====== ======= ======= ====== ======== ====== ===== ====== ======
+
+(At 60 MPa 59 cracks up to the peak; 96 % tensile; the upper block's cracks lie over the
++x-rising facets (29 of 33), the lower block's spread through the teeth (1-3 mm deep: 71).)
+
+(patton suite: MPa; halving the speed on iso20 changes the peak by -0.60 %. The CPU seconds of one
 configuration vary 29-45 s with the load on the shared cores: the same 126 k-step run took
 29.0 s at load 3 and 41.5 s at load 6; the previous default, half this speed, took 55-64 s.)
 """
