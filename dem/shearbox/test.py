@@ -52,6 +52,19 @@ The default ``displacement_per_step`` is ``2.5e-5 R_min`` (9.4 nm at R_min = 0.3
 
 Halving the speed is the quasi-static check (bench/shear.py ``--halve``, slow tests).
 
+Interruption and resumption. ``run_shear_test(..., should_stop=f, checkpoint=path)`` polls ``f()``
+between servo updates; when it returns True the complete run state (engine state, stage,
+counters, loading-plate and grip-damper state, history rows, snapshots, cracks) goes to one npz
+file, written atomically, and :class:`ShearInterrupted` is raised; :func:`resume_shear_test`
+continues to the same Dataset bit for bit (timing attributes apart). ``jointlab shear`` maps
+SIGINT/SIGTERM onto it. A ``callback`` returning a true value ends the shear early (a study's
+stop-after-peak rule).
+
+Cracks. Parallel bonds broken after seating are listed along a ``crack`` dimension (``crack_x``,
+``crack_y``, ``crack_mode``, ``crack_shear_displacement``, ``crack_ball_i/j``) from the engine's
+crack log (:meth:`dem.simulation.Simulation.crack_log`: the point and cycle of breakage);
+:func:`dem.shearbox.damage.classify_cracks` places them on facing / other facets or in the bulk.
+
 Stress measures (physics.md §7.3): grip shear stress = x-force of the upper-box walls on the
 upper block / (L t); joint stresses = sum of the smooth-joint contact forces on the
 upper-block balls, projected on the mean joint plane, over L t, and over the current
