@@ -273,12 +273,16 @@ def collect_breaks(step, time, contact_i, contact_j, kind, break_mode, break_x, 
     not depend on the threads) to the crack log and clear the flags.
 
     ``log_int[r] = (step, ball_i, ball_j, mode, kind)``, ``log_float[r] = (time, x, y)``;
-    ``count[0]`` is the number of records, advanced here. The caller guarantees room.
+    ``count[0]`` is the number of records, advanced here. The caller guarantees room;
+    a record that would not fit is dropped and counted in ``count[1]``.
     """
     r = count[0]
     for k in range(break_mode.shape[0]):
         mode = break_mode[k]
-        if mode != 0:
+        if mode != 0 and r >= log_int.shape[0]:  # never with the caller's reservation; counted, not written
+            count[1] += 1
+            break_mode[k] = 0
+        elif mode != 0:
             log_int[r, 0] = step
             log_int[r, 1] = contact_i[k]
             log_int[r, 2] = contact_j[k]

@@ -92,7 +92,7 @@ def load_state(path: str | os.PathLike) -> State:
                         (integers.shape[0], len(CRACK_FLOAT_COLUMNS))):
                     raise DEMInputError(f"{path}: crack log arrays of shape {integers.shape} and {floats.shape}, "
                                         f"expected (n, {len(CRACK_INT_COLUMNS)}) and (n, {len(CRACK_FLOAT_COLUMNS)})")
-                cracks = CrackLog(integers, floats, np.array([integers.shape[0]], np.int64))
+                cracks = CrackLog(integers, floats, np.array([integers.shape[0], 0], np.int64))
         except KeyError as error:
             raise DEMInputError(f"{path}: missing array {error}") from None
     n = len(balls)

@@ -4,7 +4,7 @@ A pair (i < j) is a *candidate* when its surface gap is below
 ``skin + gap_tolerance``; candidates are the rows of the contact arrays (those
 not touching carry no force). The list stays valid while no ball has moved
 more than ``skin / 2`` since the build (then no pair can have closed a gap of
-``skin``), which :func:`dem.integrate.gather_and_integrate` checks every step.
+``skin``), which :func:`dem.integrate.move_ball` checks every step.
 A rebuild keeps the state of rows that exist before and after (merge by pair
 key ``i * n + j``) and keeps intact bonds and smooth joints at any distance.
 

@@ -503,7 +503,9 @@ class Simulation:
             i_start, j_start, j_list, wc_start = csr
             breakable = np.count_nonzero(((c.kind == BONDED) & (c.pb_state == 0)) |
                                          ((c.kind == SMOOTH_JOINT) & (c.sj_state == 1)))
-            s.cracks.reserve(breakable)  # every bond that can break has a record waiting
+            if P.joint_rule and P.sj_bonded:  # the joint rule can bond a row in the kernel (once per row)
+                breakable += len(c)
+            s.cracks.reserve(breakable)  # every bond that can break before the kernel returns has room
             log = s.cracks
             done, status, ball = advance(remaining, s.balls.kernel_view(), s.walls.kernel_view(), c.i, c.j,
                                          c.float_arrays(), c.int8_arrays(), s.wall_contacts.kernel_view(),
@@ -513,6 +515,8 @@ class Simulation:
             s.step += int(done)
             s.time = float(clock[0])
             remaining -= int(done)
+            if log.count[1]:  # pragma: no cover - the reservation above makes it impossible
+                raise RuntimeError(f"crack log: {int(log.count[1])} breakage records had no room (engine bug)")
             if status == STATUS_UNSTABLE:
                 self._raise_instability(int(ball))
             if status == STATUS_REBUILD:

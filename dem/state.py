@@ -484,6 +484,8 @@ class CrackLog:
 
     Record ``r`` is ``integers[r] = (step, ball_i, ball_j, mode, kind)`` and
     ``floats[r] = (time, x, y)`` for ``r < count[0]``; rows beyond are spare capacity.
+    ``count[1]`` counts records dropped for want of room (the engine reserves enough, so
+    it stays 0; a run that drops one raises).
     ``step``/``time`` are ``State.step``/``State.time`` at the end of the breaking cycle,
     ``x, y`` the contact point (m) at the start of it (where the force was evaluated),
     ``mode`` 1 tension / 2 shear (:mod:`dem.laws.parallel_bond` codes), ``kind`` the
@@ -499,7 +501,7 @@ class CrackLog:
     @classmethod
     def empty(cls, capacity: int = 0) -> "CrackLog":
         return cls(np.zeros((capacity, len(CRACK_INT_COLUMNS)), np.int64),
-                   np.zeros((capacity, len(CRACK_FLOAT_COLUMNS)), np.float64), np.zeros(1, np.int64))
+                   np.zeros((capacity, len(CRACK_FLOAT_COLUMNS)), np.float64), np.zeros(2, np.int64))
 
     def __len__(self) -> int:
         return int(self.count[0])

@@ -160,3 +160,23 @@ def test_remove_balls_renumbers_the_log():
     assert (sim.crack_log()["ball_i"].tolist(), sim.crack_log()["ball_j"].tolist()) == ([1], [2])
     sim.remove_balls([2])
     assert (sim.crack_log()["ball_i"].tolist(), sim.crack_log()["ball_j"].tolist()) == ([1], [-1])
+
+
+def test_joint_rule_bond_formed_and_broken_within_one_run_is_logged():
+    """The joint rule bonds a new cross-block contact inside the kernel; it must still
+    have room in the log when it breaks before ``run`` returns."""
+    r = 0.5e-3
+    position = np.array([[0.0, -r], [0.0, r + 2e-7]])
+    sim = Simulation.from_arrays(position, np.full(2, r), kn=1e8, density=2650.0, damping=0.0, dt=DT, block=[0, 1],
+                                 joint_rule=True, joint_profile=np.array([[-0.01, 0.0], [0.01, 0.0]]),
+                                 sj_kn=KN_BAR, sj_ks=KN_BAR, sj_cohesion=STRENGTH, sj_tensile=1e30,
+                                 sj_bonded=True, upper_block=1)
+    sim.fix([0], velocity=[[0.0, 0.0]], spin=[0.0])
+    sim.fix([1], velocity=[[STEP / DT, -0.1 * STEP / DT]], spin=[0.0])   # closes, then slides along x
+    assert sim.crack_count(kind=None)["total"] == 0 and len(sim.state.cracks.integers) == 0
+    sim.run(400)
+    c = sim.state.contacts
+    assert c.kind[0] == SMOOTH_JOINT and c.sj_state[0] == 3          # formed bonded, broke in shear
+    log = sim.crack_log()
+    assert log["kind"].tolist() == [SMOOTH_JOINT] and log["mode"].tolist() == [BOND_BROKEN_SHEAR]
+    assert (log["ball_i"][0], log["ball_j"][0]) == (0, 1)

@@ -29,10 +29,12 @@ How to add a contact law
    to :func:`is_persistent`. Delete ``dem/**/__pycache__`` afterwards: Numba's
    cache does not see edits to functions inlined from other files.
 
-The dispatcher is called by :func:`dem.forces.contact_pass` for every contact
-row with the pair geometry already computed; it returns the total force on B
-and the moments about both centres, so the gather and integrator never see
-the kind.
+The dispatcher is called by :func:`dem.forces.ball_contact_rows` for every contact
+row with the pair geometry already computed; it returns the total force on B,
+the moments about both centres and the mode of a bond that broke in the update
+(0 if none; the kernel records it in the crack log), so the gather and
+integrator never see the kind. A new law whose bond can fail returns its
+failure mode there (1 tension, 2 shear).
 """
 
 from __future__ import annotations
