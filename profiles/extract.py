@@ -15,7 +15,11 @@ import xarray as xr
 
 from profiles.errors import ProfileInputError
 
-__all__ = ["extract_profiles", "resample_profile", "profiles_from_scan", "DEFAULT_N_PROFILES"]
+__all__ = ["extract_profiles", "resample_profile", "profiles_from_scan", "DEFAULT_N_PROFILES", "MAX_PROFILE_POINTS"]
+
+#: Most points :func:`resample_profile` makes (a step in the wrong unit would otherwise ask for
+#: more memory than the machine has; 10^7 points is a 10 m profile at 1 µm).
+MAX_PROFILE_POINTS = 10_000_000
 
 #: Number of profiles when neither ``n_profiles`` nor ``y_positions`` is given (Appendix A: ``np = 5``).
 DEFAULT_N_PROFILES = 5
@@ -263,6 +267,11 @@ def resample_profile(x, z, step: float) -> tuple[np.ndarray, np.ndarray]:
             "step < length (at least one interval)"
         )
     intervals = int(np.floor(length / step + 1e-9))
+    if intervals + 1 > MAX_PROFILE_POINTS:
+        raise ProfileInputError(
+            f"step: found {step:.6g} m, giving {intervals + 1:.3g} points on a {length:.6g} m profile; expected at "
+            f"most {MAX_PROFILE_POINTS} points (a larger step)"
+        )
     x_new = x[0] + step * np.arange(intervals + 1)
     x_new[-1] = min(x_new[-1], x[-1])  # a node at the end up to rounding sits on the end
     z_new = np.interp(x_new, x, z)

@@ -25,7 +25,11 @@ MAX_GRID_NODES = 40_000_000
 
 
 def _as_points(points, name: str = "points") -> np.ndarray:
-    array = np.asarray(points, dtype=np.float64)
+    try:
+        array = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ProfileInputError(f"{name}: found {type(points).__name__} that is not numeric; expected an (N, 3) "
+                                "array of x, y, z in m") from None
     if array.ndim != 2 or array.shape[1] != 3:
         raise ProfileInputError(f"{name}: found shape {array.shape}; expected (N, 3) x, y, z in m")
     if array.shape[0] < 3:

@@ -196,6 +196,18 @@ def _api_read_scan_columns(inputs):
     return lambda: read_scan(path, columns=(0, 1))
 
 
+def _api_resample_tiny_step(inputs):
+    from profiles.extract import resample_profile
+
+    return lambda: resample_profile([0.0, 0.01, 0.02], [0.0, 1e-3, 0.0], 1e-300)
+
+
+def _api_grid_text(inputs):
+    from profiles.surface import grid_surface
+
+    return lambda: grid_surface("abc", step=1e-3)
+
+
 # ------------------------------------------------------------------------------------ the catalogue
 PROFILES = "jointlab profiles SCAN"
 ROUGHNESS = "jointlab roughness PROFILE.csv"
@@ -480,6 +492,12 @@ CASES = [
          ("state.npz", "state"), error="DEMInputError"),
     Case("A04", "PFC table with the wrong table id", "profiles.tables.read_pfc_tables", _api_pfc_table_id,
          ("profile_table490.txt:1", "expected 490"), error="ProfileInputError"),
+    Case("A06", "a step in the wrong unit (1e-300 m) for point sampling", "profiles.extract.resample_profile",
+         _api_resample_tiny_step,
+         ("step", "expected at most"), error="ProfileInputError"),
+    Case("A07", "points that are not numbers", "profiles.surface.grid_surface",
+         _api_grid_text,
+         ("points", "expected an (N, 3) array"), error="ProfileInputError"),
     Case("A05", "columns with two indices", "profiles.io.read_scan", _api_read_scan_columns,
          ("columns", "three distinct"), error="ProfileInputError"),
 ]
