@@ -397,7 +397,12 @@ def profiles_dataset(profiles: Sequence[Sequence], steps, roughness_rows: Sequen
                         f"profiles_dataset: roughness row of profile {p + 1}, step {steps[s]:g} m has keys "
                         f"{sorted(row)}, expected {sorted(keys)}")
                 value = row[key]
-                values[p, s] = np.nan if value is None else float(value)
+                try:
+                    values[p, s] = np.nan if value is None else float(value)
+                except (TypeError, ValueError):
+                    raise ProfileInputError(
+                        f"profiles_dataset: roughness {key!r} of profile {p + 1}, step {steps[s]:g} m is "
+                        f"{value!r}; expected a number") from None
         is_integer = np.all(np.isfinite(values)) and np.all(values == np.round(values)) and key.startswith("n_")
         units, long_name = roughness_attrs.get(key, ("1", key.replace("_", " ")))
         data_vars[key] = xr.DataArray(values.astype(np.int64) if is_integer else values,
@@ -584,7 +589,11 @@ def write_pfc_tables(folder: str | os.PathLike, x, z, *, name: str = "profile",
         raise ProfileInputError(f"write_pfc_tables: name {name!r} must be a plain file name stem")
     for label, value in (("table_id", table_id), ("property_table_id", property_table_id),
                          ("property_id", property_id)):
-        if int(value) != value or value < 0:
+        try:
+            good = int(value) == value and value >= 0
+        except (TypeError, ValueError):
+            good = False
+        if not good:
             raise ProfileInputError(f"write_pfc_tables: {label} must be a non-negative integer, got {value!r}")
     folder = Path(folder)
     table_path, property_path = _pfc_paths(folder, name, int(table_id), int(property_table_id))
