@@ -2,8 +2,8 @@
 
 Every command-line case asserts: exit status 2, one error line on stderr (last line, no traceback)
 that names the file, line or parameter and says what was expected (the ``expect`` fragments, each
-``a|b`` meaning either), no new file (temporary ones included) in the output folder, and no DEM
-work started (``Simulation``, disk placement and Dask clusters are replaced by a tripwire).
+``a|b`` meaning either), no file added (temporary ones included) or removed in the output and input
+folders, and no DEM work started (``Simulation``, disk placement and Dask clusters are replaced by a tripwire).
 Function cases assert the documented error type and the same fragments.
 
 ``CASES`` is the single source: the test checks that docs/bad-inputs.md lists exactly these ids
@@ -575,7 +575,7 @@ def test_cli_bad_input(case, folders, tripwire, capsys, monkeypatch):
     inputs, out = folders
     monkeypatch.chdir(out.parent)
     argv = case.build(inputs, out)
-    before = _snapshot(out)
+    before = _snapshot(out.parent)  # the output folder, and the inputs' folder (where --out may point)
     code, stderr = run_cli(argv, capsys, in_process=not case.subprocess, cwd=out.parent)
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert "Traceback" not in stderr, stderr
@@ -584,7 +584,7 @@ def test_cli_bad_input(case, folders, tripwire, capsys, monkeypatch):
     assert sum("error:" in line for line in lines) == 1, stderr
     for fragment in case.expect:
         assert _has(lines[-1], fragment), f"{case.id}: {fragment!r} not in {lines[-1]!r}"
-    assert _snapshot(out) == before, f"{case.id}: left files behind"
+    assert _snapshot(out.parent) == before, f"{case.id}: left files behind or removed some"
 
 
 @pytest.mark.parametrize("case", API_CASES, ids=[c.id for c in API_CASES])
