@@ -205,9 +205,11 @@ def test_structure_function_matches_z2(profile):
 # only exception they may raise is the documented ProfileInputError (a UserWarning for merged
 # duplicate points is allowed). Files are written into one module-scoped folder (hypothesis runs
 # many examples per test function, so pytest's function-scoped tmp_path does not fit).
+# JOINTLAB_HYPOTHESIS_RANDOM=1 draws fresh examples (a one-off wider search; CI stays reproducible).
 READER_SETTINGS = settings(
     max_examples=int(os.environ.get("JOINTLAB_HYPOTHESIS_EXAMPLES", "40")),
-    derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    derandomize=os.environ.get("JOINTLAB_HYPOTHESIS_RANDOM") != "1", database=None, deadline=None,
+    suppress_health_check=[HealthCheck.too_slow])
 SCAN_SUFFIXES = (".txt", ".xyz", ".csv", ".asc", ".dat", ".stl", ".ply", ".obj")
 
 
