@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from profiles.criteria import (
-    barton_shear_strength,
     fit_mohr_coulomb,
     ghazvinian_shear_strength,
     mohr_coulomb_shear_strength,

@@ -119,9 +119,12 @@ def _interrupt_and_resume(saw_csv, tmp_path, reference, extra, signum):
             process.wait()
     assert process.returncode == 128 + signum, stderr
     assert f"interrupted by {signal.Signals(signum).name}" in stderr and "1 of 2 runs" in stderr, stderr
-    assert "1 stopped with a checkpoint" in stderr, stderr    # the 2nd test was running: checkpointed
+    # the 2nd test is checkpointed if it had started when the stop request came (usually: it shares the
+    # sample, so it starts right after the 1st is cached); else it has not started (timing of the signal)
+    checkpoints = len(list(cache.glob("checkpoint-*.npz")))
+    assert checkpoints in (0, 1) and (("1 stopped with a checkpoint" in stderr) == (checkpoints == 1)), stderr
     assert not out.exists()                                   # nothing but the cache written
-    assert len(list(cache.glob("run-*.nc"))) == 1 and len(list(cache.glob("checkpoint-*.npz"))) == 1
+    assert len(list(cache.glob("run-*.nc"))) == 1
     assert not list(tmp_path.rglob(".*.tmp"))                 # no half-written file
     # the same command again: resumes (1 cached) and ends
     done = subprocess.run(command, cwd=tmp_path, env=_environment(), capture_output=True, text=True, timeout=300)
