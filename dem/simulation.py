@@ -19,8 +19,18 @@ import dataclasses
 import os
 import tempfile
 
-import numba
-import numpy as np
+# Numba's OpenMP threading layer (GNU libgomp, read once when Numba first starts its threads)
+# lets an idle thread spin ~300,000 times before it sleeps. The step kernel meets at a
+# barrier every step, so on a busy machine the spinning thread keeps the core from the
+# thread that still works: measured on the 2-core box under load (~6 runnable), two
+# threads took a median 6-15 ms per 10k-disk step with the default against 1.5-1.8 ms
+# with 2,000 spins (about 1.3 ms fully passive). A short spin still covers the few-us
+# serial part between two steps on an idle machine. A value set by the user wins.
+if "GOMP_SPINCOUNT" not in os.environ and "OMP_WAIT_POLICY" not in os.environ:
+    os.environ["GOMP_SPINCOUNT"] = "2000"
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
 
 from . import energy as _energy
 from .errors import DEMInputError, InstabilityError
