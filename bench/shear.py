@@ -65,12 +65,15 @@ genesis   step R_min p/seg particles steps   CPU s   peak g  peak j  P(iavg) P(i
 two-block 10   0.375 10.0  1752      125 970 26      0.7826  0.7821  0.741   0.850   yes    1.74  11.2
 two-block 3    0.375 3.0   1982      126 360 33      0.8661  0.8657  0.823   1.101   yes    2.62  9.1
 two-block 1.5  0.250 2.3   4577      186 100 139     1.0853  1.0836  0.831   1.326   yes    2.67  10.4
+two-block 1    0.167 2.3   10278     272 000 290     1.2531  1.2488  0.831   1.499   yes    2.48  14.8
 inserted  10   0.375 10.0  1732      113 610 33      8.3218  0.1323  0.741   0.850   NO     100   64
 inserted  3    0.375 3.0   1984      113 870 35      6.6795  0.0664  0.823   1.101   NO     100   83
 inserted  1.5  0.250 2.3   4579      167 930 116     6.0276  0.0576  0.831   1.326   NO     100   71
 ========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
 
-(mm, MPa; CPU s of the test, genesis 9-17 s CPU at 0.375 mm, 42 s at 0.25 mm; curve = largest
+(mm, MPa; CPU s of the test, genesis 9-17 s CPU at 0.375 mm, 42 s at 0.25 mm, 126 s at 0.167 mm;
+the 0.5 mm step at R_min 0.1 mm (~29 k disks, ~470 k steps: ~25 min CPU + ~8 min genesis, from
+1.0-1.6e-7 CPU s per disk-step) was not run in this session; curve = largest
 |grip − joint| in % of the peak on the constant-velocity shear up to the peak (criterion 5 %),
 ramp = the same during the 10 k-step ramp, where the grip also accelerates the upper block.
 The two-block curves still rise at 1 mm (peak = end value; the 10 mm curve creeps ~1 %/0.1 mm).

@@ -5,9 +5,9 @@ together with the five Patton runs and the halving run of tests/test_shearbox.py
 
 * real profile, two-block genesis, the coarser steps 10 mm and 3 mm fully (R_min 0.375 mm,
   ~1.8-2 k disks, ~45 s each) and one finer step, 1.5 mm (R_min 0.25 mm by the study's rule,
-  ~4.5 k disks, ~3-4 min); the 1 mm and 0.5 mm steps (R_min 0.167 / 0.1 mm, 10 k / 29 k disks,
-  estimated 10 min / 40+ min of one core) and the inserted-genesis runs are in bench/shear.py
-  (``--suite real``) only;
+  ~4.5 k disks, ~3 min CPU); the 1 mm and 0.5 mm steps (R_min 0.167 / 0.1 mm, 10 k / 29 k disks;
+  measured 7 min CPU for 1 mm, estimated ~33 min for 0.5 mm) and the inserted-genesis runs are in
+  bench/shear.py (``--suite real``) only;
 * asperity degradation: 20° isosceles teeth with the thesis granite bonds at σ_n = 60 MPa
   (smooth joints stiffened by σ_n / 1 MPa, :func:`dem.shearbox.sample.stress_scaled_joint_properties`).
 
