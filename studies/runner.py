@@ -224,6 +224,36 @@ def _execute(spec, cache_dir=None):
     return _shear(spec, _build(spec), cache_dir)
 
 
+def _local_worker_setup_plugin(threads):
+    """The :class:`_LocalWorkerSetup` plugin, as a ``distributed.WorkerPlugin`` subclass."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class LocalWorkerSetup(_LocalWorkerSetup, WorkerPlugin):
+        pass
+
+    return LocalWorkerSetup(threads)
+
+
+class _LocalWorkerSetup:
+    """Dask worker plugin of the runner's own LocalCluster (also applied to restarted workers):
+    Numba threads, and SIGINT ignored, so that Ctrl-C in a terminal (sent to the whole process
+    group) reaches only the client, which then asks the running tests to checkpoint, instead of
+    killing the worker processes with the tests in them."""
+
+    name = "jointlab-local-worker-setup"
+
+    def __init__(self, threads=1):
+        self.threads = int(threads)
+
+    def setup(self, worker=None):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _worker_setup(self.threads)
+
+
 def _worker_setup(threads=1) -> str:
     os.environ["NUMBA_NUM_THREADS"] = str(threads)
     try:
@@ -447,6 +477,7 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
     if scheduler in (None, "local"):
         cluster = _start_local_cluster(workers, threads)
         client = Client(cluster)
+        client.register_plugin(_local_worker_setup_plugin(threads))
     else:
         try:
             client = Client(scheduler, timeout="15s")

@@ -145,7 +145,47 @@ def test_sigterm_on_a_local_cluster_keeps_finished_runs_and_resumes(saw_csv, tmp
     _interrupt_and_resume(saw_csv, tmp_path, reference, ["--scheduler", "local", "--workers", "1"], signal.SIGTERM)
 
 
-@pytest.mark.slow  # ~30 s: three worker processes die and restart
+@pytest.mark.slow
+def test_ctrl_c_in_a_terminal_checkpoints_the_test_running_on_a_worker(saw_csv, tmp_path):
+    """SIGINT to the whole process group (what Ctrl-C in a terminal does) while the 2nd test runs
+    on a LocalCluster worker: the worker ignores it, the client asks for a stop, the test writes a
+    checkpoint where it got to (a worker killed by the signal would restart the test and
+    checkpoint it at its first poll, after 10 steps); the same command then finishes to the
+    Dataset of an uninterrupted in-process study (0.3 mm of shear here, so the 2nd test lasts)."""
+    from dem.shearbox.test import checkpoint_info
+
+    options = list(CLI_OPTIONS)
+    options[options.index("--shear-displacement") + 1] = "0.3e-3"
+    out, cache = tmp_path / "study.nc", tmp_path / "study.cache"
+    command = [JOINTLAB, "study", str(saw_csv)] + options + ["--out", str(out), "--scheduler", "local",
+                                                             "--workers", "1"]
+    process = subprocess.Popen(command, cwd=tmp_path, env=_environment(), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert _wait_for(lambda: len(list(cache.glob("run-*.nc"))) >= 1, process, timeout=240)
+        time.sleep(1.0)  # the 2nd test is well into its run
+        assert process.poll() is None, "the study ended before it could be interrupted"
+        os.killpg(process.pid, signal.SIGINT)
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert process.returncode == 130, stderr
+    (checkpoint,) = cache.glob("checkpoint-*.npz")
+    info = checkpoint_info(checkpoint)
+    # a test restarted on a fresh worker would have stopped at its first poll (10 steps)
+    assert info["seating_steps"] + info["shear_steps"] > 1000, info
+    done = subprocess.run(command, cwd=tmp_path, env=_environment(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    settings = dict(SETTINGS, shear_displacement=0.3e-3)
+    plan = study.plan_study(saw_csv, **settings)
+    expected = study.assemble(plan, runner.run_study(plan, cache_dir=tmp_path / "reference", scheduler="synchronous",
+                                                     progress=False))
+    with xr.open_dataset(out, engine="h5netcdf") as resumed:
+        xr.testing.assert_identical(_dem_part(resumed.load()), _dem_part(expected))
+
+
 def test_a_killed_worker_is_retried_once_then_the_run_is_recorded_failed(reference, tmp_path, monkeypatch):
     """Run A kills its worker process on the first try only: retried on a fresh worker, its
     result equals the reference. Run B kills it on every try: after one retry it is recorded
