@@ -211,7 +211,7 @@ def rebuild(state: State, extra_pairs: np.ndarray | None = None) -> None:
     if extra_pairs is not None and len(extra_pairs):
         pairs = np.sort(np.asarray(extra_pairs, dtype=np.int64), axis=1)
         pieces.append(pairs[:, 0] * n + pairs[:, 1])
-    keys = np.unique(np.concatenate(pieces))
+    keys = _sorted_union(pieces)
     new = Contacts.empty(len(keys))
     new.i[:] = keys // n
     new.j[:] = keys % n
@@ -266,6 +266,18 @@ def rebuild(state: State, extra_pairs: np.ndarray | None = None) -> None:
     state.neighbours.reference_position = balls.position.copy()
     walls.reference_p0[:] = walls.p0
     build_csr(state)
+
+
+def _sorted_union(pieces) -> np.ndarray:
+    """``np.unique(np.concatenate(pieces))`` for pieces that are each sorted (candidate keys,
+    persistent keys of the sorted old rows) or small: a stable sort finds the sorted runs
+    (timsort, about linear here) where ``np.unique`` hashes and sorts from scratch; this was
+    the largest single cost of a rebuild (20 of 88 ms at 32k disks)."""
+    keys = np.concatenate(pieces)
+    keys.sort(kind="stable")
+    if len(keys) > 1:
+        keys = keys[np.concatenate(([True], keys[1:] != keys[:-1]))]
+    return keys
 
 
 def _series(k_a: np.ndarray, k_b: np.ndarray) -> np.ndarray:

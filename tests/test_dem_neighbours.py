@@ -143,3 +143,18 @@ def test_set_radii_scales_disk_mass_and_keep_linear_force_bonds():
     assert sim.state.contacts.fn[0] == fn and sim.state.contacts.normal_mode[0] == 1
     sim.zero_velocities()
     assert not sim.state.balls.velocity.any()
+
+
+def test_sorted_union_equals_numpy_unique():
+    """The rebuild's merge of sorted key lists gives exactly np.unique of their concatenation."""
+    from dem.neighbours import _sorted_union
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        pieces = [np.unique(rng.integers(0, 500, rng.integers(0, 60))) for _ in range(2)]
+        pieces.append(rng.integers(0, 500, rng.integers(0, 6)))  # extra pairs: unsorted, may repeat
+        pieces = pieces[:rng.integers(1, 4)]
+        expected = np.unique(np.concatenate(pieces))
+        got = _sorted_union(pieces)
+        assert got.dtype == expected.dtype
+        np.testing.assert_array_equal(got, expected)
