@@ -33,6 +33,12 @@ Peaks 0.866 and 0.783 MPa, bit-identical with 1 and 2 workers; both still at the
 of shear (the 10 mm curve rises steeply to 0.72 MPa at 0.3 mm, then creeps ~1 % per 0.1 mm), so
 ``--stop-after-peak`` does not fire on this scan at these settings (measured: no run stopped).
 
+Check of the cost model at a finer R_min (11:45 UTC, load average 4): ``--steps 1.5 --workers 1``
+(R_min 0.25 mm): 4577 disks, 186 k steps, shear test 155.7 s + genesis 54.5 s (peak 1.085 MPa,
+again at the end of the 1 mm); the model from the 3/10 mm runs had predicted ~250 s + ~54 s at
+load 6-7 (per unit cost 2.9e-8 s here against 3.9-4.9e-8 s there). Scaled from this run by the
+cost model (×14.1 shear, ×6.25 genesis), the 0.5 mm run is ~2 200 s + ~340 s at load 4.
+
 **Full study: estimated, not run** (the box was shared). ``--estimate-full`` scales the measured
 shear-test seconds by :attr:`studies.study.RunSpec.estimated_cost` (particles × steps ∝
 L H s / R_min³) and the genesis seconds by the particle count, and schedules largest first
