@@ -84,8 +84,8 @@ def ball_contact_rows(a, b_block, b_position, b_radius, b_spin, b_velocity, c_j,
     Returns ``(fx, fy, m, breaks)``: the sum of the A-side reactions on ball ``a`` (rows
     in order) and the number of bonds broken.
 
-    ``a`` and the CSR offsets are unsigned (uint64 views): Numba then indexes without the
-    negative-index wraparound code, which is measurable in this loop.
+    ``a`` and the row indices are unsigned (uint64; the CSR offsets come as uint32): Numba
+    then indexes without the negative-index wraparound code, which is measurable here.
     """
     ax = b_position[a, 0]
     ay = b_position[a, 1]
@@ -97,7 +97,7 @@ def ball_contact_rows(a, b_block, b_position, b_radius, b_spin, b_velocity, c_j,
     sum_fy = 0.0
     sum_m = 0.0
     breaks = 0
-    for k in range(i_start[a], i_start[a + np.uint64(1)]):
+    for k in range(np.uint64(i_start[a]), np.uint64(i_start[a + np.uint64(1)])):
         b = np.uint64(c_j[k])
         dx = b_position[b, 0] - ax
         dy = b_position[b, 1] - ay
@@ -163,7 +163,7 @@ def ball_wall_rows(a, sum_fx, sum_fy, sum_m, b_position, b_radius, b_spin, b_vel
     vay = b_velocity[a, 1]
     wa = b_spin[a]
     ra = b_radius[a]
-    for q in range(wc_start[a], wc_start[a + np.uint64(1)]):
+    for q in range(np.uint64(wc_start[a]), np.uint64(wc_start[a + np.uint64(1)])):
         w = np.uint64(wc_wall[q])
         cx, cy = closest_point_on_segment(ax, ay, w_p0[w, 0], w_p0[w, 1], w_p1[w, 0], w_p1[w, 1])
         ex = ax - cx

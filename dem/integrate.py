@@ -62,8 +62,8 @@ def move_ball(b, fx, fy, m, b_boundary_work, b_damping_work, b_fixed, b_force, b
     gx = P.gravity_x
     gy = P.gravity_y
     track_energy = P.track_energy
-    for p in range(j_start[b], j_start[b + np.uint64(1)]):
-        k = j_list[p]
+    for p in range(np.uint64(j_start[b]), np.uint64(j_start[b + np.uint64(1)])):
+        k = np.uint64(j_list[p])
         fx += c_force_x[k]
         fy += c_force_y[k]
         m += c_moment_b[k]

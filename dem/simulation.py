@@ -491,8 +491,11 @@ class Simulation:
         chunk_start, deferred, deferred_list = chunk_plan(c.i, nb.i_start, nb.j_start, nb.j_list, nb.wc_start,
                                                           threads)
         m = len(c)
-        # unsigned views of the (non-negative) CSR offsets: unsigned indices compile without wraparound code
-        csr = tuple(np.ascontiguousarray(a).view(np.uint64) for a in (nb.i_start, nb.j_start, nb.j_list, nb.wc_start))
+        # unsigned 32-bit copies of the (non-negative) CSR offsets for the kernel: unsigned indices compile
+        # without wraparound code, and 4 bytes instead of 8 per entry is less memory traffic per step
+        if max(m, len(s.wall_contacts)) >= 2 ** 32:
+            raise DEMInputError(f"{m} contact rows: the step kernel indexes at most 2**32 - 1 rows")
+        csr = tuple(a.astype(np.uint32) for a in (nb.i_start, nb.j_start, nb.j_list, nb.wc_start))
         plan = (chunk_start, deferred, deferred_list, np.zeros(m, np.int8), np.zeros(m), np.zeros(m), csr)
         self._plan = (nb.j_start, s.contacts, threads, plan)
         return plan
