@@ -186,6 +186,7 @@ def test_ctrl_c_in_a_terminal_checkpoints_the_test_running_on_a_worker(saw_csv, 
         xr.testing.assert_identical(_dem_part(resumed.load()), _dem_part(expected))
 
 
+@pytest.mark.slow  # ~30 s: three worker processes die and restart
 def test_a_killed_worker_is_retried_once_then_the_run_is_recorded_failed(reference, tmp_path, monkeypatch):
     """Run A kills its worker process on the first try only: retried on a fresh worker, its
     result equals the reference. Run B kills it on every try: after one retry it is recorded
