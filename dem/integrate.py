@@ -206,8 +206,8 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
         chunk_breaks = 0
         lo = chunk_start[c]
         hi = chunk_start[c + 1]
-        # two tight loops (rows of the chunk, then its moves) rather than one fused loop:
-        # the fused body spills registers and measured slower on one core
+        # two tight loops (rows of the chunk, then its moves): simpler than one fused loop
+        # and, measured on one core, no slower
         for a in range(lo, hi):
             fx, fy, m, broke = ball_contact_rows(
                 a, b_block, b_position, b_radius, b_spin, b_velocity, c_j, F, I, c_active, c_fn, c_fs, c_kind,
