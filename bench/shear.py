@@ -66,14 +66,16 @@ two-block 10   0.375 10.0  1752      125 970 26      0.7826  0.7821  0.741   0.8
 two-block 3    0.375 3.0   1982      126 360 33      0.8661  0.8657  0.823   1.101   yes    2.62  9.1
 two-block 1.5  0.250 2.3   4577      186 100 139     1.0853  1.0836  0.831   1.326   yes    2.67  10.4
 two-block 1    0.167 2.3   10278     272 000 290     1.2531  1.2488  0.831   1.499   yes    2.48  14.8
+two-block 0.5  0.167 1.1   10296     272 670 288     1.3375  1.3361  0.860   1.888   yes    2.24  13.2
 inserted  10   0.375 10.0  1732      113 610 33      8.3218  0.1323  0.741   0.850   NO     100   64
 inserted  3    0.375 3.0   1984      113 870 35      6.6795  0.0664  0.823   1.101   NO     100   83
 inserted  1.5  0.250 2.3   4579      167 930 116     6.0276  0.0576  0.831   1.326   NO     100   71
 ========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
 
 (mm, MPa; CPU s of the test, genesis 9-17 s CPU at 0.375 mm, 42 s at 0.25 mm, 126 s at 0.167 mm;
-the 0.5 mm step at R_min 0.1 mm (~29 k disks, ~470 k steps: ~25 min CPU + ~8 min genesis, from
-1.0-1.6e-7 CPU s per disk-step) was not run in this session; curve = largest
+the 0.5 mm row ran at R_min 0.167 mm, coarser than the issue's 0.1 mm (1.1 particles per segment,
+ShearBoxWarning); at 0.1 mm (~29 k disks, ~470 k steps: ~25 min CPU + ~8 min genesis, from
+1.0-1.6e-7 CPU s per disk-step) it was not run in this session; curve = largest
 |grip − joint| in % of the peak on the constant-velocity shear up to the peak (criterion 5 %),
 ramp = the same during the 10 k-step ramp, where the grip also accelerates the upper block.
 The two-block curves still rise at 1 mm (peak = end value; the 10 mm curve creeps ~1 %/0.1 mm).
@@ -99,7 +101,10 @@ profile on +x-rising (facing) or other facets, else bulk):
 
 (patton suite: MPa; halving the speed on iso20 changes the peak by -0.60 %. The CPU seconds of one
 configuration vary 29-45 s with the load on the shared cores: the same 126 k-step run took
-29.0 s at load 3 and 41.5 s at load 6; the previous default, half this speed, took 55-64 s.)
+29.0 s at load 3 and 41.5 s at load 6; the previous default, half this speed, took 55-64 s.
+On the nearly idle machine (load 1, 12:07 UTC): iso20 20.3-20.6 s CPU (20.5 s wall) for the test,
+10.5 s for a fresh genesis of the sample (2084 disks), right20 20.4 s; a fresh genesis gives the
+cached sample's result bit for bit: peak 1.264011 MPa.)
 """
 from __future__ import annotations
 
