@@ -103,8 +103,9 @@ profile on +x-rising (facing) or other facets, else bulk):
 configuration vary 29-45 s with the load on the shared cores: the same 126 k-step run took
 29.0 s at load 3 and 41.5 s at load 6; the previous default, half this speed, took 55-64 s.
 On the nearly idle machine (load 1, 12:07 UTC): iso20 20.3-20.6 s CPU (20.5 s wall) for the test,
-10.5 s for a fresh genesis of the sample (2084 disks), right20 20.4 s; a fresh genesis gives the
-cached sample's result bit for bit: peak 1.264011 MPa.)
+10.5 s for a fresh genesis of the sample (2084 disks), right20 20.4 s, planar 25.0 s, iso10 21.7 s,
+right10 22.4 s (load 1.4-2.3; same peaks as above, bit for bit); a fresh genesis gives the cached
+sample's result bit for bit: peak 1.264011 MPa.)
 """
 from __future__ import annotations
 
