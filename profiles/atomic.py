@@ -30,3 +30,24 @@ def atomic_path(path: str | os.PathLike):
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+
+
+def check_writable_folder(folder: str | os.PathLike, option: str) -> None:
+    """Fail before any work when ``folder`` cannot take a new file.
+
+    Probes by creating and deleting a temporary file (permission bits alone do not tell: root
+    ignores them, read-only mounts and /sys do not).
+
+    Raises
+    ------
+    PermissionError
+        Naming ``option`` and the folder, when the probe cannot be created.
+    """
+    folder = Path(folder) if str(folder) else Path(".")
+    try:
+        handle, name = tempfile.mkstemp(prefix=".jointlab-probe.", dir=folder)
+    except OSError as error:
+        raise PermissionError(f"{option}: folder {folder} is not writable ({error.strerror or error}); "
+                              "expected a folder that can be written") from None
+    os.close(handle)
+    os.unlink(name)

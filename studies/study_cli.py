@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 from dem.errors import DEMInputError
+from profiles.atomic import check_writable_folder
 
 __all__ = ["register", "DEMO_SETTINGS", "JSON_KEYS"]
 
@@ -114,6 +115,7 @@ def _check_outputs(out, report):
         raise FileNotFoundError(f"--out: folder {out.parent} does not exist")
     if out.is_dir():
         raise IsADirectoryError(f"--out: {out} is a folder, expected a file name")
+    check_writable_folder(out.parent, "--out")
     if report is not None:
         report = Path(report)
         if report.exists() and not report.is_dir():
@@ -250,6 +252,8 @@ def run_study_command(args) -> int:
                       lab_peak_shear_stress=args.lab_peak, tensile_strength=args.tensile_strength, config=config,
                       stop_rule=stop_rule)
     cache = Path(args.cache) if args.cache else out.with_suffix(".cache")
+    if cache.exists() and not cache.is_dir():
+        raise NotADirectoryError(f"--cache: {cache} exists and is not a folder; expected a folder (or a new name)")
     if args.vtk and report is None:
         raise DEMInputError("--vtk: needs --report DIR (the VTK files go to DIR/vtk)")
     return _execute(plan, out=out, report=report, cache=cache, scheduler=args.scheduler, workers=args.workers,
