@@ -225,11 +225,9 @@ def _check_out_writable(out: Path) -> None:
         probe = probe.parent
     if not probe.is_dir():
         raise ProfileInputError(f"--out: {probe} is not a folder")
-    try:
-        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".probe", dir=probe))
-    except OSError as error:
-        raise ProfileInputError(f"--out: cannot create {out}: {probe} is not writable "
-                                f"({error.strerror or error}); expected a folder that can be written") from None
+    from profiles.atomic import check_writable_folder
+
+    check_writable_folder(probe, "--out")
 
 
 def _check_points(x: np.ndarray, step_mm: float, option: str, what: str) -> None:

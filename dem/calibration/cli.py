@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 
 from ..errors import DEMInputError
 
@@ -107,13 +106,9 @@ def _check_output(output, material_path):
         raise FileNotFoundError(f"--output: folder {folder} does not exist")
     if os.path.isdir(output):
         raise IsADirectoryError(f"--output: {output} is a folder, expected a file name")
-    try:
-        handle, probe = tempfile.mkstemp(prefix=".jointlab-probe.", dir=folder)
-        os.close(handle)
-        os.unlink(probe)
-    except OSError as error:
-        raise PermissionError(f"--output: folder {folder} is not writable ({error.strerror or error}); expected "
-                              "a folder that can be written") from None
+    from profiles.atomic import check_writable_folder
+
+    check_writable_folder(folder, "--output")
 
 
 def _run_test(args) -> int:
