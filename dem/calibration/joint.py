@@ -143,6 +143,11 @@ def load_planar_lab(path, tests=("A", "B", "C")):
         raise FileNotFoundError(f"{where}: no such lab data file") from None
     except json.JSONDecodeError as error:
         raise DEMInputError(f"{where}: line {error.lineno}, column {error.colno}: invalid JSON ({error.msg})") from None
+    except UnicodeDecodeError as error:
+        raise DEMInputError(f"{where}: byte offset {error.start}: not UTF-8 text; expected a lab data JSON "
+                            "file") from None
+    except RecursionError:
+        raise DEMInputError(f"{where}: JSON nested too deeply; expected the layout of data/thesis_lab_data.json") from None
     try:
         planar = data["planar_joint_tests"]
         rows = [planar[name] for name in tests]

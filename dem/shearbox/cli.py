@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from profiles.atomic import check_writable_folder
+
 from ..errors import DEMInputError
 
 __all__ = ["register", "JSON_KEYS", "TIMING_ATTRS", "checkpoint_path"]
@@ -103,18 +105,6 @@ def _profile(args, radius_min):
         raise DEMInputError(f"--teeth: expected an integer >= 1, found {args.teeth!r}")
     x, z = sawtooth_profile(args.sawtooth, args.angle, n_teeth=args.teeth, length=0.060, drop_width=radius_min)
     return x, z, f"sawtooth {args.sawtooth} {args.angle:g} deg, {args.teeth} teeth over 60 mm"
-
-
-def _check_writable(folder, option):
-    """Probe that ``folder`` takes a new file (before any work)."""
-    import tempfile
-
-    try:
-        handle, name = tempfile.mkstemp(dir=folder, prefix=".jointlab-probe-")
-    except OSError as error:
-        raise PermissionError(f"{option}: folder {folder} is not writable ({error.strerror})") from None
-    os.close(handle)
-    os.unlink(name)
 
 
 def _check_particle_size(x, z, material, height, source):
@@ -214,7 +204,7 @@ def run(args) -> int:
         raise FileNotFoundError(f"--out: folder {out.parent} does not exist")
     if out.is_dir():
         raise IsADirectoryError(f"--out: {out} is a folder, expected a file name")
-    _check_writable(out.parent, "--out")
+    check_writable_folder(out.parent, "--out")
     if args.seed < 0:
         raise DEMInputError(f"--seed: expected an integer >= 0, found {args.seed!r}")
     plot = Path(args.plot) if args.plot else None
