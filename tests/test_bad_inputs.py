@@ -415,7 +415,7 @@ CASES = [
          ("--friction-angle", "0 < angle < 90")),
     Case("L06", "lab file: JSON nested 100 000 deep", "jointlab calibrate joint --lab",
          lambda i, o: ["calibrate", "joint", "--lab", _write(i, "lab.json", "[" * 100_000 + "]" * 100_000)],
-         ("lab.json", "nested too deeply|invalid JSON"), pending="S6"),
+         ("lab.json", "nested too deeply|invalid JSON")),
     # ---- DEM commands: parameters
     Case("D01", "normal stress 0", SHEAR, lambda i, o: _shear(i, o, sigma="0"), ("--normal-stress", "> 0")),
     Case("D02", "normal stress < 0", SHEAR, lambda i, o: _shear(i, o, sigma="-1e6"), ("--normal-stress", "> 0")),
