@@ -69,7 +69,7 @@ def load_state(path: str | os.PathLike) -> State:
     except (OSError, ValueError) as error:
         if not os.path.exists(path):
             raise FileNotFoundError(f"{path}: no such state file") from None
-        raise DEMInputError(f"{path}: not a readable npz state file ({error})") from None
+        raise DEMInputError(f"{path}: not a jointlab DEM state (expected the .npz that Simulation.save writes)") from None
     with data:
         if "header" not in data.files:
             raise DEMInputError(f"{path}: no 'header' entry, expected a {FORMAT} file")

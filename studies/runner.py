@@ -480,7 +480,9 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
         client.register_plugin(_local_worker_setup_plugin(threads))
     else:
         try:
-            client = Client(scheduler, timeout="15s")
+            # not the default client: a failed connection must not leave dask's global scheduler
+            # setting and default client behind (later to_netcdf calls would go through them)
+            client = Client(scheduler, timeout="15s", set_as_default=False)
         except (OSError, ValueError, TypeError) as error:  # refused, timed out, malformed address
             from dem.errors import DEMInputError
 

@@ -362,3 +362,20 @@ def test_a_foreign_file_in_the_cache_is_named_before_any_run(saw_csv, tmp_path, 
         path.write_bytes(content)
     with pytest.raises(ValueError, match=f"{path.name}.*not a jointlab run.*delete it"):
         runner.run_study(plan, cache_dir=tmp_path, scheduler="synchronous", progress=False)
+
+
+def test_a_failed_scheduler_connection_leaves_no_global_dask_client_behind():
+    # distributed's Client registers itself as the default client and sets dask's "scheduler"
+    # option while connecting; a failed connection must not leave them, or later dask work in the
+    # same process (xarray's to_netcdf) goes to the dead address
+    import dask
+    import distributed.client
+
+    from dem.errors import DEMInputError
+    from studies import runner
+
+    before = dask.config.get("scheduler", None)
+    with pytest.raises(DEMInputError, match="scheduler: cannot connect to 'nonsense'"):
+        runner._run_distributed([], "unused-cache", "nonsense", 1, 1, False, None, None)
+    assert dask.config.get("scheduler", None) == before
+    assert not distributed.client._global_clients
