@@ -502,7 +502,7 @@ def _run_distributed(todo, cache_dir, scheduler, workers, threads, share_samples
         pending = {}  # runs left per sample key: a sample is released when its last run ends
         for sample_key, _ in queue:
             pending[sample_key] = pending.get(sample_key, 0) + 1
-        tracker = as_completed()
+        tracker = as_completed(loop=client.loop)  # the client need not be the default one
 
         def submit_next():
             sample_key, spec = queue.pop()
