@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 from dem.errors import DEMInputError
-from profiles.atomic import check_writable_folder
+from dem.shearbox.cli import check_netcdf_output
 
 __all__ = ["register", "DEMO_SETTINGS", "JSON_KEYS"]
 
@@ -108,14 +108,7 @@ def _common(parser) -> None:
 
 
 def _check_outputs(out, report):
-    out = Path(out)
-    if out.suffix != ".nc":
-        raise DEMInputError(f"--out: expected a .nc file name, found {str(out)!r}")
-    if not out.parent.resolve().is_dir():
-        raise FileNotFoundError(f"--out: folder {out.parent} does not exist")
-    if out.is_dir():
-        raise IsADirectoryError(f"--out: {out} is a folder, expected a file name")
-    check_writable_folder(out.parent, "--out")
+    out = check_netcdf_output(out)
     if report is not None:
         report = Path(report)
         if report.exists() and not report.is_dir():

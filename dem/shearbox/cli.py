@@ -107,6 +107,20 @@ def _profile(args, radius_min):
     return x, z, f"sawtooth {args.sawtooth} {args.angle:g} deg, {args.teeth} teeth over 60 mm"
 
 
+def check_netcdf_output(path, option="--out") -> Path:
+    """The checks of a netCDF output file name before any work: a ``.nc`` name in an
+    existing, writable folder, not a folder itself. Returns it as a Path."""
+    out = Path(path)
+    if out.suffix != ".nc":
+        raise DEMInputError(f"{option}: expected a .nc file name, found {str(out)!r}")
+    if not out.parent.resolve().is_dir():
+        raise FileNotFoundError(f"{option}: folder {out.parent} does not exist")
+    if out.is_dir():
+        raise IsADirectoryError(f"{option}: {out} is a folder, expected a file name")
+    check_writable_folder(out.parent, option)
+    return out
+
+
 def _check_particle_size(x, z, material, height, source):
     """--rmin against the profile's segments and the sample height (before the genesis)."""
     from .sample import place_profile
@@ -197,14 +211,7 @@ def run(args) -> int:
     if not (math.isfinite(args.cns) and args.cns >= 0):
         raise DEMInputError(f"--cns: expected a finite stiffness >= 0 Pa/m, found {args.cns!r}")
     material = default_material(None if args.rmin is None else _positive("--rmin", args.rmin))
-    out = Path(args.out)
-    if out.suffix != ".nc":
-        raise DEMInputError(f"--out: expected a .nc file name, found {args.out!r}")
-    if not out.parent.resolve().is_dir():
-        raise FileNotFoundError(f"--out: folder {out.parent} does not exist")
-    if out.is_dir():
-        raise IsADirectoryError(f"--out: {out} is a folder, expected a file name")
-    check_writable_folder(out.parent, "--out")
+    out = check_netcdf_output(args.out)
     if args.seed < 0:
         raise DEMInputError(f"--seed: expected an integer >= 0, found {args.seed!r}")
     plot = Path(args.plot) if args.plot else None
