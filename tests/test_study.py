@@ -10,7 +10,6 @@ import math
 import os
 import warnings
 
-import numba
 import numpy as np
 import pytest
 import xarray as xr
@@ -30,12 +29,7 @@ DEM_VARIABLES = ["peak_shear_stress_grip", "peak_shear_stress_joint", "shear_dis
                  "run_status", "run_error", "run_key", "patton_imax", "patton_iavg", "barton"]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 @pytest.fixture(scope="module")

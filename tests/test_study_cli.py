@@ -3,7 +3,6 @@ one-run study (synchronous) writes the Dataset, the report and a JSON summary th
 import hashlib
 import json
 
-import numba
 import numpy as np
 import pytest
 import xarray as xr
@@ -16,12 +15,7 @@ COARSE = ["--rmin", "0.3e-3", "--height", "0.010", "--shear-displacement", "0.1e
           "--displacement-per-step", "1e-8", "--scheduler", "synchronous"]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 @pytest.fixture()

@@ -32,12 +32,7 @@ TIMING = ["run_wall_seconds", "genesis_wall_seconds"]  # measured wall times: di
 JOINTLAB = str(Path(sys.executable).with_name("jointlab"))
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 @pytest.fixture(scope="module")
