@@ -28,6 +28,7 @@ from numba import njit
 from scipy.optimize import least_squares
 
 from .errors import ProfileInputError
+from .validation import positive_number
 
 __all__ = [
     "z2",
@@ -141,14 +142,6 @@ def _require_uniform(x: np.ndarray, what: str) -> float:
     return step
 
 
-def _positive_number(name: str, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ProfileInputError(f"{name}: expected a number, got {value!r}") from None
-    if not (math.isfinite(number) and number > 0):
-        raise ProfileInputError(f"{name}: expected a finite number > 0, got {value!r}")
-    return number
 
 
 def _angles_deg(x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -433,7 +426,7 @@ def nearest_regression(family: str, step: float) -> str:
     .. [1] Yu, X. & Vayssade, B. (1991). Joint profiles and their roughness
        parameters. Int. J. Rock Mech. Min. Sci. 28(4):333-336.
     """
-    dx = _positive_number("step", step)
+    dx = positive_number("step", step)
     if family in JRC_REGRESSIONS:
         return family
     if family not in _FAMILIES:
@@ -501,7 +494,7 @@ def jrc_from_z2(z2_value, regression: str = "tse_cruden", step: float | None = N
     if not np.all(np.isfinite(value)) or np.any(value < 0):
         raise ProfileInputError(f"z2_value: expected finite values >= 0, got {z2_value!r}")
     if step is not None:
-        dx = _positive_number("step", step)
+        dx = positive_number("step", step)
         if hurst is not None:
             h = float(hurst)
             if not (math.isfinite(h) and 0 < h <= 1):
@@ -1048,7 +1041,7 @@ def profile_roughness(x, z, *, direction: int = +1, step: float | None = None) -
     if step is None:
         dx = _require_uniform(x, "profile_roughness without an explicit step")
     else:
-        dx = _positive_number("step", step)
+        dx = positive_number("step", step)
         if uniform is not None and abs(uniform - dx) > UNIFORM_RTOL * dx:
             raise ProfileInputError(f"step: {float(dx)!r} m disagrees with the uniform x spacing {float(uniform)!r} m")
     forward = inclination_stats(x, z, sign)

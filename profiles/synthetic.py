@@ -15,6 +15,7 @@ import numbers
 import numpy as np
 
 from .errors import ProfileInputError
+from .validation import positive_number
 
 __all__ = [
     "sawtooth",
@@ -27,15 +28,6 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------- checks
-def _positive(name: str, value, *, allow_zero: bool = False) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ProfileInputError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(number) or number < 0 or (number == 0 and not allow_zero):
-        expected = "a finite number >= 0" if allow_zero else "a finite number > 0"
-        raise ProfileInputError(f"{name}: expected {expected}, got {value!r}")
-    return number
 
 
 def _count(name: str, value, minimum: int) -> int:
@@ -47,7 +39,7 @@ def _count(name: str, value, minimum: int) -> int:
 
 
 def _hurst(value) -> float:
-    hurst = _positive("hurst", value)
+    hurst = positive_number("hurst", value)
     if not 0.0 < hurst < 1.0:
         raise ProfileInputError(f"hurst: expected 0 < hurst < 1, got {value!r}")
     return hurst
@@ -125,10 +117,10 @@ def sawtooth(
        Proc. 1st ISRM Congress, Lisbon, 1:509-513 (regular saw-tooth
        specimens).
     """
-    angle = _positive("angle_deg", angle_deg, allow_zero=True)
+    angle = positive_number("angle_deg", angle_deg, allow_zero=True)
     if angle >= 90.0:
         raise ProfileInputError(f"angle_deg: expected 0 <= angle_deg < 90, got {angle_deg!r}")
-    tooth = _positive("tooth_length", tooth_length)
+    tooth = positive_number("tooth_length", tooth_length)
     teeth = _count("n_teeth", n_teeth, 1)
     slope = math.tan(math.radians(angle))
     starts = tooth * np.arange(teeth, dtype=np.float64)
@@ -141,7 +133,7 @@ def sawtooth(
         x[-1] = teeth * tooth
         z[1::2] = height
     elif kind == "right":
-        width = 1e-6 * tooth if drop_width is None else _positive("drop_width", drop_width)
+        width = 1e-6 * tooth if drop_width is None else positive_number("drop_width", drop_width)
         if width >= tooth:
             raise ProfileInputError(
                 f"drop_width: expected a width below tooth_length={tooth!r} m, got {drop_width!r}"
@@ -159,7 +151,7 @@ def sawtooth(
         raise ProfileInputError(f"kind: expected 'isosceles' or 'right', got {kind!r}")
     if step is None:
         return x, z
-    return _resample(x, z, _positive("step", step))
+    return _resample(x, z, positive_number("step", step))
 
 
 def sinusoid(amplitude: float, wavelength: float, length: float, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -183,10 +175,10 @@ def sinusoid(amplitude: float, wavelength: float, length: float, step: float) ->
     .. [1] Myers, N.O. (1962). Characterization of surface roughness. Wear
        5:182-189 (Z2 of periodic profiles).
     """
-    amp = _positive("amplitude", amplitude, allow_zero=True)
-    lam = _positive("wavelength", wavelength)
-    total = _positive("length", length)
-    dx = _positive("step", step)
+    amp = positive_number("amplitude", amplitude, allow_zero=True)
+    lam = positive_number("wavelength", wavelength)
+    total = positive_number("length", length)
+    dx = positive_number("step", step)
     n_intervals = int(round(total / dx))
     if n_intervals < 2:
         raise ProfileInputError(f"step: {step!r} m leaves fewer than 2 intervals over length {length!r} m")
@@ -226,7 +218,7 @@ def koch_curve(generation: int, *, length: float = 1.0) -> tuple[np.ndarray, np.
     gen = _count("generation", generation, 0)
     if gen > 10:
         raise ProfileInputError(f"generation: expected <= 10 (4**g vertices), got {generation!r}")
-    total = _positive("length", length)
+    total = positive_number("length", length)
     # Segment directions as multiples of 60 degrees: each segment of direction d
     # becomes (d, d+1, d-1, d).
     directions = np.zeros(1, dtype=np.int64)
@@ -310,9 +302,9 @@ def self_affine_profile(
        using fractal dimension. Geophys. Res. Lett. 14:1095-1098.
     """
     points = _count("n", n, 3)
-    dx = _positive("spacing", spacing)
+    dx = positive_number("spacing", spacing)
     h = _hurst(hurst)
-    target = _positive("rms", rms, allow_zero=True)
+    target = positive_number("rms", rms, allow_zero=True)
     rng = np.random.default_rng(_seed(seed))
     increments = _fractional_gaussian_noise(points - 1, h, rng)
     z = np.concatenate(([0.0], np.cumsum(increments)))
@@ -392,9 +384,9 @@ def self_affine_surface(
     """
     columns = _count("nx", nx, 3)
     rows = _count("ny", ny, 3)
-    dx = _positive("spacing", spacing)
+    dx = positive_number("spacing", spacing)
     h = _hurst(hurst)
-    target = _positive("rms", rms, allow_zero=True)
+    target = positive_number("rms", rms, allow_zero=True)
     pad = _count("pad_factor", pad_factor, 1)
     rng = np.random.default_rng(_seed(seed))
     big_rows, big_columns = pad * rows, pad * columns
@@ -439,8 +431,8 @@ def brownian_profile(
        dimension of a self-affine series. Geophys. Res. Lett. 17:1953-1956.
     """
     points = _count("n", n, 3)
-    dx = _positive("spacing", spacing)
-    sigma = 0.2 * dx if increment_std is None else _positive("increment_std", increment_std, allow_zero=True)
+    dx = positive_number("spacing", spacing)
+    sigma = 0.2 * dx if increment_std is None else positive_number("increment_std", increment_std, allow_zero=True)
     rng = np.random.default_rng(_seed(seed))
     z = np.concatenate(([0.0], np.cumsum(sigma * rng.standard_normal(points - 1))))
     return dx * np.arange(points, dtype=np.float64), z
