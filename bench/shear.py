@@ -211,8 +211,11 @@ def patton_suite(args):
 
 
 # ---------------------------------------------------------------------------- real profile
-def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-3, radius_min=None, out=None):
-    """One real-profile run (mid profile of the bundled scan at ``step`` m); returns a table row."""
+def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-3, radius_min=None,
+             bulk_radius_min=None, fine_band=None, out=None):
+    """One real-profile run (mid profile of the bundled scan at ``step`` m); returns a table row.
+    ``bulk_radius_min`` > R_min: a graded sample (fine band of half-width ``fine_band``, default
+    :func:`dem.shearbox.sample.default_fine_band`)."""
     from dem.shearbox.sample import ShearBoxWarning, build_sample, default_material
     from dem.shearbox.test import ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
@@ -227,11 +230,14 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
     clock, cpu = time.perf_counter(), time.process_time()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ShearBoxWarning)
-        sample = build_sample(x, z, genesis=genesis, material=default_material(r_min), seed=seed)
+        sample = build_sample(x, z, genesis=genesis, material=default_material(r_min), seed=seed,
+                              bulk_radius_min=bulk_radius_min, fine_band=fine_band)
     genesis_wall, genesis_cpu = time.perf_counter() - clock, time.process_time() - cpu
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=shear_displacement))
     if out:
-        write_result(ds, Path(out) / f"real_{genesis}_{step * 1e3:g}mm.nc")
+        graded = "" if not sample.graded else f"_graded{bulk_radius_min * 1e3:g}"
+        write_result(ds, Path(out) / f"real_{genesis}_{step * 1e3:g}mm_r{r_min * 1e3:g}{graded}"
+                                     f"_{shear_displacement * 1e3:g}mmshear.nc")
     a = ds.attrs
     phi = sample.joint.basic_friction_deg
     low = float(patton_shear_strength(normal_stress, phi, stats["iavg"]))
@@ -239,6 +245,9 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
     peak = a["peak_shear_stress_grip_pa"]
     curve = a["curve_mismatch_to_peak_pct"]
     return {"genesis": genesis, "step_m": step, "radius_min_m": r_min, "particles": a["particles"],
+            "bulk_radius_min_m": a["bulk_radius_min_m"], "fine_band_m": a["fine_band_m"],
+            "particles_fine": sample.report.get("particles_fine"), "ramp_steps": a["ramp_steps"],
+            "genesis_steps": sum(r["steps"] for r in sample.report["genesis_reports"].values()),
             "min_particles_per_segment": sample.report["min_particles_per_segment"],
             "steps": a["steps"], "genesis_wall_s": genesis_wall, "genesis_cpu_s": genesis_cpu,
             "test_wall_s": a["wall_seconds"], "test_cpu_s": a["cpu_seconds"], "peak_grip_pa": peak,
@@ -247,37 +256,59 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
             "within_patton_bounds": bool(low <= peak <= high), "peak_mismatch_pct": a["grip_joint_mismatch_pct"],
             "curve_mismatch_to_peak_pct": curve, "curves_agree": bool(curve <= 5.0),
             "curve_mismatch_ramp_pct": a["curve_mismatch_ramp_pct"],
+            "curve_mismatch_steady_pct": a["curve_mismatch_steady_pct"],
+            "end_slope_pct_per_mm": _end_slope(ds),
             "broken_bonds": int(ds["broken_bonds"].values[-1]),
             "cross_joint_linear_contacts_max": int(ds["cross_joint_linear_contacts"].values.max()),
             "warnings": [str(w.message) for w in caught]}
 
 
+def _end_slope(ds):
+    """Rise of the grip curve over the last 20 % of the shear, in % of the end value per mm (0: flat)."""
+    u = ds["shear_displacement"].values
+    grip = ds["grip_shear_stress"].values
+    tail = u >= u[0] + 0.8 * (u[-1] - u[0])
+    slope = np.polyfit(u[tail], grip[tail], 1)[0]
+    return float(100.0 * slope * 1e-3 / grip[-1])
+
+
 def real_suite(args):
     rows = []
+    graded = {float(s) for s in args.graded_steps}
     for step_mm in args.steps:
         for genesis in args.geneses.split(","):
+            if step_mm in graded:  # R_fine at the joint, the calibrated size in the bulk
+                kwargs = dict(radius_min=args.rmin_fine, bulk_radius_min=args.rmin_bulk, fine_band=args.fine_band)
+            else:
+                kwargs = {}
             rows.append(run_real(step_mm * 1e-3, genesis, seed=args.seed, shear_displacement=args.shear_displacement,
-                                 out=args.out))
+                                 out=args.out, **kwargs))
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
         return
     print(f"real suite: mid profile of {SCAN.name}, sigma_n 1 MPa, {args.shear_displacement * 1e3:g} mm shear, "
           f"thesis granite bonds, one thread, load average {os.getloadavg()[0]:.1f}")
-    print(f"{'genesis':9} {'step':>5} {'Rmin':>6} {'p/seg':>5} {'particles':>9} {'steps':>7} {'gen cpu':>7} "
-          f"{'test wall':>9} {'test cpu':>8} {'peak grip':>9} {'peak jnt':>9} {'P(iavg)':>7} {'P(imax)':>7} "
-          f"{'bounds':>6} {'curve %':>7} {'g-j %':>6} {'u_pk':>5} {'cracks':>6} {'xlin':>4}")
+    print(f"{'genesis':9} {'step':>5} {'Rmin':>6} {'Rbulk':>6} {'p/seg':>5} {'particles':>9} {'steps':>7} "
+          f"{'ramp':>6} {'gen cpu':>7} {'test wall':>9} {'test cpu':>8} {'peak grip':>9} {'peak jnt':>9} "
+          f"{'P(iavg)':>7} {'P(imax)':>7} {'bounds':>6} {'curve %':>7} {'ramp %':>6} {'g-j %':>6} {'u_pk':>5} "
+          f"{'end %/mm':>8} {'cracks':>6} {'xlin':>4}")
     for r in rows:
         print(f"{r['genesis']:9} {r['step_m'] * 1e3:5.1f} {r['radius_min_m'] * 1e3:6.3f} "
-              f"{r['min_particles_per_segment']:5.1f} {r['particles']:9d} {r['steps']:7d} {r['genesis_cpu_s']:7.0f} "
+              f"{r['bulk_radius_min_m'] * 1e3:6.3f} "
+              f"{r['min_particles_per_segment']:5.1f} {r['particles']:9d} {r['steps']:7d} {r['ramp_steps']:6d} "
+              f"{r['genesis_cpu_s']:7.0f} "
               f"{r['test_wall_s']:9.0f} {r['test_cpu_s']:8.0f} {r['peak_grip_pa'] / 1e6:9.4f} "
               f"{r['peak_joint_pa'] / 1e6:9.4f} {r['patton_iavg_pa'] / 1e6:7.3f} {r['patton_imax_pa'] / 1e6:7.3f} "
               f"{'yes' if r['within_patton_bounds'] else 'NO':>6} {r['curve_mismatch_to_peak_pct']:7.2f} "
-              f"{r['peak_mismatch_pct']:6.2f} {r['u_peak_m'] * 1e3:5.2f} {r['broken_bonds']:6d} "
-              f"{r['cross_joint_linear_contacts_max']:4d}")
-    print("MPa, mm, seconds; p/seg = fewest particles on a profile segment; curve = largest |grip - joint| up to "
-          "the peak in % of the peak (criterion <= 5); bounds = Patton(phi_b + i_avg) <= peak <= Patton(phi_b + "
-          "i_max); xlin = most linear contacts across the joint at a record")
+              f"{r['curve_mismatch_ramp_pct']:6.2f} "
+              f"{r['peak_mismatch_pct']:6.2f} {r['u_peak_m'] * 1e3:5.2f} {r['end_slope_pct_per_mm']:8.2f} "
+              f"{r['broken_bonds']:6d} {r['cross_joint_linear_contacts_max']:4d}")
+    print("MPa, mm, seconds; Rbulk = R_min away from the joint (graded sample when > Rmin); p/seg = fewest "
+          "particles on a profile segment; curve = largest |grip - joint| from seating to the peak, ramp included, "
+          "in % of the peak (criterion <= 5); ramp % = the same over the ramp only; bounds = Patton(phi_b + i_avg) "
+          "<= peak <= Patton(phi_b + i_max); end %/mm = rise of the curve over the last 20 % of the shear; "
+          "xlin = most linear contacts across the joint at a record")
 
 
 # ---------------------------------------------------------------------------- degradation
@@ -348,6 +379,11 @@ def main(argv=None):
     parser.add_argument("--steps", type=float, nargs="*", default=[10, 3, 1.5, 1, 0.5], help="real suite: mm")
     parser.add_argument("--sigmas", type=float, nargs="*", default=[30, 60], help="degradation suite: MPa")
     parser.add_argument("--rmin", type=float, default=0.375e-3)
+    parser.add_argument("--graded-steps", type=float, nargs="*", default=[1, 0.5],
+                        help="real suite: steps (mm) run on graded samples (--rmin-fine at the joint)")
+    parser.add_argument("--rmin-fine", type=float, default=0.1e-3, help="real suite: R_min of the fine band (m)")
+    parser.add_argument("--rmin-bulk", type=float, default=0.375e-3, help="real suite: R_min of the bulk (m)")
+    parser.add_argument("--fine-band", type=float, default=None, help="real suite: fine band half-width (m)")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--shear-displacement", type=float, default=1e-3)
     parser.add_argument("--halve", action="store_true", help="rerun each case at half the grip speed")

@@ -45,6 +45,19 @@ profile (:func:`profile_vessel`). Steps (physics.md §5.1):
    stress partly relaxes. ``keep_vessel=True`` keeps the fixed walls (shear
    box, later test boundaries).
 
+Graded assembly (``bulk_radius_min``, ``fine_line``, ``fine_band``): fine disks (the material's
+R_min) in a band of half-width ``fine_band`` around an open polyline (a joint profile), coarser
+ones (``bulk_radius_min``, same radius ratio) in the rest of the vessel — e.g. a shear-box block
+resolved at 0.1 mm along the joint and at the calibrated 0.375 mm elsewhere. The zone areas are
+measured on a grid (:func:`zone_area`); radii are drawn per zone to cover ``(1 - n)`` of each
+zone (step 1), and every disk is placed where its zone is (:func:`place_disks` ``zone``): a fine
+centre within the band, a bulk centre outside it. From then on the two size ranges are one
+packing — expanded, stressed, floater-fixed (each floater within its own zone's radius bounds),
+bonded and relaxed together, so the sizes change over a transition a few disks wide and there is
+no interface between separately built parts. The expansion uses more stages (see
+``expansion_stages``). Without ``bulk_radius_min`` the genesis is exactly the uniform one
+(same random draws, bit-identical results).
+
 Time integration: the timestep is the engine's critical estimate of the first
 (loose) assembly with true masses times ``safety`` (0.8); every genesis
 stage uses **density scaling** (physics.md §4.4) to that step, re-scaled
@@ -93,7 +106,7 @@ from .simulation import Simulation
 _log = logging.getLogger(__name__)
 
 __all__ = ["rectangle_vessel", "profile_vessel", "validate_polygon", "polygon_area", "points_in_polygon",
-           "distance_to_polygon", "draw_radii", "radius_factor_for_stress", "fix_floaters", "place_disks",
+           "distance_to_polygon", "distance_to_polyline", "zone_area", "draw_radii", "radius_factor_for_stress", "fix_floaters", "place_disks",
            "generate", "contact_numbers",
            "assembly_stress", "save_assembly", "load_assembly"]
 
@@ -220,6 +233,45 @@ def _edge_distance(px, py, vx, vy):
 
 
 @njit(cache=True)
+def _polyline_distance(px, py, lx, ly):
+    """Distance of a point to an open polyline (segments k -> k + 1, no closing edge)."""
+    best = np.inf
+    for i in range(lx.shape[0] - 1):
+        ex = lx[i + 1] - lx[i]
+        ey = ly[i + 1] - ly[i]
+        s = ((px - lx[i]) * ex + (py - ly[i]) * ey) / (ex * ex + ey * ey)
+        s = min(max(s, 0.0), 1.0)
+        dx = px - lx[i] - s * ex
+        dy = py - ly[i] - s * ey
+        d = math.sqrt(dx * dx + dy * dy)
+        if d < best:
+            best = d
+    return best
+
+
+@njit(cache=True)
+def _polyline_distance_many(points, lx, ly):
+    out = np.empty(points.shape[0])
+    for p in range(points.shape[0]):
+        out[p] = _polyline_distance(points[p, 0], points[p, 1], lx, ly)
+    return out
+
+
+@njit(cache=True)
+def _zone_area(vx, vy, lx, ly, band, x0, y0, spacing, nx, ny):
+    """Area of the polygon (vx, vy) within ``band`` of the polyline (lx, ly), midpoint rule on a
+    square grid of ``spacing`` from (x0, y0)."""
+    count = 0
+    for iy in range(ny):
+        py = y0 + (iy + 0.5) * spacing
+        for ix in range(nx):
+            px = x0 + (ix + 0.5) * spacing
+            if _inside(px, py, vx, vy) and _polyline_distance(px, py, lx, ly) < band:
+                count += 1
+    return count * spacing * spacing
+
+
+@njit(cache=True)
 def _inside_many(points, vx, vy):
     out = np.empty(points.shape[0], dtype=np.bool_)
     for p in range(points.shape[0]):
@@ -245,6 +297,36 @@ def distance_to_polygon(points, vertices) -> np.ndarray:
     """Distance of each point to the nearest polygon edge [m]."""
     v = np.ascontiguousarray(vertices, dtype=float)
     return _distance_many(np.ascontiguousarray(points, dtype=float).reshape(-1, 2), v[:, 0].copy(), v[:, 1].copy())
+
+
+def distance_to_polyline(points, line) -> np.ndarray:
+    """Distance of each point to an open polyline ``line`` ((k >= 2, 2) vertices) [m]."""
+    v = _check_line(line, "line")
+    return _polyline_distance_many(np.ascontiguousarray(points, dtype=float).reshape(-1, 2), v[:, 0].copy(),
+                                   v[:, 1].copy())
+
+
+def _check_line(line, name):
+    v = np.asarray(line, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2 or not np.all(np.isfinite(v)):
+        raise DEMInputError(f"{name}: expected a finite (k >= 2, 2) polyline, found shape {v.shape}")
+    edge = np.diff(v, axis=0)
+    if np.any(np.hypot(edge[:, 0], edge[:, 1]) == 0):
+        raise DEMInputError(f"{name}: repeated consecutive vertices (zero-length segment)")
+    return np.ascontiguousarray(v)
+
+
+def zone_area(vertices, line, band, spacing) -> float:
+    """Area [m²] of the polygon ``vertices`` within distance ``band`` of the open polyline ``line``
+    (midpoint rule on a square grid of ``spacing``; error ~ perimeter × spacing / 2 at worst)."""
+    v = validate_polygon(vertices)
+    w = _check_line(line, "line")
+    if not (band > 0 and spacing > 0):
+        raise DEMInputError(f"zone_area: expected band > 0 and spacing > 0 m, found {band!r}, {spacing!r}")
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    nx, ny = int(math.ceil((hi[0] - lo[0]) / spacing)), int(math.ceil((hi[1] - lo[1]) / spacing))
+    return float(_zone_area(v[:, 0].copy(), v[:, 1].copy(), w[:, 0].copy(), w[:, 1].copy(), float(band),
+                            float(lo[0]), float(lo[1]), float(spacing), nx, ny))
 
 
 # ---------------------------------------------------------------------------- step 1: placement
@@ -275,9 +357,12 @@ def draw_radii(area, porosity, radius_min, radius_ratio, rng) -> np.ndarray:
 
 
 @njit(cache=True)
-def _place(radii, margin, candidates, start, vx, vy, cell, x0, y0, nx, ny, head, nxt, position, first_ball, max_tries):
+def _place(radii, margin, candidates, start, vx, vy, cell, x0, y0, nx, ny, head, nxt, position, first_ball, max_tries,
+           lx, ly, band, fine):
     """Random sequential placement of balls first_ball.. using candidate points from ``start``.
-    Returns (next ball to place, next candidate)."""
+    With ``band > 0`` a candidate is taken for ball b only if its distance to the open polyline
+    (lx, ly) is below ``band`` exactly when ``fine[b]`` (graded genesis). Returns (next ball to
+    place, next candidate)."""
     c = start
     ncand = candidates.shape[0]
     for b in range(first_ball, radii.shape[0]):
@@ -290,6 +375,8 @@ def _place(radii, margin, candidates, start, vx, vy, cell, x0, y0, nx, ny, head,
             c += 1
             tries += 1
             if not _inside(px, py, vx, vy) or _edge_distance(px, py, vx, vy) < margin[b]:
+                continue
+            if band > 0 and (_polyline_distance(px, py, lx, ly) < band) != fine[b]:
                 continue
             ix = min(max(int((px - x0) / cell), 0), nx - 1)
             iy = min(max(int((py - y0) / cell), 0), ny - 1)
@@ -326,7 +413,7 @@ def _place(radii, margin, candidates, start, vx, vy, cell, x0, y0, nx, ny, head,
     return radii.shape[0], c
 
 
-def place_disks(vertices, radii, rng, *, wall_margin=None, max_tries=20_000) -> np.ndarray:
+def place_disks(vertices, radii, rng, *, wall_margin=None, max_tries=20_000, zone=None) -> np.ndarray:
     """Random non-overlapping placement of disks wholly inside a polygon (random sequential
     adsorption, larger disks first, candidate points drawn from ``rng``).
 
@@ -340,6 +427,9 @@ def place_disks(vertices, radii, rng, *, wall_margin=None, max_tries=20_000) -> 
         Genesis passes the *final* radii so that no ball overlaps a wall after expansion.
     max_tries : int
         Candidate points tried per disk before giving up.
+    zone : (line, band, fine), optional
+        Graded placement: the centre of a disk with ``fine[i]`` true lies within ``band`` [m] of
+        the open polyline ``line`` ((k, 2)), every other centre at ``band`` or farther.
 
     Returns
     -------
@@ -365,6 +455,17 @@ def place_disks(vertices, radii, rng, *, wall_margin=None, max_tries=20_000) -> 
     nxt = -np.ones(len(radii), dtype=np.int64)
     position = np.zeros((len(radii), 2))
     vx, vy = v[:, 0].copy(), v[:, 1].copy()
+    if zone is None:
+        lx = ly = np.zeros(2)
+        band = -1.0
+        fine = np.zeros(len(radii), dtype=np.bool_)
+    else:
+        line = _check_line(zone[0], "zone line")
+        lx, ly = line[:, 0].copy(), line[:, 1].copy()
+        band = float(zone[1])
+        if not band > 0:
+            raise DEMInputError(f"place_disks: zone band: expected > 0 m, found {zone[1]!r}")
+        fine = np.ascontiguousarray(np.broadcast_to(np.asarray(zone[2], dtype=np.bool_), radii.shape)[order])
     placed = 0
     # Candidates tried for the current disk since the last success; counted across batches
     # so that a disk that fits nowhere ends in an error instead of drawing batches forever.
@@ -377,7 +478,7 @@ def place_disks(vertices, radii, rng, *, wall_margin=None, max_tries=20_000) -> 
             before, start_before = placed, start
             placed, start = _place(sorted_radii, sorted_margin, candidates, start, vx, vy, cell,
                                    float(lo[0]), float(lo[1]),
-                                   nx, ny, head, nxt, position, placed, max_tries)
+                                   nx, ny, head, nxt, position, placed, max_tries, lx, ly, band, fine)
             tries_without_progress = 0 if placed > before else tries_without_progress + start - start_before
             if placed < len(radii) and (start < batch and placed == before
                                         or tries_without_progress >= max_tries):
@@ -523,7 +624,8 @@ def fix_floaters(position, radius, floaters, vertices, *, radius_bounds, active=
     position : (n, 2), radius : (n,) arrays [m] (not modified).
     floaters : (k,) indices.
     vertices : vessel polygon.
-    radius_bounds : (min, max) admissible radius [m].
+    radius_bounds : (min, max) admissible radius [m], or a (k, 2) array of bounds per floater
+        (graded genesis: each floater keeps the size range of its zone).
     active : (n,) bool, optional
         Balls that exist (deleted balls are ignored as neighbours).
 
@@ -548,7 +650,9 @@ def fix_floaters(position, radius, floaters, vertices, *, radius_bounds, active=
     k = min(len(radius), neighbours + 1)
     fixed = np.zeros(len(floaters), dtype=bool)
     wide = min(len(radius), 3 * neighbours)
+    bounds_per_floater = np.broadcast_to(np.asarray(radius_bounds, dtype=float), (len(floaters), 2))
     for row, f in enumerate(floaters):
+        low, high = bounds_per_floater[row]
         _, near = tree.query(position[f], k=wide)
         near = np.asarray(near[(near != f) & (near < len(radius))])
         near = near[active[near]]
@@ -558,7 +662,7 @@ def fix_floaters(position, radius, floaters, vertices, *, radius_bounds, active=
         for triple in combinations(range(min(k - 1, len(near))), 3):
             others = near[list(triple)]
             xy, r, ok = _tangent_circle(position[others], radius[others], position[f], radius[f])
-            if not ok or not (radius_bounds[0] <= r <= radius_bounds[1]):
+            if not ok or not (low <= r <= high):
                 continue
             rest = near[[i for i in range(len(near)) if i not in triple]]
             if len(rest) and np.min(np.hypot(*(position[rest] - xy).T) - radius[rest] - r) < 0:
@@ -628,9 +732,9 @@ class _Genesis:
 def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stress=None, porosity=None,
              radius_min=None, keep_vessel=False, keep_locked_in_force=True, stress_tolerance=0.02,
              equilibrium_ratio=1e-3, stage_ratio=1e-2, damping=0.7, safety=0.8, wall_stiffness_factor=2.0,
-             expansion_stages=8, max_servo_updates=600, servo_every=None, servo_gain=0.5, servo_integral=0.1,
+             expansion_stages=None, max_servo_updates=600, servo_every=None, servo_gain=0.5, servo_integral=0.1,
              servo_settle=5, servo_slowdown=1, floater_rounds=10, stage_steps=4000, relax_steps=40_000,
-             rescale_every=50):
+             rescale_every=50, bulk_radius_min=None, fine_line=None, fine_band=None):
     """Five-step PC2004 genesis of a parallel-bonded disk assembly in a vessel.
 
     Parameters
@@ -667,8 +771,12 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
     wall_stiffness_factor : float
         Wall spring / ball spring (series: factor 2 gives wall contacts
         ``K = 4/3 t E_c``, a little stiffer than ball–ball contacts).
-    expansion_stages : int
-        Stages of the radius expansion from half to full size.
+    expansion_stages : int, optional
+        Stages of the radius expansion from half to full size (default 8; graded: 8 ×
+        ``(1 + ρ_graded) / (1 + R_rat)``, ρ_graded = largest bulk / smallest fine nominal radius —
+        the overlap that one stage's growth makes on the *smaller* disk of a pair, relative to its
+        radius, ``g (1 + R_big / R_small)``, stays that of the uniform assembly; with 8 stages a
+        fine disk pressed by growing bulk disks moved more than a quarter radius per step).
     max_servo_updates, servo_every : int
         Radius-servo updates (step 2) and steps between them. Default ``servo_every``:
         4 × the vessel span in mean ball diameters, within [50, 400] — a disturbance must be
@@ -689,6 +797,16 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
         Step limits of one expansion stage and of the final relaxation.
     rescale_every : int
         Steps between density re-scalings.
+    bulk_radius_min : float, optional
+        Graded genesis (module docstring, "Graded assembly"): R_min [m] of the disks whose centres
+        lie ``fine_band`` or farther from ``fine_line``; the material's (or ``radius_min``) R_min is
+        then the fine one, and ``bulk_radius_min`` must not be smaller. None: one size range.
+    fine_line : (k, 2) array, optional
+        Open polyline [m] (e.g. the joint profile) along which the fine disks lie; required with
+        ``bulk_radius_min``.
+    fine_band : float, optional
+        Half-width [m] of the fine zone around ``fine_line`` (> 0); required with
+        ``bulk_radius_min``.
 
     Returns
     -------
@@ -741,13 +859,43 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
     g = _Genesis(material, vertices, thickness=thickness, damping=damping,
                  wall_stiffness_factor=wall_stiffness_factor, safety=safety, rescale_every=rescale_every)
 
+    graded = bulk_radius_min is not None
+    if graded:
+        bulk_radius_min, fine_line, fine_band = _check_grading(material, bulk_radius_min, fine_line, fine_band)
+    elif fine_line is not None or fine_band is not None:
+        raise DEMInputError("generate: fine_line and fine_band are only used with bulk_radius_min (graded genesis)")
+
     # ---- step 1: compact initial assembly at half size, then expansion in stages
-    nominal = draw_radii(area, material.porosity, material.radius_min, material.radius_ratio, place_rng)
-    position = place_disks(vertices, 0.5 * nominal, place_rng, wall_margin=nominal)
+    if graded:
+        # radii drawn per zone to cover (1 - n) of each zone's area, then placed together so that the
+        # two size ranges meet in one packing (no interface between separately built parts)
+        fine_area = zone_area(vertices, fine_line, fine_band, 0.5 * material.radius_min)
+        bulk_area = max(abs(area) - fine_area, 0.0)
+        parts = []
+        for zone_area_m2, r_min in ((bulk_area, bulk_radius_min), (fine_area, material.radius_min)):
+            enough = zone_area_m2 * (1.0 - material.porosity) >= np.pi * r_min ** 2
+            parts.append(draw_radii(zone_area_m2, material.porosity, r_min, material.radius_ratio, place_rng)
+                         if enough else np.zeros(0))
+        nominal = np.concatenate(parts)
+        is_fine = np.concatenate([np.zeros(len(parts[0]), dtype=bool), np.ones(len(parts[1]), dtype=bool)])
+        position = place_disks(vertices, 0.5 * nominal, place_rng, wall_margin=nominal,
+                               zone=(fine_line, fine_band, is_fine))
+    else:
+        nominal = draw_radii(area, material.porosity, material.radius_min, material.radius_ratio, place_rng)
+        is_fine = np.ones(len(nominal), dtype=bool)
+        position = place_disks(vertices, 0.5 * nominal, place_rng, wall_margin=nominal)
+    if expansion_stages is None:
+        expansion_stages = 8
+        if graded:
+            spread = material.radius_ratio * bulk_radius_min / material.radius_min
+            expansion_stages = int(math.ceil(8 * (1.0 + spread) / (1.0 + material.radius_ratio)))
+    elif int(expansion_stages) != expansion_stages or expansion_stages < 1:
+        raise DEMInputError(f"generate: expansion_stages: expected an integer >= 1, found {expansion_stages!r}")
+    expansion_stages = int(expansion_stages)
     # spatial order (rows one max diameter high, then x) for memory locality in the kernels
     row = np.floor((position[:, 1] - vertices[:, 1].min()) / (2 * nominal.max())).astype(np.int64)
     order = np.lexsort((position[:, 0], row))
-    position, nominal = position[order], nominal[order]
+    position, nominal, is_fine = position[order], nominal[order], is_fine[order]
     sim = None
     for stage in range(1, expansion_stages + 1):
         scale = 0.5 * 2.0 ** (stage / expansion_stages)
@@ -805,7 +953,11 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
 
     # ---- step 3: floaters (< n_f contacts): relocate onto three neighbours, else delete
     position = sim.state.balls.position.copy()
-    bounds = (0.5 * float(radius.min()), 1.2 * float(radius.max()))
+    if graded:  # each zone keeps its own size range
+        zone_bounds = {flag: (0.5 * float(radius[is_fine == flag].min()), 1.2 * float(radius[is_fine == flag].max()))
+                       for flag in (False, True) if np.any(is_fine == flag)}
+    else:
+        bounds = (0.5 * float(radius.min()), 1.2 * float(radius.max()))
     floaters_fixed = 0
     floaters_removed = 0
     keep = np.ones(len(radius), dtype=bool)
@@ -815,6 +967,8 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
         _log.debug("step 3: round %d, %d floaters", _round, floaters.size)
         if floaters.size == 0:
             break
+        if graded:
+            bounds = np.array([zone_bounds[bool(flag)] for flag in is_fine[floaters]]).reshape(-1, 2)
         position, radius, fixed = fix_floaters(position, radius, floaters, vertices, radius_bounds=bounds,
                                                active=keep)
         floaters_fixed += int(np.count_nonzero(fixed))
@@ -822,7 +976,7 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
             # no admissible tangent circle: delete (the thesis: floaters "are eliminated")
             keep[floaters[~fixed]] = False
             floaters_removed += int(np.count_nonzero(~fixed))
-    position, radius = position[keep], radius[keep]
+    position, radius, is_fine = position[keep], radius[keep], is_fine[keep]
 
     def held(radius):
         sim = g.build(position, radius)
@@ -894,8 +1048,39 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
         "material": material.name,
         "stiffness_convention": material.stiffness_convention,
     }
+    if graded:
+        report.update({"graded": True, "radius_min_bulk": float(bulk_radius_min), "fine_band": float(fine_band),
+                       "fine_zone_area": float(fine_area), "expansion_stages": int(expansion_stages),
+                       "particles_fine": int(np.count_nonzero(is_fine)),
+                       "particles_bulk": int(np.count_nonzero(~is_fine)),
+                       "radius_min_final_fine": float(r_final[is_fine].min()) if is_fine.any() else math.nan,
+                       "radius_max_final_fine": float(r_final[is_fine].max()) if is_fine.any() else math.nan,
+                       "radius_min_final_bulk": float(r_final[~is_fine].min()) if (~is_fine).any() else math.nan,
+                       "radius_max_final_bulk": float(r_final[~is_fine].max()) if (~is_fine).any() else math.nan})
+        bonded.genesis_fine = is_fine.copy()  # zone of each ball (not saved; for tests and reports)
     _log.debug("genesis done: %s", report)
     return bonded, report
+
+
+def _check_grading(material, bulk_radius_min, fine_line, fine_band):
+    """Validated (bulk_radius_min, fine_line, fine_band) of a graded genesis."""
+    try:
+        bulk = float(bulk_radius_min)
+    except (TypeError, ValueError):
+        raise DEMInputError(f"bulk_radius_min: expected a radius in m, found {bulk_radius_min!r}") from None
+    if not (math.isfinite(bulk) and bulk >= material.radius_min):
+        raise DEMInputError(f"bulk_radius_min: expected a finite radius >= radius_min ({material.radius_min!r} m), "
+                            f"found {bulk_radius_min!r}")
+    if fine_line is None or fine_band is None:
+        raise DEMInputError("generate: a graded genesis (bulk_radius_min) needs fine_line and fine_band")
+    line = _check_line(fine_line, "fine_line")
+    try:
+        band = float(fine_band)
+    except (TypeError, ValueError):
+        raise DEMInputError(f"fine_band: expected a half-width in m, found {fine_band!r}") from None
+    if not (math.isfinite(band) and band > 0):
+        raise DEMInputError(f"fine_band: expected a finite half-width > 0 m, found {fine_band!r}")
+    return bulk, line, band
 
 
 def _contact_numbers_from_arrays(position, radius, vertices, keep):

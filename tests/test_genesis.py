@@ -284,3 +284,97 @@ def test_placement_of_a_disk_too_large_for_the_vessel_fails_instead_of_looping()
     vessel = G.rectangle_vessel(0.01, 0.01)
     with pytest.raises(DEMInputError, match="could not place disk 0 of 1"):
         G.place_disks(vessel, np.array([0.02]), np.random.default_rng(0), max_tries=5000)
+
+
+# ---------------------------------------------------------------------------- graded genesis
+GRADED_LINE = np.array([[0.0, 5e-3], [8e-3, 6e-3], [16e-3, 5e-3]])  # a gentle two-segment "profile"
+GRADED_VESSEL = G.rectangle_vessel(16e-3, 10e-3)
+R_FINE, R_BULK, BAND = 0.15e-3, 0.375e-3, 1.5e-3
+
+
+@pytest.fixture(scope="module")
+def graded():
+    return G.generate(MATERIAL, GRADED_VESSEL, seed=7, radius_min=R_FINE, bulk_radius_min=R_BULK,
+                      fine_line=GRADED_LINE, fine_band=BAND, keep_vessel=True)
+
+
+@pytest.fixture(scope="module")
+def uniform_fine_and_coarse():
+    return [G.generate(MATERIAL, GRADED_VESSEL, seed=7, radius_min=r, keep_vessel=True)[1] for r in (R_FINE, R_BULK)]
+
+
+def test_zone_area_of_a_band_across_a_rectangle():
+    # oracle: a straight line across a 16 x 10 mm rectangle, band 1.5 mm inside it: 16 x 3 mm
+    line = np.array([[-1.0, 5e-3], [1.0, 5e-3]])
+    area = G.zone_area(GRADED_VESSEL, line, 1.5e-3, 0.05e-3)
+    # midpoint rule on a 0.05 mm grid: the band edges fall on grid lines; 0.5 %
+    assert area == pytest.approx(16e-3 * 3e-3, rel=5e-3)
+    assert G.distance_to_polyline([[0.0, 7e-3], [3.0, 5e-3]], line) == pytest.approx([2e-3, 2.0])
+
+
+def test_graded_genesis_radii_follow_the_zones(graded):
+    sim, report = graded
+    b = sim.state.balls
+    fine = sim.genesis_fine
+    scale = report["radius_scale"]
+    assert report["graded"] and report["particles_fine"] == fine.sum() and report["particles_bulk"] == (~fine).sum()
+    assert fine.sum() > 200 and (~fine).sum() > 50
+    ratio = MATERIAL.radius_ratio
+    # every radius within its zone's range: nominal [R, R_rat R] x the common servo factor, or a
+    # relocated floater's tangent circle, bounded to [0.5 min, 1.2 max] of its zone (step 3)
+    for zone, r_min in ((fine, R_FINE), (~fine, R_BULK)):
+        r = b.radius[zone]
+        assert r.min() >= 0.5 * scale * r_min * (1 - 1e-9) and r.max() <= 1.2 * scale * ratio * r_min * (1 + 1e-9)
+        nominal = (r >= scale * r_min * (1 - 1e-9)) & (r <= scale * ratio * r_min * (1 + 1e-9))
+        assert nominal.mean() > 0.95  # only the few relocated floaters leave the drawn range
+    # the zones: the drawn centres obey the band exactly. The expansion from half size (the disks
+    # then cover a quarter of the area) moves balls, and a few fine disks drift into the pores
+    # of the bulk (seen: 11 of 345 beyond band + 0.5 mm, the farthest 2 mm): 97 % of the fine
+    # disks stay within one bulk diameter of the band, all within three; no bulk disk comes
+    # nearer the line than band - one bulk diameter
+    d = G.distance_to_polyline(b.position, GRADED_LINE)
+    reach = 2.0 * ratio * R_BULK * scale
+    assert np.quantile(d[fine], 0.97) < BAND + reach and d[fine].max() < BAND + 3 * reach
+    assert d[~fine].min() > BAND - reach
+    assert np.mean(d[fine] < BAND) > 0.8 and np.mean(d[~fine] >= BAND) > 0.9
+    # the fine zone holds the fine disks' share of the area: zone area (1 - n) / mean disk area
+    zone_area = G.zone_area(GRADED_VESSEL, GRADED_LINE, BAND, 0.5 * R_FINE)
+    assert report["fine_zone_area"] == pytest.approx(zone_area)
+
+
+def test_graded_genesis_inside_vessel_bonded_and_packed_like_uniform(graded, uniform_fine_and_coarse):
+    sim, report = graded
+    b = sim.state.balls
+    assert G.points_in_polygon(b.position, GRADED_VESSEL).all()
+    assert np.min((G.distance_to_polygon(b.position, GRADED_VESSEL) - b.radius) / b.radius) > -1e-3
+    assert report["floaters_left"] == 0 and _contacts_per_ball(sim).min() >= 3
+    assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
+    # bonded: every ball holds at least one intact bond; bond coordination like a uniform packing
+    c = sim.state.contacts
+    intact = (c.kind == BONDED) & (c.pb_state == 0)
+    bonds = np.bincount(c.i[intact], minlength=len(b)) + np.bincount(c.j[intact], minlength=len(b))
+    assert bonds.min() >= 1
+    fine_u, coarse_u = uniform_fine_and_coarse
+    # a graded packing is a mixture of the two uniform ones (same vessel, seed): its porosity and
+    # coordination lie between theirs, within 0.01 / 0.1 (the one vessel's wall and transition
+    # effects; uniform porosity 0.18-0.21, coordination 3.4-3.8 in such small vessels)
+    for key, slack in (("porosity", 0.01), ("coordination_number", 0.1), ("bond_coordination_number", 0.1)):
+        low, high = sorted((fine_u[key], coarse_u[key]))
+        assert low - slack <= report[key] <= high + slack, (key, report[key], low, high)
+
+
+def test_graded_genesis_reproducible_and_checked(graded):
+    sim, report = graded
+    again, report_again = G.generate(MATERIAL, GRADED_VESSEL, seed=7, radius_min=R_FINE, bulk_radius_min=R_BULK,
+                                     fine_line=GRADED_LINE, fine_band=BAND, keep_vessel=True)
+    np.testing.assert_array_equal(again.state.balls.position, sim.state.balls.position)
+    np.testing.assert_array_equal(again.state.balls.radius, sim.state.balls.radius)
+    np.testing.assert_array_equal(again.state.contacts.pb_tensile, sim.state.contacts.pb_tensile)
+    assert {k: v for k, v in report.items() if k != "wall_seconds"} == \
+        {k: v for k, v in report_again.items() if k != "wall_seconds"}
+    for kwargs, match in (({"bulk_radius_min": 0.1e-3, "fine_line": GRADED_LINE, "fine_band": BAND}, "bulk_radius_min"),
+                          ({"bulk_radius_min": R_BULK, "fine_line": GRADED_LINE, "fine_band": 0.0}, "fine_band"),
+                          ({"bulk_radius_min": R_BULK, "fine_band": BAND}, "fine_line"),
+                          ({"fine_band": BAND}, "bulk_radius_min")):
+        with pytest.raises(DEMInputError, match=match):
+            G.generate(MATERIAL, GRADED_VESSEL, seed=7, radius_min=R_FINE, **kwargs)

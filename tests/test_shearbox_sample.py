@@ -233,3 +233,70 @@ def test_same_seed_same_sample():
     a = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=9)
     b = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=9)
     np.testing.assert_array_equal(a.sim.state.balls.position, b.sim.state.balls.position)
+
+
+def _digest(sim):
+    import hashlib
+
+    h = hashlib.sha256()
+    b, c = sim.state.balls, sim.state.contacts
+    for array in (b.position, b.radius, b.block, c.i, c.j, c.kind, c.fn, c.pb_tensile, c.sj_nx, c.sj_ny):
+        h.update(np.ascontiguousarray(array).tobytes())
+    return h.hexdigest()
+
+
+#: sha256 of the fixtures' samples built with commit 3e612bf, before graded samples existed
+#: (balls, contacts, bond strengths, joint frames): the uniform path must stay bit-identical so that
+#: cached samples and the measured Patton tables stay valid
+UNIFORM_DIGESTS = {"two-block": "5fc3923ee7d5838284518601b049a02c8a27081a7d06623ee0282fe4781f0279",
+                   "inserted": "d94b415796750aadd604aafe474f8f2ee175d126a83d017534ad01301bb747c5"}
+
+
+def test_uniform_samples_are_bit_identical_to_those_before_grading(two_block, inserted):
+    assert _digest(two_block.sim) == UNIFORM_DIGESTS["two-block"]
+    assert _digest(inserted.sim) == UNIFORM_DIGESTS["inserted"]
+    assert not two_block.graded and two_block.bulk_radius_min is None and two_block.fine_band is None
+    # bulk R_min equal to R_min is one size range: the uniform sample itself
+    same = build_sample(SAW_X, SAW_Z, genesis="inserted", height=0.008, radius_min=0.25e-3, bulk_radius_min=0.25e-3,
+                        seed=4)
+    assert _digest(same.sim) == UNIFORM_DIGESTS["inserted"] and not same.graded
+
+
+def test_graded_sample_fine_band_along_the_joint_and_round_trip(tmp_path):
+    from dem.genesis import distance_to_polyline
+    from dem.shearbox.test import ShearTestConfig, run_shear_test
+
+    band = 1.0e-3
+    sample = build_sample(SAW_X, SAW_Z, genesis="two-block", height=0.010, radius_min=0.15e-3,
+                          bulk_radius_min=0.375e-3, fine_band=band, seed=4, strong_bonds=True)
+    assert sample.graded and sample.bulk_radius_min == 0.375e-3 and sample.fine_band == band
+    b = sample.sim.state.balls
+    fine = sample.fine_zone
+    d = distance_to_polyline(b.position, np.column_stack([sample.profile_x, sample.profile_z]))
+    # the joint surface is lined with fine disks: every ball within one fine diameter of the profile is fine
+    assert np.all(fine[d < 2 * 0.15e-3 * 1.66])
+    assert np.median(d[fine]) < band < np.median(d[~fine])
+    assert sample.report["particles_fine"] == fine.sum() and sample.report["fine_band"] == band
+    # blocks stay on their side of the profile (two-block vessels), as in a uniform sample
+    side = b.position[:, 1] - np.interp(b.position[:, 0], sample.profile_x, sample.profile_z)
+    assert np.all(side[b.block == UPPER_BLOCK] > 0) and np.all(side[b.block == LOWER_BLOCK] < 0)
+    # the grip speed and timestep follow the finest R_min; the Dataset records the grading
+    path = tmp_path / "graded.npz"
+    sample.save(path)
+    again = load_sample(path)
+    assert again.bulk_radius_min == 0.375e-3 and again.fine_band == band and again.material.radius_min == 0.15e-3
+    ds = run_shear_test(again, ShearTestConfig(normal_stress=1e6, shear_displacement=5e-6, ramp_steps=500))
+    assert ds.attrs["graded"] == 1 and ds.attrs["bulk_radius_min_m"] == 0.375e-3 and ds.attrs["fine_band_m"] == band
+    assert ds.attrs["material_radius_min_m"] == 0.15e-3
+    from dem.shearbox.test import DEFAULT_STEP_FRACTION
+    assert ds.attrs["displacement_per_step_m"] == pytest.approx(DEFAULT_STEP_FRACTION * 0.15e-3)
+
+
+def test_graded_sample_rejects_bad_grading():
+    for kwargs, match in (({"bulk_radius_min": 0.2e-3}, "bulk_radius_min"),
+                          ({"bulk_radius_min": -1.0}, "bulk_radius_min"),
+                          ({"bulk_radius_min": 0.375e-3, "fine_band": 0.0}, "fine_band"),
+                          ({"bulk_radius_min": 0.375e-3, "fine_band": float("nan")}, "fine_band"),
+                          ({"fine_band": 1e-3}, "fine_band")):
+        with pytest.raises(DEMInputError, match=match):
+            build_sample(SAW_X, SAW_Z, height=0.010, radius_min=0.25e-3, **kwargs)

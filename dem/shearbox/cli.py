@@ -1,8 +1,12 @@
 """Sub-command ``jointlab shear``: the virtual direct shear test of one joint profile.
 
 ``jointlab shear (--profile FILE.csv | --sawtooth isosceles|right --angle DEG [--teeth N])
---normal-stress PA [--genesis two-block|inserted] [--rmin M] [--cns PA_PER_M]
-[--shear-displacement M] --out RUN.nc [--plot DIR] [--json]``
+--normal-stress PA [--genesis two-block|inserted] [--rmin M] [--rmin-bulk M] [--fine-band M]
+[--cns PA_PER_M] [--shear-displacement M] --out RUN.nc [--plot DIR] [--json]``
+
+``--rmin-bulk M`` builds a graded sample: disks from ``--rmin`` in a band of half-width
+``--fine-band`` (default :func:`dem.shearbox.sample.default_fine_band`, three mean bulk
+diameters) along the profile, from ``--rmin-bulk`` (>= ``--rmin``) in the rest of each block.
 
 Builds the sample (:func:`dem.shearbox.sample.build_sample`), seats and shears it
 (:func:`dem.shearbox.test.run_shear_test`) and writes the histories to RUN.nc (atomically).
@@ -66,6 +70,11 @@ def register(subparsers) -> None:
     parser.add_argument("--normal-stress", type=float, required=True, metavar="PA", help="sigma_n (Pa)")
     parser.add_argument("--genesis", choices=["two-block", "inserted"], default="two-block")
     parser.add_argument("--rmin", type=float, default=None, metavar="M", help="minimum particle radius (m)")
+    parser.add_argument("--rmin-bulk", type=float, default=None, metavar="M",
+                        help="graded sample: minimum particle radius away from the joint (m), >= --rmin")
+    parser.add_argument("--fine-band", type=float, default=None, metavar="M",
+                        help="graded sample: half-width of the fine band along the joint (m); "
+                             "default three mean bulk diameters")
     parser.add_argument("--cns", type=float, default=0.0, metavar="PA_PER_M",
                         help="CNS boundary normal stiffness (Pa/m); 0 = CNL")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
@@ -121,15 +130,17 @@ def check_netcdf_output(path, option="--out") -> Path:
     return out
 
 
-def _check_particle_size(x, z, material, height, source):
-    """--rmin against the profile's segments and the sample height (before the genesis)."""
+def _check_particle_size(x, z, material, height, source, bulk_radius_min=None):
+    """--rmin (and --rmin-bulk) against the profile's segments and the sample height (before the genesis)."""
     from .sample import place_profile
 
     px, pz = place_profile(x, z)
     segments = np.hypot(np.diff(px), np.diff(pz))
     # the median segment: a saw-tooth's drop segments are R_min wide by design
     typical = float(np.median(segments))
-    r_min, r_max = material.radius_min, material.radius_min * material.radius_ratio
+    r_min = material.radius_min
+    r_max = (r_min if bulk_radius_min is None else bulk_radius_min) * material.radius_ratio
+    option = "--rmin" if bulk_radius_min is None else "--rmin-bulk"
     if r_min > typical:
         raise DEMInputError(f"--rmin: {r_min * 1e3:.4g} mm is larger than the typical joint segment length "
                             f"{typical * 1e3:.4g} mm of the {source}; expected R_min <= the segment length")
@@ -140,7 +151,7 @@ def _check_particle_size(x, z, material, height, source):
                                 f"{2 * pz.max() * 1e3:.4g} mm); expected a height > {2 * pz.max() * 1e3:.4g} mm "
                                 f"plus six particle diameters")
         bound = room / (6 * material.radius_ratio)
-        raise DEMInputError(f"--rmin: R_max {r_max * 1e3:.4g} mm leaves blocks thinner than three particle diameters "
+        raise DEMInputError(f"{option}: R_max {r_max * 1e3:.4g} mm leaves blocks thinner than three particle diameters "
                             f"in a {height * 1e3:.4g} mm high sample; expected R_min <= {bound * 1e3:.4g} mm "
                             f"(or a larger --height)")
 
@@ -151,6 +162,9 @@ def _fingerprint(args) -> dict:
     keys = ("profile", "sawtooth", "angle", "teeth", "normal_stress", "genesis", "rmin", "cns", "shear_displacement",
             "height", "seed", "strong_bonds")
     values = {key: getattr(args, key) for key in keys}
+    for key in ("rmin_bulk", "fine_band"):  # only when given: checkpoints of uniform runs stay valid
+        if getattr(args, key, None) is not None:
+            values[key] = getattr(args, key)
     if args.profile is not None:
         digest = hashlib.sha256()
         with open(args.profile, "rb") as handle:
@@ -211,6 +225,13 @@ def run(args) -> int:
     if not (math.isfinite(args.cns) and args.cns >= 0):
         raise DEMInputError(f"--cns: expected a finite stiffness >= 0 Pa/m, found {args.cns!r}")
     material = default_material(None if args.rmin is None else _positive("--rmin", args.rmin))
+    bulk = None if args.rmin_bulk is None else _positive("--rmin-bulk", args.rmin_bulk)
+    if bulk is not None and bulk < material.radius_min:
+        raise DEMInputError(f"--rmin-bulk: {bulk!r} m is smaller than --rmin ({material.radius_min!r} m); expected "
+                            f"--rmin-bulk >= --rmin (the fine band along the joint holds the smallest disks)")
+    band = None if args.fine_band is None else _positive("--fine-band", args.fine_band)
+    if band is not None and bulk is None:
+        raise DEMInputError("--fine-band: only with --rmin-bulk (a graded sample); expected --rmin-bulk M as well")
     out = check_netcdf_output(args.out)
     if args.seed < 0:
         raise DEMInputError(f"--seed: expected an integer >= 0, found {args.seed!r}")
@@ -218,7 +239,7 @@ def run(args) -> int:
     if plot is not None and plot.exists() and not plot.is_dir():
         raise NotADirectoryError(f"--plot: {plot} exists and is not a folder")
     x, z, source = _profile(args, material.radius_min)
-    _check_particle_size(x, z, material, height, source)
+    _check_particle_size(x, z, material, height, source, bulk)
     length = float(x[-1] - x[0])
     if shear >= 0.5 * length:
         raise DEMInputError(f"--shear-displacement: {shear!r} m is not shorter than half the joint length "
@@ -253,7 +274,8 @@ def run(args) -> int:
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always", ShearBoxWarning)
                     sample = build_sample(x, z, genesis=args.genesis, height=height, material=material, joint=joint,
-                                          seed=args.seed, strong_bonds=args.strong_bonds)
+                                          bulk_radius_min=bulk, fine_band=band, seed=args.seed,
+                                          strong_bonds=args.strong_bonds)
                 for warning in caught:
                     print(f"jointlab shear: warning: {warning.message}", file=sys.stderr)
                 print(f"jointlab shear: {sample.report['particles']} particles, {sample.report['bonds']} bonds; "

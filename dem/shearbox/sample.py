@@ -80,7 +80,7 @@ from ..state import Parameters
 
 __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
            "thesis_joint_properties", "calibrated_joint_properties", "stress_scaled_joint_properties", "JOINT_LENGTH_RATIO", "place_profile", "sawtooth_profile", "particles_per_segment",
-           "check_profile_resolution",
+           "check_profile_resolution", "default_fine_band", "FINE_BAND_BULK_DIAMETERS",
            "ShearSample", "build_sample", "load_sample", "set_joint_properties", "default_material", "DATA_FOLDER"]
 
 LOWER_BLOCK = 0
@@ -368,6 +368,13 @@ class ShearSample:
     report : dict
         particles (per block), bonds, smooth joints, measured length ratio, particles per
         segment, genesis reports, seconds.
+    bulk_radius_min : float or None
+        R_min of the bulk disks of a graded sample [m] (None: uniform, every disk from
+        ``material.radius_min``).
+    fine_band : float or None
+        Half-width of the fine band along the profile [m] (None: uniform sample).
+    fine_zone : (n,) bool array or None
+        Per ball: drawn in the fine size range (graded samples built in this process; not saved).
     """
 
     sim: Simulation
@@ -378,6 +385,14 @@ class ShearSample:
     joint: JointProperties
     material: Material
     report: dict
+    bulk_radius_min: float | None = None
+    fine_band: float | None = None
+    fine_zone: np.ndarray | None = None
+
+    @property
+    def graded(self) -> bool:
+        """True for a graded sample (fine disks along the joint, coarser ones in the bulk)."""
+        return self.fine_band is not None
 
     @property
     def length(self) -> float:
@@ -393,7 +408,8 @@ class ShearSample:
         self.sim.save(path)
         meta = {"profile_x": self.profile_x.tolist(), "profile_z": self.profile_z.tolist(),
                 "height": self.height, "genesis": self.genesis, "joint": dataclasses.asdict(self.joint),
-                "material": self.material.to_json_dict(), "report": self.report}
+                "material": self.material.to_json_dict(), "report": self.report,
+                "bulk_radius_min": self.bulk_radius_min, "fine_band": self.fine_band}
         with atomic_path(f"{path}.sample.json") as tmp:
             with open(tmp, "w", encoding="utf-8") as handle:
                 json.dump(meta, handle, indent=1, default=float)
@@ -410,7 +426,12 @@ def load_sample(path) -> ShearSample:
     return ShearSample(sim=Simulation.load(path), profile_x=np.asarray(meta["profile_x"], float),
                        profile_z=np.asarray(meta["profile_z"], float), height=float(meta["height"]),
                        genesis=meta["genesis"], joint=JointProperties(**meta["joint"]), material=material,
-                       report=meta["report"])
+                       report=meta["report"], bulk_radius_min=_optional_float(meta.get("bulk_radius_min")),
+                       fine_band=_optional_float(meta.get("fine_band")))
+
+
+def _optional_float(value):
+    return None if value is None else float(value)
 
 
 def set_joint_properties(sample: ShearSample, joint: JointProperties) -> ShearSample:
@@ -514,8 +535,38 @@ def _joint_report(sim, length):
             "measured_length_ratio": contact_length / length}
 
 
+#: default fine-band half-width in mean bulk particle diameters (:func:`default_fine_band`)
+FINE_BAND_BULK_DIAMETERS = 3.0
+
+
+def default_fine_band(bulk_radius_min, radius_ratio) -> float:
+    """Default half-width [m] of the fine band of a graded sample: three mean bulk particle diameters,
+    ``3 R_bulk (1 + R_rat)`` (2.99 mm for the thesis granite, R_bulk 0.375 mm, R_rat 1.66), measured from
+    the profile on each side.
+
+    Why three. (1) The band follows the profile, so every asperity whose height is below about the
+    band width lies wholly in fine disks (a tooth's body is within about its height of its flanks):
+    the segment-scale asperities that need the fine disks — step × tan i, 0.3 mm for 0.5 mm steps at
+    30° — are an order of magnitude smaller; the mm-scale waviness beyond the band is what the bulk
+    disks already resolve (the 3 and 10 mm steps run at the bulk size). (2) The damage zone: the
+    deepest cracks measured under 20° teeth at 60 MPa (bench/shear.py, degradation suite) lay 1–3 mm
+    below the surface; at the study's 1 MPa no bond breaks on the real profile. (3) The change of size
+    is ~11 mean fine diameters (R_fine 0.1 mm) from the surface, so the contact forces of the joint spread
+    over several particle layers before they meet the coarse packing, as force chains in a granular
+    packing spread over a few particle diameters (Radjai et al. 1998). Half the band costs about half
+    the fine disks (the fine zone is ~2 × band × L of the 30 × 60 mm box).
+
+    References
+    ----------
+    .. [1] Radjai, F., Wolf, D.E., Jean, M. & Moreau, J.-J. (1998). Bimodal character of stress
+       transmission in granular packings. Phys. Rev. Lett. 80(1):61-64.
+    """
+    return float(FINE_BAND_BULK_DIAMETERS * bulk_radius_min * (1.0 + radius_ratio))
+
+
 def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, material=None, joint=None,
-                 radius_min=None, seed=0, strong_bonds=False, thickness=1.0, genesis_options=None) -> ShearSample:
+                 radius_min=None, bulk_radius_min=None, fine_band=None, seed=0, strong_bonds=False, thickness=1.0,
+                 genesis_options=None) -> ShearSample:
     """Build a shear-box sample for a joint profile.
 
     Parameters
@@ -531,7 +582,19 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     joint : JointProperties, optional
         Smooth-joint properties (default :func:`calibrated_joint_properties` of ``genesis``).
     radius_min : float, optional
-        R_min [m] (default: the material's, 0.375 mm for the thesis granite).
+        R_min [m] (default: the material's, 0.375 mm for the thesis granite); in a graded sample the
+        R_min of the fine band. It sets the timestep, the default grip speed
+        (``DEFAULT_STEP_FRACTION × radius_min`` per step) and the particles-per-segment check.
+    bulk_radius_min : float, optional
+        Graded sample: R_min [m] of the disks farther than ``fine_band`` from the profile
+        (``>= radius_min``; e.g. 0.375 mm, the calibrated thesis granite, with ``radius_min`` 0.1 mm).
+        Fine and bulk disks are drawn by zone and placed, expanded, stressed, floater-fixed and bonded
+        together in each block's vessel (:func:`dem.genesis.generate`), so there is no interface
+        between separately built parts; both genesis approaches. None (default): one size range,
+        exactly the uniform sample. Equal to ``radius_min``: the uniform sample too.
+    fine_band : float, optional
+        Half-width of the fine band [m] (> 0), measured from the profile on each side; default
+        :func:`default_fine_band` (three mean bulk diameters). Only with ``bulk_radius_min``.
     seed : int
         Seed; the two blocks of "two-block" get independent child seeds.
     strong_bonds : bool
@@ -572,7 +635,8 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     if not (np.isfinite(height) and height > 0):
         raise DEMInputError(f"height: expected a finite height > 0 m, found {height!r}")
     half = 0.5 * height
-    r_max = material.radius_min * material.radius_ratio
+    bulk_radius_min, fine_band = _check_grading(material, bulk_radius_min, fine_band)
+    r_max = (material.radius_min if bulk_radius_min is None else bulk_radius_min) * material.radius_ratio
     if half - z.max() < 6 * r_max:
         raise DEMInputError(f"profile: amplitude {z.max():.4g} m leaves blocks thinner than three particle "
                             f"diameters in a sample of height {height!r} m (R_max {r_max:.4g} m); expected "
@@ -585,6 +649,8 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     options = dict(genesis_options or {})
     options.setdefault("thickness", thickness)
     profile = np.column_stack([x, z])
+    if bulk_radius_min is not None:
+        options.update(bulk_radius_min=bulk_radius_min, fine_line=profile, fine_band=fine_band)
     params = dict(thickness=thickness, damping=0.7, normal_mode=0, skin=0.1 * material.radius_min,
                   sj_kn=joint.normal_stiffness, sj_ks=joint.shear_stiffness, sj_friction=joint.friction,
                   sj_tan_dilation=joint.tan_dilation, joint_profile=profile, upper_block=UPPER_BLOCK)
@@ -599,6 +665,8 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
                      params=Parameters(joint_rule=True, **params))
         sim.apply_joint_rule()
+        zones = [getattr(lower, "genesis_fine", None), getattr(upper, "genesis_fine", None)]
+        fine_zone = None if any(zone is None for zone in zones) else np.concatenate(zones)
     else:
         whole, reports["assembly"] = generate(material, rectangle_vessel(x[-1], height, origin=(0.0, -half)),
                                               seed=int(seed), **options)
@@ -609,14 +677,56 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         sim = _merge([whole], [block], material, strong_bonds=strong_bonds,
                      params=Parameters(joint_rule=False, **params))
         _insert_joint(sim, x, z, joint)
+        fine_zone = getattr(whole, "genesis_fine", None)
     report = _joint_report(sim, float(x[-1]))
+    if bulk_radius_min is not None:
+        b = sim.state.balls
+        report.update({"graded": True, "radius_min_bulk": float(bulk_radius_min), "fine_band": float(fine_band),
+                       "particles_fine": int(np.count_nonzero(fine_zone)) if fine_zone is not None else None,
+                       "particles_bulk": int(np.count_nonzero(~fine_zone)) if fine_zone is not None else None,
+                       "radius_max_final": float(b.radius.max())})
     report.update({"genesis": genesis, "seed": int(seed), "strong_bonds": bool(strong_bonds),
                    "radius_min": float(material.radius_min), "radius_ratio": float(material.radius_ratio),
                    "segments": int(counts.size), "min_particles_per_segment": float(counts.min()),
                    "joint_length_ratio_used": float(joint.length_ratio), "genesis_reports": reports,
                    "wall_seconds": float(time.perf_counter() - clock), "cpu_seconds": float(time.process_time() - cpu)})
     return ShearSample(sim=sim, profile_x=x, profile_z=z, height=float(height), genesis=genesis, joint=joint,
-                       material=material, report=report)
+                       material=material, report=report, bulk_radius_min=bulk_radius_min, fine_band=fine_band,
+                       fine_zone=None if bulk_radius_min is None else fine_zone)
+
+
+def _check_grading(material, bulk_radius_min, fine_band):
+    """(bulk_radius_min, fine_band) of a graded sample, or (None, None) for a uniform one."""
+    if bulk_radius_min is None:
+        if fine_band is not None:
+            raise DEMInputError("fine_band: only with bulk_radius_min (a graded sample); found fine_band "
+                                f"{fine_band!r} without it")
+        return None, None
+    try:
+        bulk = float(bulk_radius_min)
+    except (TypeError, ValueError):
+        raise DEMInputError(f"bulk_radius_min: expected a radius in m, found {bulk_radius_min!r}") from None
+    if not (math.isfinite(bulk) and bulk > 0):
+        raise DEMInputError(f"bulk_radius_min: expected a finite radius > 0 m, found {bulk_radius_min!r}")
+    if bulk < material.radius_min:
+        raise DEMInputError(f"bulk_radius_min: {bulk!r} m is smaller than radius_min {material.radius_min!r} m; "
+                            f"expected bulk_radius_min >= radius_min (the fine band holds the smallest disks)")
+    if bulk == material.radius_min:
+        if fine_band is not None:
+            _positive_band(fine_band)
+        return None, None  # one size range: the uniform sample
+    band = default_fine_band(bulk, material.radius_ratio) if fine_band is None else _positive_band(fine_band)
+    return bulk, band
+
+
+def _positive_band(fine_band):
+    try:
+        band = float(fine_band)
+    except (TypeError, ValueError):
+        raise DEMInputError(f"fine_band: expected a half-width in m, found {fine_band!r}") from None
+    if not (math.isfinite(band) and band > 0):
+        raise DEMInputError(f"fine_band: expected a finite half-width > 0 m, found {fine_band!r}")
+    return band
 
 
 def _insert_joint(sim, x, z, joint):

@@ -22,7 +22,11 @@ Procedure (physics.md §7.2).
    unbalanced-force ratio is below ``seating_ratio``. The top-plate and grip positions at
    the end are the zero of the normal and shear displacements (seating displacement
    recorded and subtracted).
-2. **Ramp** the grip velocity linearly from 0 to ``v_s`` over ``ramp_steps``.
+2. **Ramp** the grip velocity linearly from 0 to ``v_s`` over ``ramp_steps`` — by default as many
+   steps as keep the force that accelerates the upper block, ``M a``, below 1 % of its planar
+   strength μ σ_n L t (:func:`ramp_steps_for`; ``F_grip − F_joint = M a``, so the grip and
+   joint curves agree during the ramp as well: with the former fixed 10 000-step ramp they
+   differed by 7–15 % of the peak there on real profiles).
 3. **Shear** at ``v_s`` to the target shear displacement, loading plate on.
 
 Quasi-static loading. The run uses density scaling (physics.md §4.4; fictitious
@@ -105,13 +109,15 @@ from ..errors import DEMInputError
 from ..laws.registry import BONDED, SMOOTH_JOINT
 from .sample import LOWER_BLOCK, UPPER_BLOCK, ShearSample
 
-__all__ = ["DEFAULT_STEP_FRACTION", "ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "resume_shear_test",
+__all__ = ["DEFAULT_STEP_FRACTION", "MIN_RAMP_STEPS", "ramp_steps_for", "ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "resume_shear_test",
            "checkpoint_info", "ShearInterrupted", "write_result", "summary", "mean_joint_plane",
            "joint_stresses", "SNAPSHOTS", "CHECKPOINT_FORMAT"]
 
 SNAPSHOTS = ("seating", "peak", "end")
 #: default grip advance per step, in units of the material's R_min (module docstring)
 DEFAULT_STEP_FRACTION = 2.5e-5
+#: fewest steps of the velocity ramp under the default inertia rule (``ShearTestConfig.ramp_steps``)
+MIN_RAMP_STEPS = 10_000
 
 
 @dataclasses.dataclass
@@ -128,8 +134,19 @@ class ShearTestConfig:
         Boundary normal stiffness k_cns [Pa/m]; 0 = constant normal load (CNL).
     displacement_per_step : float, optional
         Grip advance per step at full speed [m]; default ``1.25e-5 R_min``.
-    ramp_steps : int
-        Steps of the linear velocity ramp (10 000).
+    ramp_steps : int, optional
+        Steps of the linear velocity ramp. Default (None): the inertia rule
+        ``N = ceil(M v_s / (f μ σ_n L t dt))`` with ``f`` = ``ramp_inertia_fraction`` — the force
+        that accelerates the (density-scaled) upper block of mass ``M`` uniformly to ``v_s``,
+        ``M a = M v_s / (N dt)``, is at most ``f`` of the smallest strength the joint can have,
+        the planar ``μ σ_n L t``, so that the grip and joint curves agree during the ramp too
+        (``F_grip − F_joint = M a``). The ramp then covers ``½ N v_s dt = M v_s² / (2 f μ σ_n L t)``
+        of shear: the block's final kinetic energy spent against ``f`` of the planar strength
+        (~0.3 mm on the thesis box, independent of R_min). Never fewer than
+        :data:`MIN_RAMP_STEPS`.
+    ramp_inertia_fraction : float
+        ``f`` of the ramp rule (0.01; the start of the ramp, a step in acceleration, overshoots
+        ``M a`` by about 1.5 ×, measured).
     record_every : int
         Steps between history records (default: about 400 records over the shear, at least one
         period of the upper block's rattling against the grip). Grip and plate forces are
@@ -172,7 +189,8 @@ class ShearTestConfig:
     shear_displacement: float = 1e-3
     cns_stiffness: float = 0.0
     displacement_per_step: float | None = None
-    ramp_steps: int = 10_000
+    ramp_steps: int | None = None
+    ramp_inertia_fraction: float = 0.01
     record_every: int | None = None
     servo_every: int = 10
     gap: float | None = None
@@ -207,12 +225,44 @@ class ShearTestConfig:
                 raise DEMInputError(f"{name}: expected a finite value > 0 m (or None), found {value!r}")
         if not (np.isfinite(self.cns_stiffness) and self.cns_stiffness >= 0):
             raise DEMInputError(f"cns_stiffness: expected a finite stiffness >= 0 Pa/m, found {self.cns_stiffness!r}")
+        if not (isinstance(self.ramp_inertia_fraction, (int, float, np.floating))
+                and np.isfinite(self.ramp_inertia_fraction) and self.ramp_inertia_fraction > 0):
+            raise DEMInputError(f"ramp_inertia_fraction: expected a finite value > 0, found "
+                                f"{self.ramp_inertia_fraction!r}")
         for name in ("ramp_steps", "servo_every", "max_seating_steps"):
             value = getattr(self, name)
+            if name == "ramp_steps" and value is None:
+                continue
             if int(value) != value or value < 1:
                 raise DEMInputError(f"{name}: expected an integer >= 1, found {value!r}")
         if self.record_every is not None and (int(self.record_every) != self.record_every or self.record_every < 1):
             raise DEMInputError(f"record_every: expected an integer >= 1 step, found {self.record_every!r}")
+
+
+def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01) -> int:
+    """Steps of a linear velocity ramp whose accelerating force ``M v / (N dt)`` is at most
+    ``fraction × strength × area`` (``ShearTestConfig.ramp_steps``): ``max(MIN_RAMP_STEPS,
+    ceil(M v / (fraction strength area dt)))``.
+
+    Parameters
+    ----------
+    mass : float
+        Inertial mass of the driven block [kg] (density-scaled).
+    velocity : float
+        Final grip velocity [m/s].
+    dt : float
+        Timestep [s].
+    strength : float
+        Reference shear stress [Pa] (the planar strength μ σ_n).
+    area : float
+        Joint area L t [m²].
+    fraction : float
+        Allowed share of the reference force.
+    """
+    values = (mass, velocity, dt, strength, area, fraction)
+    if not all(np.isfinite(v) and v > 0 for v in values):
+        raise DEMInputError(f"ramp_steps_for: expected finite values > 0, found {values!r}")
+    return int(max(MIN_RAMP_STEPS, math.ceil(mass * velocity / (fraction * strength * area * dt))))
 
 
 def mean_joint_plane(profile_x, profile_z):
@@ -596,7 +646,8 @@ class _ShearRun:
                 "sample": {"profile_x": sample.profile_x.tolist(), "profile_z": sample.profile_z.tolist(),
                            "height": sample.height, "genesis": sample.genesis,
                            "joint": dataclasses.asdict(sample.joint), "material": sample.material.to_json_dict(),
-                           "report": sample.report},
+                           "report": sample.report, "bulk_radius_min": sample.bulk_radius_min,
+                           "fine_band": sample.fine_band},
                 "row_keys": list(self.rows[0]) if self.rows else [],
                 "snapshots": list(self.snapshots)}
         arrays = {"meta": np.frombuffer(json.dumps(meta, default=_json_default).encode("utf-8"), dtype=np.uint8)}
@@ -653,7 +704,8 @@ class _ShearRun:
             sample = ShearSample(sim=sim, profile_x=np.asarray(sm["profile_x"], float),
                                  profile_z=np.asarray(sm["profile_z"], float), height=float(sm["height"]),
                                  genesis=sm["genesis"], joint=JointProperties(**sm["joint"]),
-                                 material=Material(**material_values), report=sm["report"])
+                                 material=Material(**material_values), report=sm["report"],
+                                 bulk_radius_min=sm.get("bulk_radius_min"), fine_band=sm.get("fine_band"))
             config = ShearTestConfig(**meta["config"])
             run = cls(sample, config, callback, should_stop, checkpoint if checkpoint is not None else where,
                       meta.get("info"))
@@ -706,7 +758,7 @@ class _ShearRun:
         progress.done()
 
     def _begin_shear(self) -> None:
-        sim, config, s, box = self.sim, self.config, self.s, self.box
+        sim, config, s, box, sample = self.sim, self.config, self.s, self.box, self.sample
         every = int(config.servo_every)
         dt = s["dt"]
         if config.density_scaling:
@@ -721,7 +773,14 @@ class _ShearRun:
         balls = sim.state.balls
         s["upper_mass"] = float(np.sum(balls.inertial_mass[balls.block == UPPER_BLOCK]))
         self.control = self._shearing_plate()
-        ramp = int(config.ramp_steps)
+        if config.ramp_steps is None:
+            # the planar strength mu sigma_n is the smallest the joint can have (sigma_n for mu = 0)
+            strength = (sample.joint.friction if sample.joint.friction > 0 else 1.0) * config.normal_stress
+            ramp = ramp_steps_for(s["upper_mass"], s["shear_velocity"], dt, strength,
+                                  sample.length * sample.thickness, config.ramp_inertia_fraction)
+        else:
+            ramp = int(config.ramp_steps)
+        s["ramp_steps"] = ramp
         ramp_distance = 0.5 * s["shear_velocity"] * dt * ramp
         s["total_steps"] = ramp + int(math.ceil(max(config.shear_displacement - ramp_distance, 0.0)
                                                 / s["step_length"]))
@@ -759,7 +818,7 @@ class _ShearRun:
     def _shear(self) -> None:
         sim, config, s, box, control = self.sim, self.config, self.s, self.box, self.control
         every = int(config.servo_every)
-        ramp = int(config.ramp_steps)
+        ramp = int(s["ramp_steps"]) if "ramp_steps" in s else int(config.ramp_steps or MIN_RAMP_STEPS)
         if not hasattr(self, "_shear_progress"):
             self._shear_progress = _Progress(config.progress, "shear")
         damper = self._grip_damper()
@@ -912,11 +971,18 @@ class _ShearRun:
             "particles": int(len(sim.state.balls)),
             "radius_min_m": s["r_min"],
             "radius_max_m": s["r_max"],
+            "material_radius_min_m": float(sample.material.radius_min),
+            "graded": int(bool(sample.graded)),
+            "bulk_radius_min_m": float(sample.bulk_radius_min if sample.graded else sample.material.radius_min),
+            "fine_band_m": float(sample.fine_band) if sample.graded else math.nan,
             "timestep_s": float(s["dt"]),
             "density_scaling": int(bool(config.density_scaling)),
             "shear_velocity_m_per_s": float(s["shear_velocity"]),
             "displacement_per_step_m": float(s["step_length"]),
-            "ramp_steps": int(config.ramp_steps),
+            "ramp_steps": int(s["ramp_steps"]) if "ramp_steps" in s else int(config.ramp_steps or MIN_RAMP_STEPS),
+            "ramp_rule": ("inertia rule: M v / (N dt) <= f mu sigma_n L t, f = "
+                          f"{config.ramp_inertia_fraction:g}") if config.ramp_steps is None else "given",
+            "upper_block_inertial_mass_kg": float(s.get("upper_mass", math.nan)),
             "plate_mass_kg": float(s["plate_mass"]),
             "record_every_steps": int(s["record_every"]),
             "grip_period_steps": float(s["grip_period"]),
@@ -1119,12 +1185,14 @@ def summary(ds: xr.Dataset) -> dict:
     ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
     ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
     ``peak_friction_ratio`` = peak grip stress / normal stress,
-    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ_joint| / peak_grip over the records of the
-    shear at constant grip velocity (records whose averaging interval lies after the ramp) up
-    to the grip peak (do the two curves agree all the way to the peak? issue 5: within 5 % on
-    real profiles); ``curve_mismatch_ramp_pct`` the same over the ramp, where the grip also
-    accelerates the (density-scaled) upper block, ``F_grip − F_joint = M a`` (measured on the
-    thesis box: 6–11 % of a 0.78 MPa peak in the first 5 µm).
+    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ_joint| / peak_grip over every record from
+    seating up to the grip peak, the velocity ramp included (do the two curves agree all the way
+    to the peak? issue 5: within 5 % on real profiles); for information, the same over the records
+    of the ramp only (``curve_mismatch_ramp_pct``: there the grip also accelerates the
+    density-scaled upper block, ``F_grip − F_joint = M a``, which the default ramp rule of
+    :class:`ShearTestConfig` keeps below 1 % of μ σ_n; with the former fixed 10 000-step ramp it
+    was 7–15 % of the peak on the thesis box) and over the constant-velocity shear only
+    (``curve_mismatch_steady_pct``; records whose averaging interval lies after the ramp).
     """
     u = ds["shear_displacement"].values
     grip = ds["grip_shear_stress"].values
@@ -1162,8 +1230,12 @@ def _curve_mismatch(ds, u, grip, joint, k):
     steady = ~ramp
     steady[k + 1:] = False
     ramp[k + 1:] = False
-    return {"curve_mismatch_to_peak_pct": float(100.0 * np.nanmax(difference[steady])) if steady.any() else float("nan"),
-            "curve_mismatch_ramp_pct": float(100.0 * np.nanmax(difference[ramp])) if ramp.any() else float("nan")}
+
+    def largest(mask):
+        return float(100.0 * np.nanmax(difference[mask])) if mask.any() else float("nan")
+
+    return {"curve_mismatch_to_peak_pct": largest(ramp | steady), "curve_mismatch_ramp_pct": largest(ramp),
+            "curve_mismatch_steady_pct": largest(steady)}
 
 
 def write_result(ds: xr.Dataset, path) -> None:
