@@ -539,7 +539,7 @@ def _joint_report(sim, length):
 FINE_BAND_BULK_DIAMETERS = 3.0
 
 
-def default_fine_band(bulk_radius_min, radius_ratio) -> float:
+def default_fine_band(bulk_radius_min, radius_ratio=None) -> float:
     """Default half-width [m] of the fine band of a graded sample: three mean bulk particle diameters,
     ``3 R_bulk (1 + R_rat)`` (2.99 mm for the thesis granite, R_bulk 0.375 mm, R_rat 1.66), measured from
     the profile on each side.
@@ -550,17 +550,31 @@ def default_fine_band(bulk_radius_min, radius_ratio) -> float:
     30° — are an order of magnitude smaller; the mm-scale waviness beyond the band is what the bulk
     disks already resolve (the 3 and 10 mm steps run at the bulk size). (2) The damage zone: the
     deepest cracks measured under 20° teeth at 60 MPa (bench/shear.py, degradation suite) lay 1–3 mm
-    below the surface; at the study's 1 MPa no bond breaks on the real profile. (3) The change of size
+    below the surface; at the study's 1 MPa no bond broke on the real profile (10 and 3 mm steps,
+    3-8 mm of shear). (3) The change of size
     is ~11 mean fine diameters (R_fine 0.1 mm) from the surface, so the contact forces of the joint spread
     over several particle layers before they meet the coarse packing, as force chains in a granular
     packing spread over a few particle diameters (Radjai et al. 1998). Half the band costs about half
-    the fine disks (the fine zone is ~2 × band × L of the 30 × 60 mm box).
+    the fine disks (the fine zone is ~2 × band × L of the 30 × 60 mm box). The rule does not depend
+    on the profile: its segment-scale asperities are far lower than the band.
+
+    Parameters
+    ----------
+    bulk_radius_min : float
+        R_min of the bulk disks [m] (> 0).
+    radius_ratio : float, optional
+        R_max / R_min (default: the thesis granite's, 1.66).
 
     References
     ----------
     .. [1] Radjai, F., Wolf, D.E., Jean, M. & Moreau, J.-J. (1998). Bimodal character of stress
        transmission in granular packings. Phys. Rev. Lett. 80(1):61-64.
     """
+    if radius_ratio is None:
+        radius_ratio = default_material().radius_ratio
+    if not (np.isfinite(bulk_radius_min) and bulk_radius_min > 0 and np.isfinite(radius_ratio) and radius_ratio >= 1):
+        raise DEMInputError(f"default_fine_band: expected bulk_radius_min > 0 m and radius_ratio >= 1, found "
+                            f"{bulk_radius_min!r}, {radius_ratio!r}")
     return float(FINE_BAND_BULK_DIAMETERS * bulk_radius_min * (1.0 + radius_ratio))
 
 
