@@ -682,7 +682,8 @@ def fix_floaters(position, radius, floaters, vertices, *, radius_bounds, active=
 class _Genesis:
     """Stateful helper for :func:`generate` (a fresh simulation per radius change)."""
 
-    def __init__(self, material, vertices, *, thickness, damping, wall_stiffness_factor, safety, rescale_every):
+    def __init__(self, material, vertices, *, thickness, damping, wall_stiffness_factor, safety, rescale_every,
+                 skin_radius=None):
         self.m = material
         self.vertices = vertices
         self.t = thickness
@@ -694,13 +695,16 @@ class _Genesis:
         self.rescale_every = rescale_every
         self.dt = None
         self.steps = 0
+        # Verlet skin 0.1 R_min; a graded assembly takes the bulk R_min: with the fine one (10 µm at
+        # 0.1 mm) the list was rebuilt every ~5 steps during the expansion (80 % of the genesis time)
+        self.skin_radius = material.radius_min if skin_radius is None else float(skin_radius)
 
     def build(self, position, radius, velocity=None, *, friction=0.0, walls=True):
         """A fresh simulation of the given balls, density-scaled to ``self.dt``."""
         sim = Simulation.from_arrays(position, radius, kn=self.kn, ks=self.ks, friction=friction,
                                      density=self.m.density, velocity=velocity, thickness=self.t,
                                      damping=self.damping, dt=self.dt or 1e-6, normal_mode=0,
-                                     skin=0.1 * self.m.radius_min)
+                                     skin=0.1 * self.skin_radius)
         if walls:
             v = self.vertices
             for a, b in zip(v, np.roll(v, -1, axis=0)):
@@ -856,14 +860,14 @@ def generate(material: Material, vessel, *, seed, thickness=1.0, isotropic_stres
                                 isotropic_stress=sigma0)
     seeds = np.random.SeedSequence(int(seed)).spawn(2)
     place_rng, strength_rng = (np.random.default_rng(s) for s in seeds)
-    g = _Genesis(material, vertices, thickness=thickness, damping=damping,
-                 wall_stiffness_factor=wall_stiffness_factor, safety=safety, rescale_every=rescale_every)
-
     graded = bulk_radius_min is not None
     if graded:
         bulk_radius_min, fine_line, fine_band = _check_grading(material, bulk_radius_min, fine_line, fine_band)
     elif fine_line is not None or fine_band is not None:
         raise DEMInputError("generate: fine_line and fine_band are only used with bulk_radius_min (graded genesis)")
+    g = _Genesis(material, vertices, thickness=thickness, damping=damping,
+                 wall_stiffness_factor=wall_stiffness_factor, safety=safety, rescale_every=rescale_every,
+                 skin_radius=bulk_radius_min if graded else None)
 
     # ---- step 1: compact initial assembly at half size, then expansion in stages
     if graded:
