@@ -267,6 +267,17 @@ def first_unstable_ball(B, P):
     return -1
 
 
+@njit(cache=True, boundscheck=False)
+def count_breakable(kind, pb_state, sj_state):
+    """Rows whose bond can still break: intact parallel bonds and bonded smooth joints (one
+    pass instead of five numpy temporaries per :meth:`dem.simulation.Simulation.run` call)."""
+    count = 0
+    for k in range(kind.shape[0]):
+        if (kind[k] == BONDED and pb_state[k] == 0) or (kind[k] == SMOOTH_JOINT and sj_state[k] == 1):
+            count += 1
+    return count
+
+
 @njit(cache=True, error_model="numpy")
 def collect_breaks(step, time, contact_i, contact_j, kind, break_mode, break_x, break_y, log_int, log_float, count):
     """Append the rows flagged in ``break_mode`` (increasing row index, so the order does

@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 from . import energy as _energy
 from .errors import DEMInputError, InstabilityError
-from .integrate import STATUS_REBUILD, STATUS_UNSTABLE, advance
+from .integrate import STATUS_REBUILD, STATUS_UNSTABLE, advance, count_breakable
 from .io import load_state, save_state
 from .laws.parallel_bond import BOND_BROKEN_SHEAR, BOND_BROKEN_TENSION
 from .laws.registry import BONDED, LINEAR, SMOOTH_JOINT
@@ -50,6 +50,35 @@ KernelParams = collections.namedtuple(
      "sj_radius_multiplier",
      "sj_friction", "sj_tan_dilation", "sj_tensile", "sj_cohesion", "sj_tan_bond_friction", "sj_bonded"],
 )
+
+
+_PARAMETER_FIELDS = tuple(field.name for field in dataclasses.fields(Parameters)
+                          if field.name not in ("joint_profile", "gravity"))
+_SCALAR_TYPES = frozenset((bool, int, float, np.float64, np.float32, np.int64, np.int32, np.bool_))
+
+
+def _params_key(p: Parameters):
+    """Values of every field of ``p`` but the joint profile (gravity as a tuple), or None when one
+    is not a plain scalar (then nothing is cached)."""
+    fields = p.__dict__
+    try:
+        values = tuple([fields[name] for name in _PARAMETER_FIELDS])
+        gravity = tuple(fields["gravity"])
+    except (KeyError, TypeError):
+        return None
+    for value in values + gravity:
+        if type(value) not in _SCALAR_TYPES:
+            return None
+    return values + gravity
+
+
+def _profile_bytes(profile):
+    """Shape and bytes of the joint profile as float64 (None if it is not numeric)."""
+    try:
+        array = np.asarray(profile, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return array.shape, array.tobytes()
 
 
 def _as_array(name, value, shape, dtype=float):
@@ -81,6 +110,7 @@ class Simulation:
         self.state = state
         self._needs_rebuild = True
         self._plan = None
+        self._prepared = None
         #: folder where a state is written when the instability guard fires
         self.dump_folder = tempfile.gettempdir()
 
@@ -473,17 +503,23 @@ class Simulation:
         threads = numba.get_num_threads()
         if threads > 1 and len(self.state.balls) < self.parallel_min_balls:
             numba.set_num_threads(1)
-        try:
-            self._advance_steps(steps)
-        finally:
-            numba.set_num_threads(threads)
+            try:
+                self._advance_steps(steps, 1)
+            finally:
+                numba.set_num_threads(threads)
+        else:
+            self._advance_steps(steps, threads)
 
-    def _step_plan(self) -> tuple:
-        """Chunks / deferred balls of the step kernel for the present thread count and the
-        scratch rows of the crack flags; cached until the neighbour lists change."""
+    def _step_plan(self, threads: int | None = None) -> tuple:
+        """Chunks / deferred balls of the step kernel for ``threads`` (default: the present Numba
+        thread count) and the scratch rows of the crack flags; cached until the neighbour lists
+        change."""
         s = self.state
         nb = s.neighbours
-        threads = numba.get_num_threads() if self.step_chunks is None else int(self.step_chunks)
+        if self.step_chunks is not None:
+            threads = int(self.step_chunks)
+        elif threads is None:
+            threads = numba.get_num_threads()
         cached = getattr(self, "_plan", None)  # absent on objects pickled by older versions
         if cached is not None and cached[0] is nb.j_start and cached[1] is s.contacts and cached[2] == threads:
             return cached[3]
@@ -500,10 +536,27 @@ class Simulation:
         self._plan = (nb.j_start, s.contacts, threads, plan)
         return plan
 
-    def _advance_steps(self, steps: int) -> None:
-        self._check_params(self.state.params)
-        self._ensure_built()
+    def _prepared_params(self) -> KernelParams:
+        """``_check_params`` and ``_kernel_params`` of the present ``state.params``, redone only when a
+        parameter differs from the last call (``sim.run(10)`` in a servo loop would otherwise pay
+        them on every call): the cache key holds every field's value (the joint profile as a copy),
+        so any change, by ``dataclasses.replace``, attribute assignment or editing the profile
+        array in place, is validated and used. Values that are not plain scalars are never
+        cached."""
+        p = self.state.params
+        key = _params_key(p)
+        cached = getattr(self, "_prepared", None)  # absent on objects pickled by older versions
+        if key is not None and cached is not None and cached[0] == key and \
+                (not p.joint_rule or _profile_bytes(p.joint_profile) == cached[1]):
+            return cached[2]
+        self._check_params(p)
         P = self._kernel_params()
+        self._prepared = None if key is None else (key, _profile_bytes(p.joint_profile), P)
+        return P
+
+    def _advance_steps(self, steps: int, threads: int | None = None) -> None:
+        P = self._prepared_params()
+        self._ensure_built()
         clock = np.array([self.state.time])
         remaining = int(steps)
         s = self.state
@@ -512,10 +565,9 @@ class Simulation:
         while remaining > 0:
             nb = s.neighbours
             c = s.contacts
-            chunk_start, deferred, deferred_list, break_mode, break_x, break_y, csr = self._step_plan()
+            chunk_start, deferred, deferred_list, break_mode, break_x, break_y, csr = self._step_plan(threads)
             i_start, j_start, j_list, wc_start = csr
-            breakable = np.count_nonzero(((c.kind == BONDED) & (c.pb_state == 0)) |
-                                         ((c.kind == SMOOTH_JOINT) & (c.sj_state == 1)))
+            breakable = count_breakable(c.kind, c.pb_state, c.sj_state)
             if P.joint_rule and P.sj_bonded:  # the joint rule can bond a row in the kernel (once per row)
                 breakable += len(c)
             s.cracks.reserve(breakable)  # every bond that can break before the kernel returns has room
