@@ -176,6 +176,7 @@ def run_patton_case(case, genesis, radius_min, seed, cache, shear_displacement, 
             "u_peak_m": a["shear_displacement_at_peak_m"], "patton_pa": patton,
             "error_pct": 100.0 * (a["peak_shear_stress_grip_pa"] - patton) / patton,
             "mismatch_pct": a["grip_joint_mismatch_pct"], "dilation_deg": a["peak_dilation_angle_deg"],
+            "curve_mismatch_to_peak_pct": a["curve_mismatch_to_peak_pct"], "ramp_steps": a["ramp_steps"],
             "displacement_per_step_m": a["displacement_per_step_m"]}
 
 
@@ -225,7 +226,12 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
     plan = plan_study(SCAN, steps=[step], normal_stresses=[normal_stress])
     spec = plan[0]
     x, z = np.asarray(spec.profile_x), np.asarray(spec.profile_z)
-    r_min = spec.radius_min if radius_min is None else float(radius_min)
+    if radius_min is None:  # the study's sizes: R_min per step, graded with its bulk R_min where it grades
+        r_min = spec.radius_min
+        bulk_radius_min = getattr(spec, "bulk_radius_min", None) if bulk_radius_min is None else bulk_radius_min
+        fine_band = getattr(spec, "fine_band", None) if fine_band is None else fine_band
+    else:
+        r_min = float(radius_min)
     stats = inclination_stats(x, z, +1)
     clock, cpu = time.perf_counter(), time.process_time()
     with warnings.catch_warnings(record=True) as caught:
@@ -235,7 +241,7 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
     genesis_wall, genesis_cpu = time.perf_counter() - clock, time.process_time() - cpu
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=shear_displacement))
     if out:
-        graded = "" if not sample.graded else f"_graded{bulk_radius_min * 1e3:g}"
+        graded = "" if not sample.graded else f"_graded{sample.bulk_radius_min * 1e3:g}"
         write_result(ds, Path(out) / f"real_{genesis}_{step * 1e3:g}mm_r{r_min * 1e3:g}{graded}"
                                      f"_{shear_displacement * 1e3:g}mmshear.nc")
     a = ds.attrs
@@ -379,8 +385,9 @@ def main(argv=None):
     parser.add_argument("--steps", type=float, nargs="*", default=[10, 3, 1.5, 1, 0.5], help="real suite: mm")
     parser.add_argument("--sigmas", type=float, nargs="*", default=[30, 60], help="degradation suite: MPa")
     parser.add_argument("--rmin", type=float, default=0.375e-3)
-    parser.add_argument("--graded-steps", type=float, nargs="*", default=[1, 0.5],
-                        help="real suite: steps (mm) run on graded samples (--rmin-fine at the joint)")
+    parser.add_argument("--graded-steps", type=float, nargs="*", default=[],
+                        help="real suite: steps (mm) run with --rmin-fine at the joint and --rmin-bulk elsewhere "
+                             "instead of the study's sizes")
     parser.add_argument("--rmin-fine", type=float, default=0.1e-3, help="real suite: R_min of the fine band (m)")
     parser.add_argument("--rmin-bulk", type=float, default=0.375e-3, help="real suite: R_min of the bulk (m)")
     parser.add_argument("--fine-band", type=float, default=None, help="real suite: fine band half-width (m)")

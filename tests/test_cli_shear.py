@@ -112,3 +112,22 @@ def test_small_run_writes_netcdf_plots_and_json(tmp_path, capsys):
     assert ds["profile_x"].attrs["units"] == "m"
     ds.close()
     assert {p.name for p in (tmp_path / "plots").iterdir()} >= {"shear_stress.png", "contact_forces_peak.png"}
+
+
+def test_graded_options_reach_build_sample(tmp_path, capsys, monkeypatch):
+    # --rmin-bulk / --fine-band are passed on as bulk_radius_min / fine_band (the genesis itself is
+    # tested in tests/test_genesis.py and tests/test_shearbox_sample.py); a tripwire stops the run
+    import dem.shearbox.sample as sample_module
+
+    seen = {}
+
+    def tripwire(*args, **kwargs):
+        seen.update(kwargs)
+        raise sample_module.DEMInputError("tripwire: genesis not wanted in this test")
+
+    monkeypatch.setattr(sample_module, "build_sample", tripwire)
+    code, _, stderr = _run(["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", "--rmin", "2e-4",
+                            "--rmin-bulk", "3.75e-4", "--fine-band", "2e-3", "--out", str(tmp_path / "run.nc")], capsys)
+    assert code == 2 and "tripwire" in stderr
+    assert seen["bulk_radius_min"] == 3.75e-4 and seen["fine_band"] == 2e-3 and seen["material"].radius_min == 2e-4
+    assert list(tmp_path.iterdir()) == []

@@ -252,3 +252,20 @@ def test_full_box_halving_the_shear_velocity_changes_the_peak_below_one_percent(
     _, slow = _full_run("isosceles", 20.0, speed_factor=0.5)
     change = slow.attrs["peak_shear_stress_grip_pa"] / fast.attrs["peak_shear_stress_grip_pa"] - 1.0
     assert abs(change) < 0.01
+
+
+@pytest.mark.slow
+def test_full_box_graded_sawtooth_peak_within_two_percent_of_patton():
+    # a graded sample (R_min 0.25 mm in the default band of 3 bulk diameters along the joint, the
+    # calibrated 0.375 mm elsewhere) must shear like a uniform one: Patton within 2 %, grip vs
+    # joint within 2 % at the peak and along the whole curve up to it (ramp included)
+    numba.set_num_threads(1)
+    x, z = sawtooth_profile("isosceles", 20.0, n_teeth=3, length=0.060, drop_width=0.25e-3)
+    sample = build_sample(x, z, genesis="two-block", radius_min=0.25e-3, bulk_radius_min=FULL_RMIN, seed=1,
+                          strong_bonds=True)
+    assert sample.graded and sample.report["particles_fine"] > sample.report["particles_bulk"] > 0
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3))
+    patton = patton_shear_strength(1e6, sample.joint.basic_friction_deg, 20.0)
+    assert ds.attrs["peak_shear_stress_grip_pa"] == pytest.approx(patton, rel=0.02)
+    assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 2.0
+    assert ds.attrs["curve_mismatch_to_peak_pct"] < 2.0

@@ -29,6 +29,22 @@ Two joint-genesis approaches (physics.md §3.5, §8.3):
     the interlocking that Bahaaddini et al. (2013) found. Block ids are given by
     the side of the centre at insertion (for the measurements only).
 
+Graded samples
+--------------
+``build_sample(..., radius_min=R_fine, bulk_radius_min=R_bulk)`` resolves the joint finely without
+paying for fine disks everywhere: each block (or the single assembly of "inserted") is generated
+with fine disks (R_min = ``radius_min``) whose centres lie within ``fine_band`` of the profile and
+disks from ``bulk_radius_min`` (the calibrated size) farther away, drawn by zone and packed,
+stressed, floater-fixed and bonded *together* (:func:`dem.genesis.generate`, "Graded assembly"):
+no interface between separately built parts, the size changes over a few disks. Default band:
+:func:`default_fine_band` (three mean bulk diameters, ~3 mm; the reasons are given there). On the
+mid profile of the bundled scan (60 × 30 mm) with R_fine 0.1 mm and R_bulk 0.375 mm this is ~7.5 k
+disks (5.8 k fine) instead of ~29 k for a uniform 0.1 mm sample. The intact-rock micro-parameters
+are those of the material at both sizes: the 2D contact and bond spring stiffnesses (``2 t E_c``,
+``Ē_c t``) do not depend on the radius and the bond strengths are stresses, but the macroscopic
+strength of a bonded-particle model depends somewhat on the resolution (PC2004) and the thesis
+granite was calibrated at 0.375 mm only (not re-calibrated at 0.1 mm).
+
 Material and joint properties (which values, from where)
 --------------------------------------------------------
 * Intact rock: :func:`default_material` = data/materials/granite_thesis.json, the thesis'

@@ -35,10 +35,12 @@ timestep ``dt`` of the sample's critical estimate (true masses, safety 0.8), so
 every ball has the same critical step. With scaled masses ``m ∝ k dt²`` the inertial
 forces ``m v²/ℓ`` at a grip advance ``δ = v dt`` per step are ``∝ k δ²``: independent of
 ``dt``; what decides whether the shear is quasi-static is the grip advance per step.
-The default ``displacement_per_step`` is ``2.5e-5 R_min`` (9.4 nm at R_min = 0.375 mm;
-1 mm of shear in about 112 k steps) after a 10 000-step ramp, with the **grip damper**
-(``ShearTestConfig.grip_damping_ratio`` 0.5). How it was chosen (thesis box, two-block,
-20° isosceles teeth, ~2.08 k disks, σ_n 1 MPa, measured 2026-12-13):
+The default ``displacement_per_step`` is ``2.5e-5 R_min`` (9.4 nm at R_min = 0.375 mm; R_min
+is the finest, i.e. the fine band's in a graded sample), with the **grip damper**
+(``ShearTestConfig.grip_damping_ratio`` 0.5); with the inertia rule for the ramp (~65 k steps,
+~0.3 mm, on the thesis box) 1 mm of shear takes ~121 k steps after seating (it took ~112 k with
+the former 10 000-step ramp). How the speed was chosen (thesis box, two-block, 20° isosceles
+teeth, ~2.08 k disks, σ_n 1 MPa, measured 2026-12-13, with the 10 000-step ramp):
 
 * without the damper the upper block rattles against the stiff grip (a rigid-body mode,
   period ``2π √(M_upper/K_grip)`` ≈ 220 steps, which local damping does not reach); at
