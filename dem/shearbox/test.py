@@ -24,9 +24,9 @@ Procedure (physics.md §7.2).
    recorded and subtracted).
 2. **Ramp** the grip velocity linearly from 0 to ``v_s`` over ``ramp_steps`` — by default as many
    steps as keep the force that accelerates the upper block, ``M a``, below 1 % of its planar
-   strength μ σ_n L t (:func:`ramp_steps_for`; ``F_grip − F_joint = M a``, so the grip and
-   joint curves agree during the ramp as well: with the former fixed 10 000-step ramp they
-   differed by 7–15 % of the peak there on real profiles).
+   strength μ σ_n L t (:func:`ramp_steps_for`; ``F_grip − F_joint = M a / (1 − α)`` with local
+   damping α, so the grip and joint curves agree during the ramp as well: with the former fixed
+   10 000-step ramp they differed by 6–15 % of the peak there on real profiles).
 3. **Shear** at ``v_s`` to the target shear displacement, loading plate on.
 
 Quasi-static loading. The run uses density scaling (physics.md §4.4; fictitious
@@ -37,8 +37,8 @@ forces ``m v²/ℓ`` at a grip advance ``δ = v dt`` per step are ``∝ k δ²``
 ``dt``; what decides whether the shear is quasi-static is the grip advance per step.
 The default ``displacement_per_step`` is ``2.5e-5 R_min`` (9.4 nm at R_min = 0.375 mm; R_min
 is the finest, i.e. the fine band's in a graded sample), with the **grip damper**
-(``ShearTestConfig.grip_damping_ratio`` 0.5); with the inertia rule for the ramp (~65 k steps,
-~0.3 mm, on the thesis box) 1 mm of shear takes ~121 k steps after seating (it took ~112 k with
+(``ShearTestConfig.grip_damping_ratio`` 0.5); with the inertia rule for the ramp (~86 k steps,
+~0.4 mm, on the thesis box) 1 mm of shear takes ~150 k steps after seating (it took ~112 k with
 the former 10 000-step ramp). How the speed was chosen (thesis box, two-block, 20° isosceles
 teeth, ~2.08 k disks, σ_n 1 MPa, measured 2026-12-13, with the 10 000-step ramp):
 
@@ -138,17 +138,18 @@ class ShearTestConfig:
         Grip advance per step at full speed [m]; default ``1.25e-5 R_min``.
     ramp_steps : int, optional
         Steps of the linear velocity ramp. Default (None): the inertia rule
-        ``N = ceil(M v_s / (f μ σ_n L t dt))`` with ``f`` = ``ramp_inertia_fraction`` — the force
-        that accelerates the (density-scaled) upper block of mass ``M`` uniformly to ``v_s``,
-        ``M a = M v_s / (N dt)``, is at most ``f`` of the smallest strength the joint can have,
-        the planar ``μ σ_n L t``, so that the grip and joint curves agree during the ramp too
-        (``F_grip − F_joint = M a``). The ramp then covers ``½ N v_s dt = M v_s² / (2 f μ σ_n L t)``
-        of shear: the block's final kinetic energy spent against ``f`` of the planar strength
-        (~0.3 mm on the thesis box, independent of R_min). Never fewer than
+        ``N = ceil(M v_s / ((1 − α) f μ σ_n L t dt))`` (:func:`ramp_steps_for`) with ``f`` =
+        ``ramp_inertia_fraction`` — the force that accelerates the (density-scaled) upper block of
+        mass ``M`` uniformly to ``v_s`` is at most ``f`` of the smallest strength the joint can
+        have, the planar ``μ σ_n L t``, so that the grip and joint curves agree during the ramp
+        too. Local damping α (0.7) opposes every accelerating ball with α of its unbalanced force,
+        so the grip must supply ``M a / (1 − α)`` more than the joint takes (measured on the thesis
+        box: ``F_grip − F_joint`` = 3.1 × ``M a`` during the ramp, constant, ∝ 1/N). The ramp then
+        covers ``½ N v_s dt`` of shear (~0.4 mm on the uniform thesis box, ~0.1 mm with a 0.1 mm
+        fine band: ``M`` and ``dt`` both follow the finest disks). Never fewer than
         :data:`MIN_RAMP_STEPS`.
     ramp_inertia_fraction : float
-        ``f`` of the ramp rule (0.01; the start of the ramp, a step in acceleration, overshoots
-        ``M a`` by about 1.5 ×, measured).
+        ``f`` of the ramp rule (0.01).
     record_every : int
         Steps between history records (default: about 400 records over the shear, at least one
         period of the upper block's rattling against the grip). Grip and plate forces are
@@ -241,10 +242,12 @@ class ShearTestConfig:
             raise DEMInputError(f"record_every: expected an integer >= 1 step, found {self.record_every!r}")
 
 
-def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01) -> int:
-    """Steps of a linear velocity ramp whose accelerating force ``M v / (N dt)`` is at most
+def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01, *, damping=0.0) -> int:
+    """Steps of a linear velocity ramp whose accelerating force ``M v / ((1 − α) N dt)`` is at most
     ``fraction × strength × area`` (``ShearTestConfig.ramp_steps``): ``max(MIN_RAMP_STEPS,
-    ceil(M v / (fraction strength area dt)))``.
+    ceil(M v / ((1 − α) fraction strength area dt)))``. With PFC local damping α every
+    accelerating ball loses α of its unbalanced force, so a block accelerated at ``a`` needs the
+    net contact force ``M a / (1 − α)``.
 
     Parameters
     ----------
@@ -260,11 +263,19 @@ def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01) -> int:
         Joint area L t [m²].
     fraction : float
         Allowed share of the reference force.
+    damping : float
+        Local damping coefficient α of the balls, ``0 <= α < 1``.
+
+    References
+    ----------
+    .. [1] Cundall (1987); Itasca PFC2D manual (local damping ``F_d = −α |F| sign v``).
     """
     values = (mass, velocity, dt, strength, area, fraction)
-    if not all(np.isfinite(v) and v > 0 for v in values):
-        raise DEMInputError(f"ramp_steps_for: expected finite values > 0, found {values!r}")
-    return int(max(MIN_RAMP_STEPS, math.ceil(mass * velocity / (fraction * strength * area * dt))))
+    if not all(np.isfinite(v) and v > 0 for v in values) or not (0 <= damping < 1):
+        raise DEMInputError(f"ramp_steps_for: expected finite values > 0 and 0 <= damping < 1, found "
+                            f"{values!r}, damping {damping!r}")
+    force = (1.0 - damping) * fraction * strength * area
+    return int(max(MIN_RAMP_STEPS, math.ceil(mass * velocity / (force * dt))))
 
 
 def mean_joint_plane(profile_x, profile_z):
@@ -779,7 +790,8 @@ class _ShearRun:
             # the planar strength mu sigma_n is the smallest the joint can have (sigma_n for mu = 0)
             strength = (sample.joint.friction if sample.joint.friction > 0 else 1.0) * config.normal_stress
             ramp = ramp_steps_for(s["upper_mass"], s["shear_velocity"], dt, strength,
-                                  sample.length * sample.thickness, config.ramp_inertia_fraction)
+                                  sample.length * sample.thickness, config.ramp_inertia_fraction,
+                                  damping=float(sim.state.params.damping))
         else:
             ramp = int(config.ramp_steps)
         s["ramp_steps"] = ramp
@@ -1187,13 +1199,14 @@ def summary(ds: xr.Dataset) -> dict:
     ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
     ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
     ``peak_friction_ratio`` = peak grip stress / normal stress,
-    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ_joint| / peak_grip over every record from
+    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ̄_joint| / peak_grip (τ_grip: the grip's mean
+    over the record interval, τ̄_joint: the joint's mean of the interval's two ends) over every record from
     seating up to the grip peak, the velocity ramp included (do the two curves agree all the way
     to the peak? issue 5: within 5 % on real profiles); for information, the same over the records
     of the ramp only (``curve_mismatch_ramp_pct``: there the grip also accelerates the
-    density-scaled upper block, ``F_grip − F_joint = M a``, which the default ramp rule of
+    density-scaled upper block, ``F_grip − F_joint = M a / (1 − α)``, which the default ramp rule of
     :class:`ShearTestConfig` keeps below 1 % of μ σ_n; with the former fixed 10 000-step ramp it
-    was 7–15 % of the peak on the thesis box) and over the constant-velocity shear only
+    was 6–15 % of the peak on the thesis box) and over the constant-velocity shear only
     (``curve_mismatch_steady_pct``; records whose averaging interval lies after the ramp).
     """
     u = ds["shear_displacement"].values
@@ -1227,7 +1240,13 @@ def _curve_mismatch(ds, u, grip, joint, k):
     # a record averages the forces of the interval before it: steady once a whole interval follows the ramp
     a = ds.attrs
     first_steady = a.get("seating_steps", 0) + a.get("ramp_steps", 0) + a.get("record_every_steps", 0)
-    difference = np.abs(grip - joint) / grip[k] if grip[k] else np.full(grip.shape, np.nan)
+    # The grip value of a record is its mean over the interval before it (load-cell averaging), the
+    # joint value is the state at the record: compare the grip mean with the joint at mid-interval
+    # (mean of the joint values at both ends). Without this alignment a curve rising by Δτ per
+    # record showed a spurious grip-joint difference of Δτ/2 (measured -12 kPa just after the ramp).
+    aligned = joint.copy()
+    aligned[1:] = 0.5 * (joint[1:] + joint[:-1])
+    difference = np.abs(grip - aligned) / grip[k] if grip[k] else np.full(grip.shape, np.nan)
     ramp = ds["step"].values < first_steady
     steady = ~ramp
     steady[k + 1:] = False
