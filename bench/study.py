@@ -5,8 +5,10 @@ Full study (the issue's target: <= 15 min on 2 cores)::
 
     python bench/study.py                      # steps 0.5 1 1.5 3 10 mm, R_min rule, 30 mm box, 1 mm shear
 
-R_min per step is :func:`studies.study.radius_for_step` (min(0.375 mm, max(0.1 mm, step/6))):
-0.1 mm at 0.5 mm, 0.167 mm at 1 mm, 0.25 mm at 1.5 mm, 0.375 mm at 3 and 10 mm.
+R_min per step is :func:`studies.study.radius_for_step` (min(0.375 mm, max(0.1 mm, step/10))):
+0.1 mm at 0.5 and 1 mm, 0.15 mm at 1.5 mm, 0.3 mm at 3 mm, 0.375 mm at 10 mm; the samples of the
+steps finer than 0.375 mm are graded (R_min in a band along the joint, 0.375 mm in the bulk;
+``--uniform`` turns that off).
 
 A reduced run (fixed coarse R_min, a lower box, less shear) for a quick figure::
 
@@ -103,11 +105,11 @@ def estimate_full_study(measured, full_plan, workers=(1, 2)) -> dict:
 
     per_cost = float(np.median([m["run_wall_seconds"] / m["estimated_cost"] for m in measured]))
     per_particle_genesis = float(np.median([m["genesis_wall_seconds"] / m["particles"] for m in measured]))
+    # measured particles per unit of RunSpec.estimated_particles (packing density)
+    density = float(np.median([m["particles"] / m["estimated_particles"] for m in measured]))
     runs = []
     for spec in full_plan:
-        area = float(spec.profile_x[-1] - spec.profile_x[0]) * spec.height
-        particles = area / (measured[0]["area_m2"] / measured[0]["particles"]) * (measured[0]["radius_min_m"]
-                                                                                    / spec.radius_min) ** 2
+        particles = density * spec.estimated_particles
         runs.append({"step_m": spec.step, "radius_min_m": spec.radius_min, "particles": particles,
                      "seconds": per_cost * spec.estimated_cost + per_particle_genesis * particles})
     costs = [r["seconds"] for r in runs]
@@ -121,6 +123,7 @@ def main(argv=None) -> int:
     parser.add_argument("--normal-stress", type=float, default=1e6, metavar="PA")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--rmin", type=float, default=None, metavar="M", help="fixed R_min (default: the rule)")
+    parser.add_argument("--uniform", action="store_true", help="uniform samples (default: graded fine steps)")
     parser.add_argument("--height", type=float, default=0.030, metavar="M")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
     parser.add_argument("--seed", type=int, default=1)
@@ -137,8 +140,8 @@ def main(argv=None) -> int:
 
     clock = time.perf_counter()
     plan = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[s * 1e-3 for s in args.steps],
-                      normal_stresses=[args.normal_stress], radius_min=args.rmin, height=args.height,
-                      shear_displacement=args.shear_displacement, seed=args.seed,
+                      normal_stresses=[args.normal_stress], radius_min=args.rmin, graded=not args.uniform,
+                      height=args.height, shear_displacement=args.shear_displacement, seed=args.seed,
                       stop_rule=True if args.stop_after_peak else None)
     plan_seconds = time.perf_counter() - clock
     rows = []
@@ -164,9 +167,15 @@ def main(argv=None) -> int:
         run = results[spec.key]
         if isinstance(run, dict):
             continue
-        measured.append({"step_m": spec.step, "radius_min_m": spec.radius_min, "particles": int(run.attrs["particles"]),
-                         "area_m2": float(spec.profile_x[-1] - spec.profile_x[0]) * spec.height,
-                         "estimated_cost": spec.estimated_cost, "steps": int(run.attrs["steps"]),
+        at = dict(profile=spec.profile, step=spec.step, normal_stress=spec.normal_stress)
+        measured.append({"step_m": spec.step, "radius_min_m": spec.radius_min,
+                         "bulk_radius_min_m": spec.bulk_radius_min, "fine_band_m": spec.band_half_width,
+                         "particles": int(run.attrs["particles"]), "estimated_particles": spec.estimated_particles,
+                         "estimated_cost": spec.estimated_cost,
+                         "peak_shear_stress_joint_pa": float(run.attrs["peak_shear_stress_joint_pa"]),
+                         "curve_mismatch_to_peak_pct": float(run.attrs.get("curve_mismatch_to_peak_pct", float("nan"))),
+                         "patton_iavg_pa": float(ds["patton_iavg"].sel(at)),
+                         "patton_imax_pa": float(ds["patton_imax"].sel(at)), "steps": int(run.attrs["steps"]),
                          "stopped_early": int(run.attrs.get("stopped_early", 0)),
                          "peak_shear_stress_grip_pa": float(run.attrs["peak_shear_stress_grip_pa"]),
                          "shear_displacement_at_peak_m": float(run.attrs["shear_displacement_at_peak_m"]),
@@ -180,7 +189,7 @@ def main(argv=None) -> int:
     estimate = None
     if args.estimate_full and measured:
         full = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[0.5e-3, 1e-3, 1.5e-3, 3e-3, 10e-3],
-                          normal_stresses=[args.normal_stress], height=args.height,
+                          normal_stresses=[args.normal_stress], height=args.height, graded=not args.uniform,
                           shear_displacement=args.shear_displacement, seed=args.seed,
                           stop_rule=True if args.stop_after_peak else None)
         estimate = estimate_full_study(measured, full)
@@ -200,11 +209,20 @@ def main(argv=None) -> int:
         peaks_text = " ".join(f"{p / 1e6:.3f}" for p in row["peaks_pa"])
         print(f"{row['workers']:>7} {row['wall_seconds']:>8.1f} {row['sum_run_wall_seconds']:>18.1f} "
               f"{row['runs_ok']:>4}/{row['runs']:<3}  {peaks_text}  {row['identical_to_first']}")
+    print("  step  R_min  bulk  band particles   steps  test s genesis s  peak g  peak j P(iavg) P(imax) "
+          "bounds curve %  u_peak")
     for m in measured:
-        print(f"  step {m['step_m'] * 1e3:g} mm: R_min {m['radius_min_m'] * 1e3:.3g} mm, {m['particles']} particles, "
-              f"{m['steps']} steps, shear test {m['run_wall_seconds']:.1f} s, genesis {m['genesis_wall_seconds']:.1f} s, "
-              f"peak {m['peak_shear_stress_grip_pa'] / 1e6:.3f} MPa at {m['shear_displacement_at_peak_m'] * 1e3:.3f} mm"
-              + (f", stopped at {m['stop_shear_displacement_m'] * 1e3:.3f} mm" if m["stopped_early"] else ""))
+        bulk = "-" if m["bulk_radius_min_m"] is None else f"{m['bulk_radius_min_m'] * 1e3:.3g}"
+        band = "-" if m["bulk_radius_min_m"] is None else f"{m['fine_band_m'] * 1e3:.3g}"
+        inside = m["patton_iavg_pa"] <= m["peak_shear_stress_grip_pa"] <= m["patton_imax_pa"]
+        print(f"  {m['step_m'] * 1e3:4g} {m['radius_min_m'] * 1e3:6.3g} {bulk:>5} {band:>5} {m['particles']:9d} "
+              f"{m['steps']:7d} {m['run_wall_seconds']:7.1f} {m['genesis_wall_seconds']:9.1f} "
+              f"{m['peak_shear_stress_grip_pa'] / 1e6:7.3f} {m['peak_shear_stress_joint_pa'] / 1e6:7.3f} "
+              f"{m['patton_iavg_pa'] / 1e6:7.3f} {m['patton_imax_pa'] / 1e6:7.3f} {'yes' if inside else 'NO':>6} "
+              f"{m['curve_mismatch_to_peak_pct']:7.2f} {m['shear_displacement_at_peak_m'] * 1e3:7.3f}"
+              + (f" (stopped at {m['stop_shear_displacement_m'] * 1e3:.3f} mm)" if m["stopped_early"] else ""))
+    print("  (mm, MPa; s wall in the worker; bounds: Patton(phi_b + i_avg) <= grip peak <= Patton(phi_b + i_max); "
+          "curve: largest |grip - joint| up to the grip peak in % of the peak)")
     if estimate:
         print("full study (steps 0.5 1 1.5 3 10 mm, R_min rule) predicted from these runs:")
         for r in estimate["runs"]:

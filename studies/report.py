@@ -31,6 +31,11 @@ def summary_records(ds) -> list:
                     "step_m": float(ds["step"].values[s]),
                     "normal_stress_pa": float(ds["normal_stress"].values[k]),
                     "radius_min_m": float(ds["radius_min"].values[s]),
+                    "bulk_radius_min_m": _number(ds["bulk_radius_min"].isel(step=s)) if "bulk_radius_min" in ds
+                    else None,
+                    "fine_band_m": _number(row["fine_band"]) if "fine_band" in row else None,
+                    "curve_mismatch_to_peak_pct": _number(row["curve_mismatch_to_peak"])
+                    if "curve_mismatch_to_peak" in row else None,
                     "status": names[int(row["run_status"])],
                     "error": str(row["run_error"].values),
                     "particles": _number(row["particles"]),
@@ -74,6 +79,12 @@ def summary_markdown(ds, figures=()) -> str:
              "i = i_max or i_avg of the profile segments facing the shear at each step",
              f"- Barton: σn tan(φb + JRC_n log10(JCS_n/σn)), JRC_0 from Z2 ({params['jrc_regression']}) at L_0 = 100 mm, "
              f"JCS_0 = {ds.attrs['jcs_pa'] / 1e6:g} MPa ({params['jcs_source']}), Barton–Bandis scaled to the profile length"]
+    if "bulk_radius_min" in ds and np.isfinite(ds["bulk_radius_min"].values).any():
+        graded = [f"{float(step) * 1e3:g}" for step, bulk in zip(ds["step"].values, ds["bulk_radius_min"].values)
+                  if math.isfinite(bulk)]
+        bands = ds["fine_band"].values[np.isfinite(ds["fine_band"].values)]
+        lines.append(f"- graded samples at the steps {', '.join(graded)} mm: R_min disks within "
+                     f"{bands.max() * 1e3:.3g} mm of the joint, R_min (bulk) in the rest of each block")
     if "tensile_strength_pa" in ds.attrs:
         lines.append(f"- Ghazvinian et al. (2012): σn tan(φb + a x/(1 + x)), x = σt/σn, a = 19.4 + 3.74/x + JRC_n, "
                      f"σt = {ds.attrs['tensile_strength_pa'] / 1e6:g} MPa")
@@ -82,14 +93,16 @@ def summary_markdown(ds, figures=()) -> str:
                      "step (columns c and φ)")
     if "lab_peak_shear_stress_pa" in ds.attrs:
         lines.append(f"- laboratory peak shear stress: {ds.attrs['lab_peak_shear_stress_pa'] / 1e6:g} MPa")
-    lines += ["", "| profile | step [mm] | R_min [mm] | segments | i_max [°] | i_avg [°] | JRC_n | σn [MPa] | particles "
+    lines += ["", "| profile | step [mm] | R_min [mm] (bulk) | segments | i_max [°] | i_avg [°] | JRC_n | σn [MPa] | particles "
               "| DEM peak grip [MPa] | DEM peak joint [MPa] | u at peak [mm] | mismatch [%] | Patton i_max [MPa] "
               "| Patton i_avg [MPa] | Barton [MPa] | Ghazvinian [MPa] | MC c [MPa] | MC φ [°] | status |",
               "|" + "---|" * 20]
     for r in summary_records(ds):
         status = r["status"] if r["status"] != "failed" else f"failed: {r['error'][:80]}"
         lines.append(
-            f"| {r['profile']} | {r['step_m'] * 1e3:g} | {r['radius_min_m'] * 1e3:g} | {_fmt(r['segments'], digits=4)} "
+            f"| {r['profile']} | {r['step_m'] * 1e3:g} | {r['radius_min_m'] * 1e3:g}"
+            + ("" if r["bulk_radius_min_m"] is None else f" ({r['bulk_radius_min_m'] * 1e3:g})")
+            + f" | {_fmt(r['segments'], digits=4)} "
             f"| {_fmt(r['imax_deg'])} | {_fmt(r['iavg_deg'])} | {_fmt(r['jrc_scaled'])} "
             f"| {r['normal_stress_pa'] / 1e6:g} | {_fmt(r['particles'], digits=6)} "
             f"| {_fmt(r['peak_shear_stress_grip_pa'], 1e-6)} | {_fmt(r['peak_shear_stress_joint_pa'], 1e-6)} "

@@ -27,6 +27,7 @@ import numpy as np
 import xarray as xr
 
 from dem.errors import DEMInputError
+from profiles.validation import positive_number
 
 __all__ = ["RunSpec", "StudyPlan", "BuiltSample", "StopAfterPeak", "plan_study", "radius_for_step", "build_run_sample", "shear_run",
            "run_one", "assemble", "write_study",
@@ -49,13 +50,17 @@ CONFIG_FIELDS = ("cns_stiffness", "displacement_per_step", "ramp_steps", "record
 GENESIS_CHOICES = ("two-block", "inserted")
 
 
-def radius_for_step(step, *, per_segment=6.0, floor=0.1e-3, cap=0.375e-3) -> float:
+def radius_for_step(step, *, per_segment=10.0, floor=0.1e-3, cap=0.375e-3) -> float:
     """Minimum particle radius for a profile step: ``min(cap, max(floor, step / per_segment))``.
 
-    With the thesis' radius ratio 1.66 the mean diameter is about 2.66 R_min, so R_min = Δx/6
-    puts about 2.3 particle diameters on each segment (the thesis' table 6.2 had 2 at 0.5 mm);
-    the floor keeps the particle count bounded (0.1 mm: the issue's finest), the cap is the
-    thesis granite's R_min (0.375 mm), so coarse steps are not run with needlessly large disks.
+    With the thesis' radius ratio 1.66 the mean diameter is about 2.66 R_min, so R_min = Δx/10
+    puts about 3.8 particle diameters on each segment: 0.1 mm at the 1 mm step, as issue 5 asks
+    (the thesis' table 6.2 had 2 at 0.5 mm and found 5 needed); the floor keeps the particle count
+    bounded (0.1 mm, the issue's finest: 1.9 diameters per 0.5 mm segment, which
+    :func:`dem.shearbox.sample.check_profile_resolution` warns about), the cap is the thesis
+    granite's R_min (0.375 mm), so coarse steps are not run with needlessly large disks. A
+    study grades the samples of the fine steps (fine disks only in a band along the joint,
+    :func:`plan_study` ``graded``), which is what makes 0.1 mm affordable.
 
     Parameters
     ----------
@@ -82,13 +87,7 @@ def radius_for_step(step, *, per_segment=6.0, floor=0.1e-3, cap=0.375e-3) -> flo
 
 
 def _positive(name, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise DEMInputError(f"{name}: expected a number > 0, found {value!r}") from None
-    if not (math.isfinite(number) and number > 0):
-        raise DEMInputError(f"{name}: expected a finite value > 0, found {value!r}")
-    return number
+    return positive_number(name, value, error=DEMInputError)
 
 
 # ---------------------------------------------------------------------------- run specs
@@ -115,6 +114,8 @@ class RunSpec:
     joint: tuple          # (normal_stiffness, shear_stiffness, friction, tan_dilation, length_ratio, source)
     config: tuple         # sorted (name, value) pairs of extra ShearTestConfig fields
     stop_rule: tuple = ()  # sorted (name, value) pairs of StopAfterPeak, () = shear the whole displacement
+    bulk_radius_min: float = None  # graded sample: R_min away from the joint [m]; None = uniform (radius_min)
+    fine_band: float = None        # graded sample: half-width of the fine band [m]; None = build_sample's rule
 
     def computation(self) -> dict:
         """Everything that determines the result (all but the study position), JSON-ready.
@@ -132,8 +133,12 @@ class RunSpec:
         values["joint"] = list(self.joint)
         values["config"] = [list(item) for item in self.config]
         values["stop_rule"] = [list(item) for item in self.stop_rule]
+        # settings added later are left out at their defaults, so earlier runs keep their keys
         if not self.stop_rule:
-            values.pop("stop_rule")  # runs without a stop rule keep the keys they had before it existed
+            values.pop("stop_rule")
+        for name in ("bulk_radius_min", "fine_band"):
+            if values[name] is None:
+                values.pop(name)
         return values
 
     @property
@@ -157,14 +162,36 @@ class RunSpec:
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
     @property
+    def estimated_particles(self) -> float:
+        """Particles in proportion to the sample's area over R_min²; a graded sample counts its
+        fine band (``2 × band × L``) at ``radius_min`` and the rest at ``bulk_radius_min``."""
+        length = float(self.profile_x[-1] - self.profile_x[0])
+        area = length * self.height
+        if self.bulk_radius_min is None or self.bulk_radius_min <= self.radius_min:
+            return area / self.radius_min ** 2
+        band_area = min(area, 2.0 * self.band_half_width * length)
+        return band_area / self.radius_min ** 2 + (area - band_area) / self.bulk_radius_min ** 2
+
+    @property
+    def band_half_width(self) -> float:
+        """Half-width of the fine band [m] (nan for a uniform sample): ``fine_band`` or the
+        default rule of :func:`dem.shearbox.sample.default_fine_band`."""
+        if self.bulk_radius_min is None or self.bulk_radius_min <= self.radius_min:
+            return float("nan")
+        if self.fine_band is not None:
+            return float(self.fine_band)
+        from dem.shearbox.sample import default_fine_band, default_material
+
+        return float(default_fine_band(self.bulk_radius_min, default_material(self.bulk_radius_min).radius_ratio))
+
+    @property
     def estimated_cost(self) -> float:
         """Relative work of the run (for scheduling the largest first): particles × DEM steps,
-        particles ∝ L H / R_min², steps ∝ shear displacement / (grip advance ∝ R_min)."""
-        length = float(self.profile_x[-1] - self.profile_x[0])
+        particles by :attr:`estimated_particles`, steps ∝ shear displacement / (grip advance ∝ R_min)."""
         from dem.shearbox.test import DEFAULT_STEP_FRACTION
 
         per_step = dict(self.config).get("displacement_per_step") or DEFAULT_STEP_FRACTION * self.radius_min
-        return length * self.height / self.radius_min ** 2 * (self.shear_displacement / per_step + 3e4)
+        return self.estimated_particles * (self.shear_displacement / per_step + 3e4)
 
     def label(self) -> str:
         return (f"profile {self.profile}, step {self.step * 1e3:g} mm, "
@@ -198,10 +225,10 @@ class StudyPlan:
         return self.runs[index]
 
 
-def _check_run_geometry(x, z, *, radius, height, where):
+def _check_run_geometry(x, z, *, radius, height, where, bulk_radius=None):
     """The sample conditions of :func:`dem.shearbox.sample.build_sample`, checked before any run:
     R_min not larger than the typical (median) segment, blocks at least three particle diameters
-    thick at the profile's extremes."""
+    (of the bulk, in a graded sample) thick at the profile's extremes."""
     from dem.shearbox.sample import default_material, place_profile
 
     px, pz = place_profile(x, z)
@@ -210,6 +237,8 @@ def _check_run_geometry(x, z, *, radius, height, where):
         raise DEMInputError(f"radius_min: {radius * 1e3:.4g} mm is larger than the typical (median) segment "
                             f"length {typical * 1e3:.4g} mm of {where}; expected R_min <= the segment length "
                             f"(a smaller --rmin or a coarser step)")
+    if bulk_radius is not None:
+        radius = max(radius, bulk_radius)
     r_max = radius * default_material(radius).radius_ratio
     room = 0.5 * height - float(pz.max())
     if room < 6 * r_max:
@@ -298,7 +327,8 @@ def _sorted_unique(name, values, unit):
 
 
 def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=None, genesis="two-block",
-               radius_min=None, radius_per_segment=6.0, radius_floor=0.1e-3, radius_cap=0.375e-3,
+               radius_min=None, radius_per_segment=10.0, radius_floor=0.1e-3, radius_cap=0.375e-3,
+               graded=True, bulk_radius_min=None, fine_band=None,
                height=0.030, shear_displacement=1e-3, seed=1, strong_bonds=False, joint=None, jcs=None,
                jrc_regression="tse_cruden", lab_peak_shear_stress=None, tensile_strength=None, units="mm",
                grid_step=0.5e-3,
@@ -320,8 +350,19 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         Keep only this one of the profiles.
     genesis : {"two-block", "inserted"}
     radius_min : float or sequence of float, optional
-        R_min [m]: one value for every step, or one per step; default :func:`radius_for_step`
-        with ``radius_per_segment``, ``radius_floor``, ``radius_cap``.
+        R_min [m] at the joint: one value for every step, or one per step; default
+        :func:`radius_for_step` with ``radius_per_segment``, ``radius_floor``, ``radius_cap``
+        (0.1 mm at the 1 mm step, issue 5).
+    graded : bool
+        Graded samples (:func:`dem.shearbox.sample.build_sample`): R_min at the joint, in a band
+        along the profile, and ``bulk_radius_min`` in the rest of each block, for every step whose
+        R_min is smaller than ``bulk_radius_min``. The bulk keeps the size the rock was calibrated
+        at; the particle count (and the cost) of a fine step falls several-fold. False: uniform
+        samples at R_min.
+    bulk_radius_min : float, optional
+        R_min away from the joint [m] (default ``radius_cap``, the calibrated 0.375 mm).
+    fine_band : float, optional
+        Half-width of the fine band [m] (default: :func:`dem.shearbox.sample.default_fine_band`).
     height, shear_displacement : float
         Sample height and grip displacement after seating [m].
     seed : int
@@ -399,6 +440,11 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
             radii = [_positive("radius_min", v) for v in given[order]]
         else:
             raise DEMInputError(f"radius_min: expected one value or one per step ({steps.size}), found {given.size}")
+    bulk = _positive("radius_cap", radius_cap) if bulk_radius_min is None else _positive("bulk_radius_min",
+                                                                                          bulk_radius_min)
+    if fine_band is not None:
+        fine_band = _positive("fine_band", fine_band)
+    bulks = [bulk if graded and bulk > r else None for r in radii]
     config = dict(config or {})
     unknown = sorted(set(config) - set(CONFIG_FIELDS))
     if unknown:
@@ -430,7 +476,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
                                     f"({length * 1e3:g} mm long); expected steps < profile length")
             resampled[(p, s)] = resample_profile(x, z, float(step))
             _check_run_geometry(*resampled[(p, s)], radius=float(radii[s]), height=height,
-                                where=f"profile {label} at step {step * 1e3:g} mm")
+                                where=f"profile {label} at step {step * 1e3:g} mm", bulk_radius=bulks[s])
     joint_tuple = (float(joint.normal_stiffness), float(joint.shear_stiffness), float(joint.friction),
                    float(joint.tan_dilation), float(joint.length_ratio), str(joint.source))
     config_tuple = tuple(sorted((k, v) for k, v in config.items()))
@@ -458,13 +504,16 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
                                     genesis=genesis, radius_min=float(radii[s]), height=height,
                                     shear_displacement=shear_displacement, seed=seed,
                                     strong_bonds=bool(strong_bonds), joint=joint_tuple, config=config_tuple,
-                                    stop_rule=stop_items))
+                                    stop_rule=stop_items, bulk_radius_min=bulks[s],
+                                    fine_band=None if bulks[s] is None else fine_band))
     parameters = {
         "source": os.fspath(source) if isinstance(source, (str, os.PathLike)) else description,
         "steps_m": steps.tolist(), "normal_stresses_pa": sigmas.tolist(), "n_profiles": int(n_profiles),
         "profile_index": profile_index, "genesis": genesis, "radius_min_m": [float(r) for r in radii],
         "radius_rule": None if radius_min is not None else
         {"per_segment": float(radius_per_segment), "floor_m": float(radius_floor), "cap_m": float(radius_cap)},
+        "graded": bool(graded), "bulk_radius_min_m": [float("nan") if b is None else float(b) for b in bulks],
+        "fine_band_m": fine_band,
         "height_m": height, "shear_displacement_m": shear_displacement, "seed": seed,
         "strong_bonds": bool(strong_bonds), "joint": dataclasses.asdict(joint), "jcs_pa": jcs,
         "jcs_source": jcs_source, "jrc_regression": jrc_regression,
@@ -587,7 +636,8 @@ def build_run_sample(spec: RunSpec) -> BuiltSample:
         warnings.simplefilter("always")
         sample = build_sample(np.array(spec.profile_x), np.array(spec.profile_z), genesis=spec.genesis,
                               height=spec.height, material=default_material(spec.radius_min), joint=joint,
-                              seed=spec.seed, strong_bonds=spec.strong_bonds)
+                              seed=spec.seed, strong_bonds=spec.strong_bonds,
+                              bulk_radius_min=spec.bulk_radius_min, fine_band=spec.fine_band)
     return BuiltSample(key=spec.sample_key, sample=sample,
                        warnings="; ".join(sorted({str(w.message) for w in caught})))
 
@@ -661,6 +711,8 @@ _PEAKS = {  # variable: (summary attr of the run, units, long_name)
                               "mean grip shear stress over the last 10 % of the shear displacement"),
     "grip_joint_mismatch": ("grip_joint_mismatch_pct", "percent",
                             "grip-joint mismatch 100 (peak joint - peak grip) / peak grip (thesis table 5.1)"),
+    "curve_mismatch_to_peak": ("curve_mismatch_to_peak_pct", "percent",
+                               "largest |grip - joint shear stress| up to the grip peak, in percent of the peak"),
     "particles": ("particles", "1", "particles in the sample"),
     "run_steps": ("steps", "1", "DEM steps of the run (seating and shear)"),
     "run_wall_seconds": ("wall_seconds", "s", "wall time of the shear test (seating and shear)"),
@@ -787,6 +839,15 @@ def assemble(plan: StudyPlan, results: dict) -> xr.Dataset:
                             {"units": "1", "long_name": "warnings of the sample genesis"})
     data["run_key"] = (("profile", "step", "normal_stress"), keys.astype(str),
                        {"units": "1", "long_name": "cache key of the run (sha256 of its spec)"})
+    data["bulk_radius_min"] = (("step",), np.array(params["bulk_radius_min_m"], dtype=float),
+                               {"units": "m", "long_name": "minimum particle radius away from the joint in a graded "
+                                                           "sample (nan: uniform sample at radius_min)"})
+    band = np.full((n_p, n_s), np.nan)
+    for (p, step, _sigma), spec in index.items():
+        band[p, step_pos[step]] = spec.band_half_width
+    data["fine_band"] = (("profile", "step"), band,
+                         {"units": "m", "long_name": "half-width of the band of radius_min disks along the joint in "
+                                                     "a graded sample (nan: uniform sample)"})
 
     # ---- criteria (physics.md 9.7): phi_b of the smooth joints, i of the profile at each step
     phi_b = float(plan.joint.basic_friction_deg)

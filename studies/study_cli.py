@@ -2,7 +2,7 @@
 
 ``jointlab study SCAN --steps MM [MM ...] --normal-stress PA [PA ...] --out STUDY.nc [--report DIR]
 [--scheduler ADDRESS|local|synchronous] [--workers N] [--threads N] [--genesis two-block|inserted]
-[--n-profiles N] [--profile-index I] [--rmin M] [--height M] [--shear-displacement M] [--seed N]
+[--n-profiles N] [--profile-index I] [--rmin M] [--rmin-bulk M] [--fine-band M] [--uniform] [--height M] [--shear-displacement M] [--seed N]
 [--displacement-per-step M] [--ramp-steps N] [--stop-after-peak [--stop-window M]] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--tensile-strength PA] [--vtk] [--cache DIR] [--json]``
 
 SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
@@ -63,11 +63,21 @@ def register(subparsers) -> None:
                         help="profiles cut from a scan (default 1, the mid profile; 5 with --profile-index)")
     parser.add_argument("--profile-index", type=int, default=None, metavar="I", help="keep only profile I")
     parser.add_argument("--rmin", type=float, default=None, metavar="M",
-                        help="minimum particle radius (m) for every step (default: min(0.375 mm, max(0.1 mm, step/6)))")
+                        help="minimum particle radius (m) at the joint for every step "
+                             "(default: min(0.375 mm, max(0.1 mm, step/10)))")
+    parser.add_argument("--rmin-bulk", type=float, default=None, metavar="M",
+                        help="graded samples: minimum particle radius (m) away from the joint (default 0.375e-3, "
+                             "the calibrated size); steps whose R_min is smaller get fine disks only in a band "
+                             "along the joint")
+    parser.add_argument("--fine-band", type=float, default=None, metavar="M",
+                        help="graded samples: half-width (m) of the fine band along the joint "
+                             "(default: dem.shearbox.sample.default_fine_band)")
+    parser.add_argument("--uniform", action="store_true",
+                        help="uniform samples at R_min (no grading; slower at fine steps)")
     parser.add_argument("--height", type=float, default=0.030, metavar="M", help="sample height (m)")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
     parser.add_argument("--displacement-per-step", type=float, default=None, metavar="M",
-                        help="grip advance per DEM step at full speed (m; default 1.25e-5 R_min)")
+                        help="grip advance per DEM step at full speed (m; default 2.5e-5 R_min)")
     parser.add_argument("--ramp-steps", type=int, default=None, metavar="N", help="steps of the grip velocity ramp")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--stop-after-peak", action="store_true",
@@ -217,8 +227,12 @@ def run_study_command(args) -> int:
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             raise DEMInputError(f"--{name.replace('_', '-')}: expected a finite value > 0 m, found {value!r}")
-    if args.rmin is not None and not (math.isfinite(args.rmin) and args.rmin > 0):
-        raise DEMInputError(f"--rmin: expected a finite radius > 0 m, found {args.rmin!r}")
+    for option in ("rmin", "rmin_bulk", "fine_band"):
+        value = getattr(args, option)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise DEMInputError(f"--{option.replace('_', '-')}: expected a finite length > 0 m, found {value!r}")
+    if args.uniform and (args.rmin_bulk is not None or args.fine_band is not None):
+        raise DEMInputError("--uniform: cannot be combined with --rmin-bulk or --fine-band (options of graded samples)")
     for value in args.steps:
         if not (math.isfinite(value) and value > 0):
             raise DEMInputError(f"--steps: expected finite steps > 0 mm, found {value!r}")
@@ -240,7 +254,8 @@ def run_study_command(args) -> int:
         stop_rule = {} if args.stop_window is None else {"window": args.stop_window}
     plan = plan_study(args.scan, steps=[s * 1e-3 for s in args.steps], normal_stresses=args.normal_stress,
                       n_profiles=n_profiles, profile_index=args.profile_index, genesis=args.genesis,
-                      radius_min=args.rmin, height=args.height, shear_displacement=args.shear_displacement,
+                      radius_min=args.rmin, graded=not args.uniform, bulk_radius_min=args.rmin_bulk,
+                      fine_band=args.fine_band, height=args.height, shear_displacement=args.shear_displacement,
                       seed=args.seed, strong_bonds=args.strong_bonds, jcs=args.jcs,
                       lab_peak_shear_stress=args.lab_peak, tensile_strength=args.tensile_strength, config=config,
                       stop_rule=stop_rule)

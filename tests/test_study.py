@@ -19,8 +19,8 @@ from dem.shearbox.test import ShearTestConfig, run_shear_test
 from profiles.tables import read_profile_csv, write_profile_csv
 from studies import runner, study
 
-SETTINGS = dict(steps=[1e-3, 3e-3], normal_stresses=[0.5e6, 1e6], radius_min=0.3e-3, height=0.010,
-                shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8},
+SETTINGS = dict(steps=[1e-3, 3e-3], normal_stresses=[0.5e6, 1e6], radius_min=0.3e-3, graded=False,
+                height=0.010, shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8},
                 tensile_strength=10e6)
 ANGLE = 10.0  # saw-tooth facet angle (deg)
 DEM_VARIABLES = ["peak_shear_stress_grip", "peak_shear_stress_joint", "shear_displacement_at_peak",
@@ -82,9 +82,14 @@ def test_plan_has_one_hashable_spec_per_run_and_the_radius_rule():
     assert len(plan) == 2 * 2 * 3
     assert len({spec.key for spec in plan}) == 12 and len(set(plan.runs)) == 12  # hashable, distinct
     assert list(plan.steps) == [0.5e-3, 3e-3]
-    # rule: min(0.375 mm, max(0.1 mm, step / 6)): 0.5 mm -> floor 0.1 mm, 3 mm -> cap 0.375 mm
-    assert [spec.radius_min for spec in plan if spec.profile == 0 and spec.normal_stress == 1e6] == [0.1e-3, 0.375e-3]
-    assert study.radius_for_step(1.5e-3) == pytest.approx(0.25e-3, rel=1e-15)
+    # rule: min(0.375 mm, max(0.1 mm, step / 10)): 0.5 mm -> floor 0.1 mm, 3 mm -> 0.3 mm
+    radii = [spec.radius_min for spec in plan if spec.profile == 0 and spec.normal_stress == 1e6]
+    assert radii == pytest.approx([0.1e-3, 0.3e-3], rel=1e-15)
+    assert study.radius_for_step(1e-3) == pytest.approx(0.1e-3, rel=1e-15)  # issue 5: 0.1 mm at the 1 mm step
+    assert study.radius_for_step(10e-3) == 0.375e-3                            # cap: the calibrated size
+    # graded by default: both steps finer than the calibrated 0.375 mm get it in the bulk
+    assert {spec.bulk_radius_min for spec in plan} == {0.375e-3}
+    assert {spec.fine_band for spec in plan} == {None}  # build_sample's own band rule
     # the key names the computation, not the place in the study
     again = study.plan_study([(x, 2 * z)], steps=[0.5e-3], normal_stresses=[1e6])
     assert again[0].key == next(s.key for s in plan if s.profile == 1 and s.step == 0.5e-3 and s.normal_stress == 1e6)
@@ -267,3 +272,40 @@ def test_one_genesis_per_profile_and_step(reference):
     for spec in plan:
         keys[(spec.profile, spec.step)].add(spec.sample_key)
     assert all(len(k) == 1 for k in keys.values()) and len({next(iter(k)) for k in keys.values()}) == 6
+
+
+def test_graded_study_run_equals_a_direct_graded_build_sample(tmp_path):
+    """A graded run of a study (R_min 0.25 mm at the joint, 0.375 mm bulk, 1.5 mm band) builds the
+    same sample as build_sample with those settings, bit for bit, and the Dataset records the
+    grading (bulk_radius_min per step, fine_band per profile and step)."""
+    x, z = sawtooth_profile("isosceles", ANGLE, n_teeth=2, length=0.012)
+    settings = dict(SETTINGS, steps=[3e-3], normal_stresses=[1e6], radius_min=0.25e-3, graded=True,
+                    fine_band=1.5e-3)
+    plan = study.plan_study([(x, z)], **settings)
+    (spec,) = plan.runs
+    assert spec.bulk_radius_min == 0.375e-3 and spec.fine_band == 1.5e-3
+    built = study.build_run_sample(spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        direct = build_sample(np.array(spec.profile_x), np.array(spec.profile_z), height=0.010,
+                              material=default_material(0.25e-3), joint=calibrated_joint_properties("two-block"),
+                              seed=1, bulk_radius_min=0.375e-3, fine_band=1.5e-3)
+    np.testing.assert_array_equal(built.sample.sim.state.balls.position, direct.sim.state.balls.position)
+    np.testing.assert_array_equal(built.sample.sim.state.balls.radius, direct.sim.state.balls.radius)
+    radius = direct.sim.state.balls.radius
+    assert radius.min() < 0.375e-3 <= radius.max()  # graded: fine and bulk disks
+    # the uniform sample at 0.25 mm has more disks than the graded one
+    assert spec.estimated_particles < study.plan_study([(x, z)], **dict(settings, graded=False,
+                                                                        fine_band=None))[0].estimated_particles
+    results = runner.run_study(plan, cache_dir=tmp_path / "cache", scheduler="synchronous", progress=False)
+    ds = study.assemble(plan, results)
+    assert int(ds["particles"].values.ravel()[0]) == radius.size
+    assert float(ds["bulk_radius_min"].sel(step=3e-3)) == 0.375e-3
+    assert float(ds["fine_band"].sel(profile=0, step=3e-3)) == 1.5e-3
+    assert ds["fine_band"].attrs["units"] == "m" and ds["bulk_radius_min"].attrs["units"] == "m"
+    assert np.isfinite(ds["curve_mismatch_to_peak"].values).all()
+    from studies.report import summary_markdown
+
+    text = summary_markdown(ds)
+    assert "graded samples at the steps 3 mm: R_min disks within 1.5 mm of the joint" in text
+    assert "| 0 | 3 | 0.25 (0.375) |" in text

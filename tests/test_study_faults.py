@@ -24,9 +24,9 @@ from profiles.tables import write_profile_csv
 from studies import runner, study
 
 SIGMAS = [0.5e6, 1e6]
-SETTINGS = dict(steps=[3e-3], normal_stresses=SIGMAS, radius_min=0.3e-3, height=0.010, shear_displacement=0.1e-3,
-                seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
-CLI_OPTIONS = ["--steps", "3", "--normal-stress", "0.5e6", "1e6", "--rmin", "0.3e-3", "--height", "0.010",
+SETTINGS = dict(steps=[3e-3], normal_stresses=SIGMAS, radius_min=0.3e-3, graded=False, height=0.010,
+                shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
+CLI_OPTIONS = ["--steps", "3", "--normal-stress", "0.5e6", "1e6", "--rmin", "0.3e-3", "--uniform", "--height", "0.010",
                "--shear-displacement", "0.1e-3", "--ramp-steps", "2000", "--displacement-per-step", "1e-8"]
 TIMING = ["run_wall_seconds", "genesis_wall_seconds"]  # measured wall times: differ from run to run
 JOINTLAB = str(Path(sys.executable).with_name("jointlab"))

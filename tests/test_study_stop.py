@@ -64,8 +64,8 @@ def test_bad_rules_are_named(fields, name):
         study.plan_study([(x, z)], steps=[3e-3], normal_stresses=[1e6], stop_rule={"speed": 1})
 
 
-SETTINGS = dict(steps=[3e-3], normal_stresses=[1e6], radius_min=0.3e-3, height=0.010, shear_displacement=0.1e-3,
-                seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
+SETTINGS = dict(steps=[3e-3], normal_stresses=[1e6], radius_min=0.3e-3, graded=False, height=0.010,
+                shear_displacement=0.1e-3, seed=1, config={"ramp_steps": 2000, "displacement_per_step": 1e-8})
 #: stops as soon as its window is full (tolerances so wide that only the displacement conditions count)
 EAGER_RULE = {"window": 0.02e-3, "peak_tolerance": 1e9, "level_tolerance": 1e9, "minimum_displacement": 0.04e-3,
               "min_records": 2}
