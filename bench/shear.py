@@ -263,19 +263,10 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
             "curve_mismatch_to_peak_pct": curve, "curves_agree": bool(curve <= 5.0),
             "curve_mismatch_ramp_pct": a["curve_mismatch_ramp_pct"],
             "curve_mismatch_steady_pct": a["curve_mismatch_steady_pct"],
-            "end_slope_pct_per_mm": _end_slope(ds),
+            "end_slope_pct_per_mm": a["end_slope_pct_per_mm"], "peak_at_end": a["peak_at_end"],
             "broken_bonds": int(ds["broken_bonds"].values[-1]),
             "cross_joint_linear_contacts_max": int(ds["cross_joint_linear_contacts"].values.max()),
             "warnings": [str(w.message) for w in caught]}
-
-
-def _end_slope(ds):
-    """Rise of the grip curve over the last 20 % of the shear, in % of the end value per mm (0: flat)."""
-    u = ds["shear_displacement"].values
-    grip = ds["grip_shear_stress"].values
-    tail = u >= u[0] + 0.8 * (u[-1] - u[0])
-    slope = np.polyfit(u[tail], grip[tail], 1)[0]
-    return float(100.0 * slope * 1e-3 / grip[-1])
 
 
 def real_suite(args):

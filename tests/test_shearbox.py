@@ -205,6 +205,37 @@ def test_bad_settings_are_rejected(sample_files):
         run_shear_test(object(), ShearTestConfig(normal_stress=1e6))
 
 
+def _synthetic_history(u, grip, joint, record_every=100, seating=1000, ramp=300):
+    n = len(u)
+    data = {name: ("record", np.asarray(values, float)) for name, values in
+            (("grip_shear_stress", grip), ("joint_shear_stress", joint), ("normal_displacement", np.zeros(n)),
+             ("step", seating + record_every * np.arange(n)))}
+    return xr.Dataset(data, coords={"shear_displacement": ("record", np.asarray(u, float))},
+                      attrs={"seating_steps": seating, "ramp_steps": ramp, "record_every_steps": record_every,
+                             "normal_stress_pa": 1e6})
+
+
+def test_summary_aligns_the_averaged_grip_with_the_joint_and_flags_rising_ends():
+    # a joint curve rising linearly, tau = 1e6 u / mm; the grip record is the mean over the interval
+    # before it (load cell), i.e. the joint's value half an interval earlier: no real mismatch
+    u = np.linspace(0.0, 1e-3, 11)
+    joint = 1e9 * u + 1e5
+    grip = joint.copy()
+    grip[1:] = 0.5 * (joint[1:] + joint[:-1])
+    rising = summary(_synthetic_history(u, grip, joint))
+    assert rising["curve_mismatch_to_peak_pct"] == pytest.approx(0.0, abs=1e-9)
+    # the end-aligned difference would have been half a record's rise: 5e4 Pa of the 1.1e6 Pa peak
+    assert 100 * np.max(np.abs(grip - joint)) / grip.max() == pytest.approx(100 * 5e4 / grip.max())
+    assert rising["peak_at_end"] == 1
+    # slope over the last 20 %: 1e6 Pa per mm of an end value of 1.05e6 Pa (grip, mid-interval)
+    assert rising["end_slope_pct_per_mm"] == pytest.approx(100 * 1e6 / grip[-1])
+    # a curve with its maximum mid-way: not an end value; a grip 3 % above the joint everywhere
+    flat = np.where(u < 0.5e-3, 1e9 * u, 1e9 * (1e-3 - u)) + 1e5
+    peaked = summary(_synthetic_history(u, 1.03 * flat, flat))
+    assert peaked["peak_at_end"] == 0 and peaked["shear_displacement_at_peak_m"] == pytest.approx(0.5e-3)
+    assert peaked["curve_mismatch_to_peak_pct"] > 2.5
+
+
 # ------------------------------------------------------------------ slow acceptance (full thesis box)
 # Issue 5 acceptance on the thesis box (60 x 30 mm, R_min 0.375 mm, ~2.08 k disks, two-block,
 # unbreakable bonds, calibrated smooth joints, 1 mm of shear at the default speed): six runs

@@ -1199,6 +1199,10 @@ def summary(ds: xr.Dataset) -> dict:
     ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
     ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
     ``peak_friction_ratio`` = peak grip stress / normal stress,
+    ``peak_at_end`` = 1 when the grip peak lies in the last 5 % of the shear displacement (the curve
+    was still rising: the "peak" is the strength mobilised at that displacement, not a maximum of
+    the curve), ``end_slope_pct_per_mm`` = rise of the grip curve over the last 20 % of the shear in
+    % of its end value per mm (a plateau is ~0),
     ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ̄_joint| / peak_grip (τ_grip: the grip's mean
     over the record interval, τ̄_joint: the joint's mean of the interval's two ends) over every record from
     seating up to the grip peak, the velocity ramp included (do the two curves agree all the way
@@ -1232,8 +1236,19 @@ def summary(ds: xr.Dataset) -> dict:
         "residual_shear_stress_pa": float(np.mean(grip[tail])),
         "grip_joint_mismatch_pct": float(100.0 * (peak_joint - peak_grip) / peak_grip) if peak_grip else float("nan"),
         "peak_friction_ratio": peak_grip / sigma if sigma > 0 else float("nan"),
+        "peak_at_end": int(u[k] >= u[0] + 0.95 * (u[-1] - u[0])) if len(u) > 1 else 1,
+        "end_slope_pct_per_mm": _end_slope(u, grip),
         **_curve_mismatch(ds, u, grip, joint, k),
     }
+
+
+def _end_slope(u, grip):
+    """Rise of the grip curve over the last 20 % of the shear (least-squares slope) in % of the end
+    value per mm of shear; NaN for fewer than 3 records there."""
+    tail = u >= u[0] + 0.8 * (u[-1] - u[0])
+    if np.count_nonzero(tail) < 3 or not grip[-1]:
+        return float("nan")
+    return float(100.0 * np.polyfit(u[tail], grip[tail], 1)[0] * 1e-3 / grip[-1])
 
 
 def _curve_mismatch(ds, u, grip, joint, k):
