@@ -205,6 +205,28 @@ def test_bad_settings_are_rejected(sample_files):
         run_shear_test(object(), ShearTestConfig(normal_stress=1e6))
 
 
+def test_ramp_force_excess_is_the_damped_inertia_of_the_upper_block(sample_files):
+    # oracle (Newton + PFC local damping): accelerating the upper block of (inertial) mass M at a
+    # constant a needs F_grip - F_joint = M a / (1 - alpha), alpha = 0.7: 3.3 x M a. Linear ramp
+    # of 6000 steps on the small planar box; mean over the middle of the ramp (records whose
+    # interval lies wholly in 20-80 % of it). 15 %: the block is not rigid (its balls start one by
+    # one) and the grip damper lets the grip lag a little.
+    sample = load_sample(sample_files["planar"])
+    ramp = 6000
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.03e-3, ramp_steps=ramp,
+                                                ramp_shape="linear", record_every=300))
+    a = ds.attrs
+    acceleration = a["shear_velocity_m_per_s"] / (ramp * a["timestep_s"])
+    expected = a["upper_block_inertial_mass_kg"] * acceleration / (1 - 0.7) / (a["joint_length_m"] * a["thickness_m"])
+    step = ds["step"].values - a["seating_steps"]
+    grip, joint = ds["grip_shear_stress"].values, ds["joint_shear_stress"].values
+    middle = (step - a["record_every_steps"] >= 0.2 * ramp) & (step <= 0.8 * ramp)
+    assert middle.sum() >= 5
+    excess = (grip - 0.5 * (joint + np.roll(joint, 1)))[middle]
+    assert np.mean(excess) == pytest.approx(expected, rel=0.15)
+    assert a["ramp_shape"] == "linear" and a["ramp_steps"] == ramp
+
+
 def _synthetic_history(u, grip, joint, record_every=100, seating=1000, ramp=300):
     n = len(u)
     data = {name: ("record", np.asarray(values, float)) for name, values in

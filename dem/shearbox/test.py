@@ -22,11 +22,10 @@ Procedure (physics.md §7.2).
    unbalanced-force ratio is below ``seating_ratio``. The top-plate and grip positions at
    the end are the zero of the normal and shear displacements (seating displacement
    recorded and subtracted).
-2. **Ramp** the grip velocity linearly from 0 to ``v_s`` over ``ramp_steps`` — by default as many
-   steps as keep the force that accelerates the upper block, ``M a``, below 1 % of its planar
-   strength μ σ_n L t (:func:`ramp_steps_for`; ``F_grip − F_joint = M a / (1 − α)`` with local
-   damping α, so the grip and joint curves agree during the ramp as well: with the former fixed
-   10 000-step ramp they differed by 6–15 % of the peak there on real profiles).
+2. **Ramp** the grip velocity smoothly (3 s² − 2 s³) from 0 to ``v_s`` over ``ramp_steps`` — by
+   default over 0.15 mm of shear, fewer steps where the upper block is light
+   (:func:`ramp_steps_for`; ``F_grip − F_joint = M a / (1 − α)`` with local damping α: the grip
+   also accelerates the block; ``ShearTestConfig.ramp_steps`` says how the ramp was chosen).
 3. **Shear** at ``v_s`` to the target shear displacement, loading plate on.
 
 Quasi-static loading. The run uses density scaling (physics.md §4.4; fictitious
@@ -37,9 +36,9 @@ forces ``m v²/ℓ`` at a grip advance ``δ = v dt`` per step are ``∝ k δ²``
 ``dt``; what decides whether the shear is quasi-static is the grip advance per step.
 The default ``displacement_per_step`` is ``2.5e-5 R_min`` (9.4 nm at R_min = 0.375 mm; R_min
 is the finest, i.e. the fine band's in a graded sample), with the **grip damper**
-(``ShearTestConfig.grip_damping_ratio`` 0.5); with the inertia rule for the ramp (~86 k steps,
-~0.4 mm, on the thesis box) 1 mm of shear takes ~150 k steps after seating (it took ~112 k with
-the former 10 000-step ramp). How the speed was chosen (thesis box, two-block, 20° isosceles
+(``ShearTestConfig.grip_damping_ratio`` 0.5); with the default ramp (0.15 mm, 32 k steps on the
+thesis box) 1 mm of shear takes ~123 k steps after seating (~112 k with the former 10 000-step
+linear ramp). How the speed was chosen (thesis box, two-block, 20° isosceles
 teeth, ~2.08 k disks, σ_n 1 MPa, measured 2026-12-13, with the 10 000-step ramp):
 
 * without the damper the upper block rattles against the stiff grip (a rigid-body mode,
@@ -120,6 +119,8 @@ SNAPSHOTS = ("seating", "peak", "end")
 DEFAULT_STEP_FRACTION = 2.5e-5
 #: fewest steps of the velocity ramp under the default inertia rule (``ShearTestConfig.ramp_steps``)
 MIN_RAMP_STEPS = 10_000
+#: velocity-ramp shapes (``ShearTestConfig.ramp_shape``)
+RAMP_SHAPES = ("linear", "smooth")
 
 
 @dataclasses.dataclass
@@ -137,19 +138,25 @@ class ShearTestConfig:
     displacement_per_step : float, optional
         Grip advance per step at full speed [m]; default ``1.25e-5 R_min``.
     ramp_steps : int, optional
-        Steps of the linear velocity ramp. Default (None): the inertia rule
-        ``N = ceil(M v_s / ((1 − α) f μ σ_n L t dt))`` (:func:`ramp_steps_for`) with ``f`` =
-        ``ramp_inertia_fraction`` — the force that accelerates the (density-scaled) upper block of
-        mass ``M`` uniformly to ``v_s`` is at most ``f`` of the smallest strength the joint can
-        have, the planar ``μ σ_n L t``, so that the grip and joint curves agree during the ramp
-        too. Local damping α (0.7) opposes every accelerating ball with α of its unbalanced force,
-        so the grip must supply ``M a / (1 − α)`` more than the joint takes (measured on the thesis
-        box: ``F_grip − F_joint`` = 3.1 × ``M a`` during the ramp, constant, ∝ 1/N). The ramp then
-        covers ``½ N v_s dt`` of shear (~0.4 mm on the uniform thesis box, ~0.1 mm with a 0.1 mm
-        fine band: ``M`` and ``dt`` both follow the finest disks). Never fewer than
-        :data:`MIN_RAMP_STEPS`.
+        Steps of the velocity ramp. Default (None): :func:`ramp_steps_for` — as many steps as keep the
+        force that accelerates the (density-scaled) upper block of mass ``M`` to ``v_s`` at most
+        ``f`` (``ramp_inertia_fraction``) of the planar strength ``μ σ_n L t``, but no more than
+        cover ``ramp_distance`` of shear, and never fewer than :data:`MIN_RAMP_STEPS`. Why: the grip
+        supplies ``F_grip − F_joint = M a / (1 − α)`` (local damping α = 0.7 takes α of every
+        accelerating ball's unbalanced force; measured 3.1 × ``M a``), so over a ramp of distance
+        ``D`` the curves differ by at least ``M v_s² / (2 D (1 − α) L t)`` (× 1.5 for the smooth
+        shape): on the thesis box 25 kPa at D = 0.15 mm, i.e. 4 % of μ σ_n, 3.2 % of the 10 mm
+        step's peak (measured: 4.2 % / 3.2 %). A longer ramp overlaps the elastic stage of the
+        joint and lifts the peak itself (planar: +0.8 % at D = 0.225 mm, +0.3 % at 0.15 mm). The
+        fixed 10 000-step linear ramp (47 µm) gave 6–15 % of the peak on real profiles.
     ramp_inertia_fraction : float
-        ``f`` of the ramp rule (0.01).
+        ``f`` (0.01): small samples, whose block has little mass, get shorter ramps.
+    ramp_distance : float
+        Most shear displacement [m] covered by the default ramp (0.15 mm).
+    ramp_shape : {"smooth", "linear"}
+        Velocity profile of the ramp: "smooth" (default; 3 s² − 2 s³, no jump in acceleration at
+        either end — the linear ramp's jumps excite the block on the joint: 4.5 % instead of 3.2 %
+        at the same 32 k steps on the 10 mm step, measured) or "linear".
     record_every : int
         Steps between history records (default: about 400 records over the shear, at least one
         period of the upper block's rattling against the grip). Grip and plate forces are
@@ -194,6 +201,8 @@ class ShearTestConfig:
     displacement_per_step: float | None = None
     ramp_steps: int | None = None
     ramp_inertia_fraction: float = 0.01
+    ramp_distance: float = 0.15e-3
+    ramp_shape: str = "smooth"
     record_every: int | None = None
     servo_every: int = 10
     gap: float | None = None
@@ -222,6 +231,9 @@ class ShearTestConfig:
         if not (isinstance(self.grip_mean_periods, (int, float, np.floating)) and np.isfinite(self.grip_mean_periods)
                 and self.grip_mean_periods >= 1):
             raise DEMInputError(f"grip_mean_periods: expected a finite value >= 1, found {self.grip_mean_periods!r}")
+        if not (isinstance(self.ramp_distance, (int, float, np.floating)) and np.isfinite(self.ramp_distance)
+                and self.ramp_distance > 0):
+            raise DEMInputError(f"ramp_distance: expected a finite distance > 0 m, found {self.ramp_distance!r}")
         for name in ("displacement_per_step", "gap"):
             value = getattr(self, name)
             if value is not None and not (np.isfinite(value) and value > 0):
@@ -232,6 +244,8 @@ class ShearTestConfig:
                 and np.isfinite(self.ramp_inertia_fraction) and self.ramp_inertia_fraction > 0):
             raise DEMInputError(f"ramp_inertia_fraction: expected a finite value > 0, found "
                                 f"{self.ramp_inertia_fraction!r}")
+        if self.ramp_shape not in RAMP_SHAPES:
+            raise DEMInputError(f"ramp_shape: expected one of {RAMP_SHAPES}, found {self.ramp_shape!r}")
         for name in ("ramp_steps", "servo_every", "max_seating_steps"):
             value = getattr(self, name)
             if name == "ramp_steps" and value is None:
@@ -242,12 +256,23 @@ class ShearTestConfig:
             raise DEMInputError(f"record_every: expected an integer >= 1 step, found {self.record_every!r}")
 
 
-def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01, *, damping=0.0) -> int:
-    """Steps of a linear velocity ramp whose accelerating force ``M v / ((1 − α) N dt)`` is at most
-    ``fraction × strength × area`` (``ShearTestConfig.ramp_steps``): ``max(MIN_RAMP_STEPS,
-    ceil(M v / ((1 − α) fraction strength area dt)))``. With PFC local damping α every
-    accelerating ball loses α of its unbalanced force, so a block accelerated at ``a`` needs the
-    net contact force ``M a / (1 − α)``.
+def _ramp_shape(fraction, shape):
+    """Velocity / v_s at ``fraction`` of the ramp: "linear" (constant acceleration; steps in
+    acceleration at both ends) or "smooth" (smoothstep 3 s² − 2 s³: the acceleration rises from and
+    returns to zero, peak 1.5 × the mean; the same distance ½ v_s T)."""
+    if shape == "smooth":
+        return fraction * fraction * (3.0 - 2.0 * fraction)
+    return fraction
+
+
+def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01, *, damping=0.0, shape="linear",
+                   max_distance=None) -> int:
+    """Steps of a velocity ramp whose largest accelerating force ``c M v / ((1 − α) N dt)`` is at most
+    ``fraction × strength × area`` (``c`` = 1 linear, 1.5 smooth), and that covers at most
+    ``max_distance`` (``½ N v dt``) — ``ShearTestConfig.ramp_steps``:
+    ``max(MIN_RAMP_STEPS, min(ceil(c M v / ((1 − α) fraction strength area dt)), 2 D / (v dt)))``.
+    With PFC local damping α every accelerating ball loses α of its unbalanced force, so a block
+    accelerated at ``a`` needs the net contact force ``M a / (1 − α)``.
 
     Parameters
     ----------
@@ -265,6 +290,10 @@ def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01, *, damping
         Allowed share of the reference force.
     damping : float
         Local damping coefficient α of the balls, ``0 <= α < 1``.
+    shape : {"linear", "smooth"}
+        Ramp shape (peak acceleration 1 or 1.5 × the mean).
+    max_distance : float, optional
+        Most shear displacement the ramp may cover [m].
 
     References
     ----------
@@ -275,7 +304,11 @@ def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01, *, damping
         raise DEMInputError(f"ramp_steps_for: expected finite values > 0 and 0 <= damping < 1, found "
                             f"{values!r}, damping {damping!r}")
     force = (1.0 - damping) * fraction * strength * area
-    return int(max(MIN_RAMP_STEPS, math.ceil(mass * velocity / (force * dt))))
+    peak = 1.5 if shape == "smooth" else 1.0
+    steps = math.ceil(peak * mass * velocity / (force * dt))
+    if max_distance is not None:
+        steps = min(steps, math.ceil(2.0 * max_distance / (velocity * dt)))
+    return int(max(MIN_RAMP_STEPS, steps))
 
 
 def mean_joint_plane(profile_x, profile_z):
@@ -791,10 +824,12 @@ class _ShearRun:
             strength = (sample.joint.friction if sample.joint.friction > 0 else 1.0) * config.normal_stress
             ramp = ramp_steps_for(s["upper_mass"], s["shear_velocity"], dt, strength,
                                   sample.length * sample.thickness, config.ramp_inertia_fraction,
-                                  damping=float(sim.state.params.damping))
+                                  damping=float(sim.state.params.damping), shape=config.ramp_shape,
+                                  max_distance=config.ramp_distance)
         else:
             ramp = int(config.ramp_steps)
         s["ramp_steps"] = ramp
+        s["ramp_shape"] = str(config.ramp_shape)
         ramp_distance = 0.5 * s["shear_velocity"] * dt * ramp
         s["total_steps"] = ramp + int(math.ceil(max(config.shear_displacement - ramp_distance, 0.0)
                                                 / s["step_length"]))
@@ -842,7 +877,8 @@ class _ShearRun:
         # grip-contact deflections, so the loop ends on the displacement (cap: twice the count)
         while s["shear_steps"] < 2 * s["total_steps"] and not s["stopped_early"]:
             self._poll()
-            nominal = s["shear_velocity"] * min(1.0, (s["shear_steps"] + 0.5 * every) / ramp)
+            nominal = s["shear_velocity"] * _ramp_shape(min(1.0, (s["shear_steps"] + 0.5 * every) / ramp),
+                                                        s.get("ramp_shape", "linear"))
             control.grip_velocity = nominal - (s["grip_force"] - s["grip_force_mean"]) / damper
             control.update()
             sim.run(every)
@@ -994,8 +1030,10 @@ class _ShearRun:
             "shear_velocity_m_per_s": float(s["shear_velocity"]),
             "displacement_per_step_m": float(s["step_length"]),
             "ramp_steps": int(s["ramp_steps"]) if "ramp_steps" in s else int(config.ramp_steps or MIN_RAMP_STEPS),
-            "ramp_rule": ("inertia rule: M v / (N dt) <= f mu sigma_n L t, f = "
-                          f"{config.ramp_inertia_fraction:g}") if config.ramp_steps is None else "given",
+            "ramp_rule": ("inertia rule: peak M a / (1 - alpha) <= f mu sigma_n L t, f = "
+                          f"{config.ramp_inertia_fraction:g}, ramp distance <= {config.ramp_distance:g} m")
+                         if config.ramp_steps is None else "given",
+            "ramp_shape": str(config.ramp_shape),
             "upper_block_inertial_mass_kg": float(s.get("upper_mass", math.nan)),
             "plate_mass_kg": float(s["plate_mass"]),
             "record_every_steps": int(s["record_every"]),
@@ -1208,9 +1246,9 @@ def summary(ds: xr.Dataset) -> dict:
     seating up to the grip peak, the velocity ramp included (do the two curves agree all the way
     to the peak? issue 5: within 5 % on real profiles); for information, the same over the records
     of the ramp only (``curve_mismatch_ramp_pct``: there the grip also accelerates the
-    density-scaled upper block, ``F_grip − F_joint = M a / (1 − α)``, which the default ramp rule of
-    :class:`ShearTestConfig` keeps below 1 % of μ σ_n; with the former fixed 10 000-step ramp it
-    was 6–15 % of the peak on the thesis box) and over the constant-velocity shear only
+    density-scaled upper block, ``F_grip − F_joint = M a / (1 − α)``: ~4 % of μ σ_n with the default
+    ramp on the thesis box, see ``ShearTestConfig.ramp_steps``; 6–15 % of the peak with the former
+    10 000-step linear ramp) and over the constant-velocity shear only
     (``curve_mismatch_steady_pct``; records whose averaging interval lies after the ramp).
     """
     u = ds["shear_displacement"].values
