@@ -3,11 +3,11 @@
 Covered here (budget: about 12 minutes of slow tests for the shear box in total on 2 cores,
 together with the five Patton runs and the halving run of tests/test_shearbox.py):
 
-* real profile, two-block genesis, the coarser steps 10 mm and 3 mm fully (R_min 0.375 mm,
-  ~1.8-2 k disks, ~45 s each) and one finer step, 1.5 mm (R_min 0.25 mm by the study's rule,
-  ~4.5 k disks, ~3 min CPU); the 1 mm and 0.5 mm steps (R_min 0.167 / 0.1 mm, 10 k / 29 k disks;
-  measured 7 min CPU for 1 mm, estimated ~33 min for 0.5 mm) and the inserted-genesis runs are in
-  bench/shear.py (``--suite real``) only;
+* real profile, two-block genesis, at the study's sizes (:func:`studies.study.plan_study`: R_min
+  = step / 10 within [0.1, 0.375] mm, graded with the calibrated 0.375 mm away from the joint):
+  10 mm (uniform 0.375 mm, ~1.75 k disks), 3 mm (0.3 mm graded) and 1.5 mm (0.15 mm graded) —
+  see bench/shear.py for their costs; the 1 mm and 0.5 mm steps (0.1 mm graded, ~7.5 k disks,
+  ~5 min each) and the inserted-genesis runs are in bench/shear.py (``--suite real``) only;
 * asperity degradation: 20° isosceles teeth with the thesis granite bonds at σ_n = 60 MPa
   (smooth joints stiffened by σ_n / 1 MPa, :func:`dem.shearbox.sample.stress_scaled_joint_properties`).
 
@@ -36,7 +36,9 @@ def _real_run(step):
 
     spec = plan_study(DATA_FOLDER / "synthetic_joint_scan.txt", steps=[step], normal_stresses=[1e6])[0]
     x, z = np.asarray(spec.profile_x), np.asarray(spec.profile_z)
-    sample = build_sample(x, z, genesis="two-block", material=default_material(spec.radius_min), seed=1)
+    # the study's sizes: R_min by step, graded (bulk 0.375 mm) below the calibrated size
+    sample = build_sample(x, z, genesis="two-block", material=default_material(spec.radius_min), seed=1,
+                          bulk_radius_min=getattr(spec, "bulk_radius_min", None), fine_band=getattr(spec, "fine_band", None))
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3))
     return sample, inclination_stats(x, z, +1), ds
 
