@@ -183,6 +183,14 @@ def main(argv=None) -> int:
               f"{r['wall_seconds']:>9.2f}{r['particle_steps_per_s']:>18.3e}{r['contact_steps_per_s']:>17.3e}"
               f"{1e9 / r['particle_steps_per_s']:>18.1f}{r['cpu_seconds'] / r['wall_seconds']:>10.2f}"
               f"   (load {r['load_average_1min']:.1f} on {r['cpus_available']} CPUs)")
+    if args.scaling:
+        for t in threads:
+            cases = [r for r in results if r["threads"] == t]
+            base = cases[0]["wall_seconds"] / (cases[0]["particles"] * cases[0]["steps"])
+            ratios = ", ".join(f"{r['particles']}: {r['wall_seconds'] / (r['particles'] * r['steps']) / base:.2f}x"
+                               for r in cases[1:])
+            print(f"{t} thread(s): cost per particle-step relative to {cases[0]['particles']} disks: {ratios} "
+                  f"(issue 3 target: within 1.3x)")
     return 0
 
 
