@@ -713,6 +713,8 @@ _PEAKS = {  # variable: (summary attr of the run, units, long_name)
                             "grip-joint mismatch 100 (peak joint - peak grip) / peak grip (thesis table 5.1)"),
     "curve_mismatch_to_peak": ("curve_mismatch_to_peak_pct", "percent",
                                "largest |grip - joint shear stress| up to the grip peak, in percent of the peak"),
+    "peak_at_end": ("peak_at_end", "1", "1: the grip peak lies in the last 5 % of the shear displacement (an end "
+                                        "value, the curve still rises), 0: a maximum within the test"),
     "particles": ("particles", "1", "particles in the sample"),
     "run_steps": ("steps", "1", "DEM steps of the run (seating and shear)"),
     "run_wall_seconds": ("wall_seconds", "s", "wall time of the shear test (seating and shear)"),

@@ -304,6 +304,7 @@ def test_graded_study_run_equals_a_direct_graded_build_sample(tmp_path):
     assert float(ds["fine_band"].sel(profile=0, step=3e-3)) == 1.5e-3
     assert ds["fine_band"].attrs["units"] == "m" and ds["bulk_radius_min"].attrs["units"] == "m"
     assert np.isfinite(ds["curve_mismatch_to_peak"].values).all()
+    assert set(np.unique(ds["peak_at_end"].values)) <= {0.0, 1.0}
     from studies.report import summary_markdown
 
     text = summary_markdown(ds)
