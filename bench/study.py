@@ -174,6 +174,7 @@ def main(argv=None) -> int:
                          "estimated_cost": spec.estimated_cost,
                          "peak_shear_stress_joint_pa": float(run.attrs["peak_shear_stress_joint_pa"]),
                          "curve_mismatch_to_peak_pct": float(run.attrs.get("curve_mismatch_to_peak_pct", float("nan"))),
+                         "peak_at_end": int(run.attrs.get("peak_at_end", 0)),
                          "patton_iavg_pa": float(ds["patton_iavg"].sel(at)),
                          "patton_imax_pa": float(ds["patton_imax"].sel(at)), "steps": int(run.attrs["steps"]),
                          "stopped_early": int(run.attrs.get("stopped_early", 0)),
@@ -220,9 +221,11 @@ def main(argv=None) -> int:
               f"{m['peak_shear_stress_grip_pa'] / 1e6:7.3f} {m['peak_shear_stress_joint_pa'] / 1e6:7.3f} "
               f"{m['patton_iavg_pa'] / 1e6:7.3f} {m['patton_imax_pa'] / 1e6:7.3f} {'yes' if inside else 'NO':>6} "
               f"{m['curve_mismatch_to_peak_pct']:7.2f} {m['shear_displacement_at_peak_m'] * 1e3:7.3f}"
+              + (" end" if m["peak_at_end"] else "")
               + (f" (stopped at {m['stop_shear_displacement_m'] * 1e3:.3f} mm)" if m["stopped_early"] else ""))
     print("  (mm, MPa; s wall in the worker; bounds: Patton(phi_b + i_avg) <= grip peak <= Patton(phi_b + i_max); "
-          "curve: largest |grip - joint| up to the grip peak in % of the peak)")
+          "curve: largest |grip - joint| up to the grip peak in % of the peak; end: the peak is the value at the "
+          "end of the shear, the curve still rises)")
     if estimate:
         print("full study (steps 0.5 1 1.5 3 10 mm, R_min rule) predicted from these runs:")
         for r in estimate["runs"]:
