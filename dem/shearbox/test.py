@@ -132,8 +132,17 @@ class ShearTestConfig:
     normal_stress : float
         σ_n [Pa], compression positive, > 0.
     shear_displacement : float
-        Target grip displacement after seating [m] (default 1 mm).
-    cns_stiffness : float
+        Target grip displacement after seating [m] (default 1 mm, also for real profiles). Saw-tooth
+        joints reach their Patton plateau within 0.2–0.5 mm. On the real profile of the bundled
+        scan at σ_n = 1 MPa no bond breaks, the strength is that of dilatant sliding, and the curve
+        keeps rising well beyond 1 mm (measured, bench/shear.py: 10 mm step +9 % from 1 to 4 mm,
+        then a plateau at Patton(i_max) — the block rides on the steepest facet, 8.9° of
+        dilation — with no drop up to 8 mm; 3 mm step still +2 %/mm at 5 mm): the contact
+        concentrates on ever steeper facing facets while the elastic closure of the soft joint
+        (σ / k_n on the shrinking contact area, ~0.2 mm) lets the block lag the rigid-block
+        dilation ``max_x [z(x) − z(x − u)]`` by a few tenths of a mm. A true maximum needs 4–8 mm
+        of shear (4–8 × the cost); at 1 mm the reported peak is the shear stress mobilised at 1 mm
+        (summary ``peak_at_end`` = 1), between Patton(i_avg) and Patton(i_max).    cns_stiffness : float
         Boundary normal stiffness k_cns [Pa/m]; 0 = constant normal load (CNL).
     displacement_per_step : float, optional
         Grip advance per step at full speed [m]; default ``1.25e-5 R_min``.
