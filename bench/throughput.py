@@ -29,6 +29,33 @@ then not meaningful (the threads meet at a barrier every step). ``cpus_available
 under which conditions a figure was taken; the table warns when threads exceed the
 available CPUs.
 
+Scaling (issue 3 target: 2k, 8k and 32k disks within 1.3x of linear; NOT met)
+------------------------------------------------------------------------------
+``--scaling``, one thread, ns per particle-step 2k / 8k / 32k: quiet box (session 2) 49.2 / 58.9 / 72.3
+(1.20x / 1.47x); session 3 at load 1.5-1.7 (10,000 steps, median of 3) 61.1 / 74.3 / 90.0 (1.22x / 1.47x).
+What was measured about it (session 3, one thread, variants run alternately in one process, load 1.7-2.2):
+
+* Each half of the step alone scales flat: contact rows only (balls not moved) 29-32 / 30 / 28-37 ns, law
+  of motion only 15-17 / 15 / 14-18 ns; the whole step 47-50 / 63 / 72-95 ns (medians of two runs). The
+  excess appears only when both passes run over the same state, whose per-step working set is about
+  310 bytes per ball (about 150 B of ball fields, 80 B per contact row, 2 rows per ball): 0.6 / 2.5 / 10 MB
+  against 1 MiB of L2 per core and an L3 shared with the other core and other VMs. The 2k packing tiled
+  16 times (the same physics per ball) also costs 1.3-1.37x the single tile.
+* A kernel that reads and writes exactly the step's arrays in the same order with trivial arithmetic
+  costs 19.5 / 20.6 / 25.3 ns per ball (load 1.8; a rerun at load 1.9: 31.7 / 28.8 / 30.1): the bytes
+  themselves stream at this VM's rates. Presumably the step kernel, whose rows are long dependent chains
+  with data-dependent branches, keeps fewer misses in flight (no hardware counters here to confirm it).
+* Tried, each bit-identical to the present kernel (states compared bytewise after bonded, frictional and
+  joint-rule runs), none faster at 32k: one fused loop (each ball moved right after its rows) +7-8 %;
+  the two passes blocked by 256 or 1024 balls +4-12 %; three passes (gather apart) 0 to +2 % at 32k and
+  +7-12 % at 2k; packed records (ball kinematics, ball dynamics, hot contact fields, contact flags, CSR
+  offsets as 2-D C arrays) +15-22 % at every size; software prefetch of every stream 24 balls ahead, or
+  of the partner balls and gathered rows 8 balls ahead, 0 to +7 % at 32k and +5-18 % at 2k; field
+  offsets staggered modulo 4 KiB: no change. Neighbour rebuilds cost 1.3-1.5 ns per particle-step at
+  both sizes. What would change the picture is fewer sweeps over memory per step (two steps per sweep,
+  which the per-step Verlet rebuild test and the wall pass make hard to keep bit-identical) or a cheaper
+  row kernel.
+
 Usage::
 
     python bench/throughput.py                      # both variants, 1 and 2 threads
