@@ -42,9 +42,12 @@ What was measured about it (session 3, one thread, variants run alternately in o
   against 1 MiB of L2 per core and an L3 shared with the other core and other VMs. The 2k packing tiled
   16 times (the same physics per ball) also costs 1.3-1.37x the single tile.
 * A kernel that reads and writes exactly the step's arrays in the same order with trivial arithmetic
-  costs 19.5 / 20.6 / 25.3 ns per ball (load 1.8; a rerun at load 1.9: 31.7 / 28.8 / 30.1): the bytes
-  themselves stream at this VM's rates. Presumably the step kernel, whose rows are long dependent chains
-  with data-dependent branches, keeps fewer misses in flight (no hardware counters here to confirm it).
+  costs 18-28 / 19-28 / 21-28 ns per ball (five runs, load 1.6-1.8; 32k / 2k 1.0-1.3x, +2-6 ns): the
+  bytes themselves stream at this VM's rates, the step kernel's excess at 32k (+20-25 ns) is several
+  times that. With a square root, a division and a data-dependent branch added per row the same kernel
+  gives 23-24 / 24-26 / 25-41 ns (three runs). Presumably the step kernel, whose rows are long dependent
+  chains with data-dependent branches, keeps fewer misses in flight; there are no hardware counters on
+  this VM to confirm it, and figures at 32k vary most with what the other core does.
 * Tried, each bit-identical to the present kernel (states compared bytewise after bonded, frictional and
   joint-rule runs), none faster at 32k: one fused loop (each ball moved right after its rows) +7-8 %;
   the two passes blocked by 256 or 1024 balls +4-12 %; three passes (gather apart) 0 to +2 % at 32k and
