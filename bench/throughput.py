@@ -42,9 +42,9 @@ What was measured about it (session 3, one thread, variants run alternately in o
   against 1 MiB of L2 per core and an L3 shared with the other core and other VMs. The 2k packing tiled
   16 times (the same physics per ball) also costs 1.3-1.37x the single tile.
 * A kernel that reads and writes exactly the step's arrays in the same order with trivial arithmetic
-  costs 18-28 / 19-28 / 21-28 ns per ball (five runs, load 1.6-1.8; 32k / 2k 1.0-1.3x, +2-6 ns): the
-  bytes themselves stream at this VM's rates, the step kernel's excess at 32k (+20-25 ns) is several
-  times that. With a square root, a division and a data-dependent branch added per row the same kernel
+  costs 18-32 / 19-34 / 21-41 ns per ball (seven runs, load 1.6-1.9): 32k / 2k was 0.95-1.19x in five
+  runs (+0 to +4 ns), 1.30x and 1.91x in two. In the usual case the bytes themselves stream at this
+  VM's rates and the step kernel's excess at 32k (+20-25 ns) is several times theirs. With a square root, a division and a data-dependent branch added per row the same kernel
   gives 23-24 / 24-26 / 25-41 ns (three runs). Presumably the step kernel, whose rows are long dependent
   chains with data-dependent branches, keeps fewer misses in flight; there are no hardware counters on
   this VM to confirm it, and figures at 32k vary most with what the other core does.
