@@ -9,13 +9,15 @@ Suites (``--suite``):
     ``--halve`` reruns each case at half the grip speed (quasi-static check, < 1 %).
 ``real``
     The mid profile of the bundled scan (data/synthetic_joint_scan.txt, through
-    :func:`studies.study.plan_study`, i.e. the same profiles and R_min rule
-    :func:`studies.study.radius_for_step` as a study) at the steps ``--steps`` (mm), both genesis
-    approaches, thesis granite bonds (breakable), σ_n = 1 MPa. Criteria: the grip and joint curves
-    agree within 5 % up to the peak (largest |τ_grip − τ_joint| over the records of the shear at
-    constant grip velocity up to the grip peak, divided by the grip peak; the ramp, where the grip
-    also accelerates the upper block, is reported apart), and the peak lies between Patton(φ_b + i_avg) and
-    Patton(φ_b + i_max) of that step (+x facets, :func:`profiles.roughness.inclination_stats`).
+    :func:`studies.study.plan_study`, i.e. the same profiles, R_min rule
+    :func:`studies.study.radius_for_step` and graded samples as a study; ``--graded-steps`` with
+    ``--rmin-fine/--rmin-bulk/--fine-band`` override the sizes) at the steps ``--steps`` (mm),
+    both genesis approaches (``--geneses``), thesis granite bonds (breakable), σ_n = 1 MPa.
+    Criteria: the grip and joint curves agree within 5 % up to the peak (largest |τ_grip − τ_joint|
+    over every record from seating to the grip peak, the velocity ramp included, divided by the
+    grip peak; the ramp alone and the constant-velocity part are also reported), and the peak
+    lies between Patton(φ_b + i_avg) and Patton(φ_b + i_max) of that step (+x facets,
+    :func:`profiles.roughness.inclination_stats`).
 ``degradation``
     20° isosceles teeth with the thesis granite bonds at the normal stresses ``--sigmas`` (MPa),
     smooth-joint stiffnesses scaled by σ_n / 1 MPa
@@ -35,55 +37,78 @@ Usage::
 
     python bench/shear.py                                   # patton suite
     python bench/shear.py --cases iso20 --halve
-    python bench/shear.py --suite real --steps 10 3 1.5
+    python bench/shear.py --suite real --steps 10 3 1.5 --geneses two-block
+    python bench/shear.py --suite real --steps 1 --graded-steps 1 --rmin-fine 1e-4 --fine-band 2e-3
     python bench/shear.py --suite degradation --sigmas 10 30
 
-Measured 2026-12-13 on the project's shared 2-core machine (load average 3-6 from other
-sessions; one thread; CPU seconds), default grip advance 2.5e-5 R_min per step with the grip
-damper (ζ 0.5), calibrated smooth joints (k_n 24.2 GPa/m, k_s 9.14 GPa/m, μ 0.6104 = tan 31.4°).
-Test CPU seconds exclude the genesis (9-17 s CPU per 2 k-disk sample); wall seconds were
-2-6 x the CPU seconds on the loaded machine.
+Measured 2026-12-13, session 3 (14:23-15:00 UTC), on the project's shared 2-core machine, load
+average 1.8-2.1 (this one-thread process plus the other sessions' work), CPU seconds of the test
+(genesis apart), default grip advance 2.5e-5 R_min per step (R_min = the finest disks) with the
+grip damper (ζ 0.5), the default smooth velocity ramp over 0.15 mm (``ShearTestConfig.ramp_steps``:
+32 k steps on the thesis box), calibrated smooth joints (k_n 24.2 GPa/m, k_s 9.14 GPa/m,
+μ 0.6104 = tan 31.4°).
 
-patton suite (two-block, R_min 0.375 mm, 1 mm shear):
+patton suite (two-block, R_min 0.375 mm, unbreakable bonds, 1 mm shear; curve = largest
+|grip − joint| from seating to the peak, ramp included, in % of the peak):
 
-======== ===== ========= ======= ======= ========= ========= ======= ====== ======
-case     speed particles steps   CPU s   peak grip peak jnt  Patton  err %  g-j %
-======== ===== ========= ======= ======= ========= ========= ======= ====== ======
-planar   1     2091      128 260 45.2    0.6125    0.6105    0.6104  +0.34  -0.32
-iso10    1     2088      126 720 40.8    0.8897    0.8894    0.8816  +0.92  -0.04
-iso20    1     2084      126 380 29.0    1.2640    1.2623    1.2527  +0.90  -0.14
-iso20    0.5   2084      233 290 57.9    1.2565    1.2562    1.2527  +0.30  -0.02
-right10  1     2093      127 150 34.4    0.8887    0.8873    0.8816  +0.80  -0.16
-right20  1     2089      126 650 40.6    1.2679    1.2651    1.2527  +1.22  -0.22
-======== ===== ========= ======= ======= ========= ========= ======= ====== ======
+======== ===== ========= ======= ======= ========= ========= ======= ====== ====== ======
+case     speed particles steps   CPU s   peak grip peak jnt  Patton  err %  g-j %  curve
+======== ===== ========= ======= ======= ========= ========= ======= ====== ====== ======
+planar   1     2091      139 260 30.9    0.6124    0.6105    0.6104  +0.32  -0.31  4.21
+iso10    1     2088      137 720 27.5    0.8894    0.8891    0.8816  +0.88  -0.04  3.02
+iso20    1     2084      137 380 32.4    1.2627    1.2615    1.2527  +0.80  -0.10  2.10
+iso20    0.5   2084      260 290 55.5    1.2565    1.2562    1.2527  +0.31  -0.03  0.53
+right10  1     2093      138 150 26.3    0.8862    0.8844    0.8816  +0.52  -0.20  2.93
+right20  1     2089      137 650 27.8    1.2645    1.2615    1.2527  +0.95  -0.24  1.97
+======== ===== ========= ======= ======= ========= ========= ======= ====== ====== ======
 
-real suite (mid profile of the bundled scan, σ_n 1 MPa, 1 mm shear, R_min by the study's rule):
+(Halving the speed on iso20 changes the peak by −0.49 %. Steps include seating (~15 k). With the
+former 10 000-step linear ramp (session 2): planar +0.34 %, iso10 +0.92, iso20 +0.90, right10
++0.80, right20 +1.22 %, halving −0.60 %, ~127 k steps, but on the real profiles a grip–joint
+difference of 6–7 % of the peak during the ramp (time-aligned; 9–15 % as reported then). The curve column is bounded by the block's inertia during the ramp,
+``1.5 M v² / (2 D (1 − α) L t)`` ≈ 25 kPa (4 % of μ σ_n) at D = 0.15 mm; once the grip moves at
+constant speed the curves agree within 0.2–0.4 % on the real profiles, "steady" below.)
 
-========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
-genesis   step R_min p/seg particles steps   CPU s   peak g  peak j  P(iavg) P(imax) bounds curve ramp
-========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
-two-block 10   0.375 10.0  1752      125 970 26      0.7826  0.7821  0.741   0.850   yes    1.74  11.2
-two-block 3    0.375 3.0   1982      126 360 33      0.8661  0.8657  0.823   1.101   yes    2.62  9.1
-two-block 1.5  0.250 2.3   4577      186 100 139     1.0853  1.0836  0.831   1.326   yes    2.67  10.4
-two-block 1    0.167 2.3   10278     272 000 290     1.2531  1.2488  0.831   1.499   yes    2.48  14.8
-two-block 0.5  0.167 1.1   10296     272 670 288     1.3375  1.3361  0.860   1.888   yes    2.24  13.2
-inserted  10   0.375 10.0  1732      113 610 33      8.3218  0.1323  0.741   0.850   NO     100   64
-inserted  3    0.375 3.0   1984      113 870 35      6.6795  0.0664  0.823   1.101   NO     100   83
-inserted  1.5  0.250 2.3   4579      167 930 116     6.0276  0.0576  0.831   1.326   NO     100   71
-========= ==== ===== ===== ========= ======= ======= ======= ======= ======= ======= ====== ===== ======
+real suite (mid profile of the bundled scan, σ_n 1 MPa, 1 mm shear, thesis granite bonds
+(breakable), the study's sizes: R_min = step / 10 within [0.1, 0.375] mm, graded below 0.375 mm
+with the calibrated 0.375 mm in the bulk and the default fine band, 2.99 mm; 14:23-15:00 UTC, load
+1.5-2.4):
 
-(mm, MPa; CPU s of the test, genesis 9-17 s CPU at 0.375 mm, 42 s at 0.25 mm, 126 s at 0.167 mm;
-the 0.5 mm row ran at R_min 0.167 mm, coarser than the issue's 0.1 mm (1.1 particles per segment,
-ShearBoxWarning); at 0.1 mm (~29 k disks, ~470 k steps: ~25 min CPU + ~8 min genesis, from
-1.0-1.6e-7 CPU s per disk-step) it was not run in this session; curve = largest
-|grip − joint| in % of the peak on the constant-velocity shear up to the peak (criterion 5 %),
-ramp = the same during the 10 k-step ramp, where the grip also accelerates the upper block.
-The two-block curves still rise at 1 mm (peak = end value; the 10 mm curve creeps ~1 %/0.1 mm).
-The inserted joints lock at once: after seating 1-3 linear contacts across the joint (pairs
-that closed under σ_n; the standard approach gives them the linear model, ~3500 x stiffer than
-a smooth joint) carry nearly all the load: joint normal stress 0.02-0.09 MPa of 1 MPa, grip peaks
-of 6.7-8.3 MPa within 0.1 mm, then tooth breakage — the one-point force concentration the thesis
-saw at 0.5-3 mm, here at 10 mm too.)
+========= ==== ============= ===== ============= ================ ====== ===== ====== ====== ============= ====== ===== ====== ======
+genesis   step R_fine/R_bulk p/seg particles     steps (ramp)     gen s  CPU s  peak g peak j P(iavg-imax)  bounds curve steady end
+========= ==== ============= ===== ============= ================ ====== ===== ====== ====== ============= ====== ===== ====== ======
+two-block 10   0.375 uniform 10.0  1752          136 970 (32 k)   13     26     0.7825 0.7821 0.741-0.850   yes    3.16  0.21   4.9
+two-block 3    0.300/0.375   3.8   2194 (605)    167 480 (40 k)   16     34     0.9367 0.9362 0.823-1.101   yes    1.96  0.42   18.0
+two-block 1.5  0.150/0.375   3.8   4184 (2546)   324 310 (80 k)   33     129    1.0943 1.0939 0.831-1.326   yes    0.80  0.23   15.2
+two-block 1    0.100/0.375   3.8   7459 (5808)   482 070 (120 k)  82     317    1.3236 1.3234 0.831-1.499   yes    0.57  0.37   14.6
+two-block 0.5  0.100/0.375   1.9   7467 (5814)   481 490 (120 k)  118    351    1.3830 1.3830 0.860-1.888   yes    0.50  0.16   21.6
+inserted  10   0.375 uniform 10.0  1732          124 580 (32 k)   8      17     7.4720 0.1276 0.741-0.850   NO     100    —      —
+inserted  3    0.300/0.375   3.8   2203 (629)    155 730 (40 k)   11     28     7.2141 0.0475 0.823-1.101   NO     99.8   —      —
+inserted  1.5  0.150/0.375   3.8   4189 (2576)   309 000 (80 k)   25     117    6.7506 0.0774 0.831-1.326   NO     100    —      —
+========= ==== ============= ===== ============= ================ ====== ===== ====== ====== ============= ====== ===== ====== ======
+
+(mm, MPa, CPU seconds of genesis and test; particles (fine ones); steps with seating, (ramp);
+curve = largest |grip − joint| from seating to the peak, ramp included, in % of the peak
+(criterion 5 %, aim 2 %): it lies in the ramp for every row (the inertia bound above; the graded
+samples' density-scaled upper blocks are lighter, 0.22-0.29 kg against 0.67 kg at the 10 mm
+step, so their ramp excess is smaller); steady = the same
+over the constant-velocity shear; end = rise of the grip curve over the last 20 % of the shear in
+% per mm. No bond broke and no linear contact formed across the joint in any two-block run.
+Every real-profile peak is the value at 1 mm (``peak_at_end`` = 1): the curves keep rising —
+see ``ShearTestConfig.shear_displacement`` for why; longer runs (two-block, uniform R_min
+0.375 mm, 10 k-step linear ramp): 10 mm step 0.7832 MPa at 1 mm, 0.8451 at 3 mm, 0.8520 at 4 mm,
+then a plateau at 0.851-0.852 to 8 mm (Patton(i_max) 0.8502; dilation angle 8.9° = i_max;
+880 k steps, 128 s CPU); 3 mm step 0.8662 at 1 mm, 0.9917 at 3 mm, 1.0570 at 5 mm, still +2 %/mm
+(561 k steps, 105 s). A graded sample: the fine band (2.99 mm) takes ~78 % of the disks; a uniform
+0.1 mm sample would have ~29 k disks and ~470 k steps (~25 min CPU + ~8 min genesis, estimated).
+Session 2 (uniform R_min 0.375 / 0.375 / 0.25 / 0.167 / 0.167 mm, 10 k-step linear ramp):
+peaks 0.783 / 0.866 / 1.085 / 1.253 / 1.337 MPa; the finer graded samples give higher values at
+1 mm, as they follow the profile's steeper segments. The inserted approach (the thesis' standard) locks at every
+step as in session 2: after seating 3-7 linear contacts across the joint (pairs that closed
+under σ_n get the linear model, ~3500 × stiffer than a smooth joint) carry the load: the smooth
+joints carry at most 0.10-0.20 MPa of the 1 MPa normal stress, the grip peaks at 6.8-7.5 MPa
+within 0.1 mm, then 23-87 bonds break. The 1 mm and 0.5 mm inserted runs were not run (nor in
+session 2) for lack of time before the quiet window.)
 
 degradation suite (isosceles 20°, R_min 0.375 mm, ~2.08 k disks, thesis granite bonds,
 smooth joints stiffened by σ_n / 1 MPa, 1 mm shear; cracks within 2 R_max-diameters of the
@@ -99,13 +124,9 @@ profile on +x-rising (facing) or other facets, else bulk):
 (At 60 MPa 59 cracks up to the peak; 96 % tensile; the upper block's cracks lie over the
 +x-rising facets (29 of 33), the lower block's spread through the teeth (1-3 mm deep: 71).)
 
-(patton suite: MPa; halving the speed on iso20 changes the peak by -0.60 %. The CPU seconds of one
-configuration vary 29-45 s with the load on the shared cores: the same 126 k-step run took
-29.0 s at load 3 and 41.5 s at load 6; the previous default, half this speed, took 55-64 s.
-On the nearly idle machine (load 1, 12:07 UTC): iso20 20.3-20.6 s CPU (20.5 s wall) for the test,
-10.5 s for a fresh genesis of the sample (2084 disks), right20 20.4 s, planar 25.0 s, iso10 21.7 s,
-right10 22.4 s (load 1.4-2.3; same peaks as above, bit for bit); a fresh genesis gives the cached
-sample's result bit for bit: peak 1.264011 MPa.)
+(Session 2, former 10 000-step linear ramp: degradation suite above; on the nearly idle machine
+(load 1, 12:07 UTC) iso20 20.3 s CPU for the test and 10.5 s for a fresh genesis (2084 disks); CPU
+seconds of one configuration vary ~1.5 x with the load on the shared cores.)
 """
 from __future__ import annotations
 
