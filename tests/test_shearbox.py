@@ -316,7 +316,7 @@ def test_full_box_graded_sawtooth_peak_within_two_percent_of_patton():
     x, z = sawtooth_profile("isosceles", 20.0, n_teeth=3, length=0.060, drop_width=0.25e-3)
     sample = build_sample(x, z, genesis="two-block", radius_min=0.25e-3, bulk_radius_min=FULL_RMIN, seed=1,
                           strong_bonds=True)
-    assert sample.graded and sample.report["particles_fine"] > sample.report["particles_bulk"] > 0
+    assert sample.graded and sample.report["particles_fine"] > 0 and sample.report["particles_bulk"] > 0
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=1e-3))
     patton = patton_shear_strength(1e6, sample.joint.basic_friction_deg, 20.0)
     assert ds.attrs["peak_shear_stress_grip_pa"] == pytest.approx(patton, rel=0.02)

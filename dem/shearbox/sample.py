@@ -566,8 +566,8 @@ def default_fine_band(bulk_radius_min, radius_ratio=None) -> float:
     30° — are an order of magnitude smaller; the mm-scale waviness beyond the band is what the bulk
     disks already resolve (the 3 and 10 mm steps run at the bulk size). (2) The damage zone: the
     deepest cracks measured under 20° teeth at 60 MPa (bench/shear.py, degradation suite) lay 1–3 mm
-    below the surface; at the study's 1 MPa no bond broke on the real profile (10 and 3 mm steps,
-    3-8 mm of shear). (3) The change of size
+    below the surface; at the study's 1 MPa no bond broke on the real profile (two-block, every step
+    0.5-10 mm over 1 mm of shear; the 10 and 3 mm steps over 8 and 5 mm). (3) The change of size
     is ~11 mean fine diameters (R_fine 0.1 mm) from the surface, so the contact forces of the joint spread
     over several particle layers before they meet the coarse packing, as force chains in a granular
     packing spread over a few particle diameters (Radjai et al. 1998). Half the band costs about half
