@@ -106,8 +106,8 @@ from .simulation import Simulation
 _log = logging.getLogger(__name__)
 
 __all__ = ["rectangle_vessel", "profile_vessel", "validate_polygon", "polygon_area", "points_in_polygon",
-           "distance_to_polygon", "distance_to_polyline", "zone_area", "draw_radii", "radius_factor_for_stress", "fix_floaters", "place_disks",
-           "generate", "contact_numbers",
+           "distance_to_polygon", "distance_to_polyline", "zone_area", "draw_radii", "radius_factor_for_stress",
+           "fix_floaters", "place_disks", "generate", "contact_numbers",
            "assembly_stress", "save_assembly", "load_assembly"]
 
 

@@ -1,7 +1,9 @@
 """Material genesis (PC2004 five steps): stress, floaters, bonds, reproducibility, polygon vessels.
 
 Default tests use a 20 x 20 mm vessel (~450 disks, Rmin 0.375 mm) or smaller; a 70 x 70 mm
-genesis is marked slow.
+genesis is marked slow. Graded genesis (fine disks along a line, coarse ones elsewhere): a
+16 x 10 mm vessel, R_min 0.15 / 0.375 mm, band 1.5 mm (~500 disks), against uniform geneses of
+the same vessel at either size.
 """
 import itertools
 from pathlib import Path
