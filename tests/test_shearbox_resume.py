@@ -69,6 +69,24 @@ def test_interrupted_run_resumes_to_the_identical_dataset(sample_and_reference, 
     assert resumed.attrs["cpu_seconds"] > 0
 
 
+def test_graded_run_resumes_with_its_grading(tmp_path):
+    # a graded sample's bulk R_min and fine band live in the checkpoint: the resumed Dataset is the
+    # uninterrupted one, grading attributes included
+    x, z = sawtooth_profile("isosceles", 15.0, n_teeth=2, length=0.012)
+    sample = build_sample(x, z, height=0.010, radius_min=0.15e-3, bulk_radius_min=0.375e-3, fine_band=1e-3, seed=4,
+                          strong_bonds=True)
+    config = ShearTestConfig(normal_stress=1e6, shear_displacement=4e-6, ramp_steps=500)
+    reference = run_shear_test(copy.deepcopy(sample), config)
+    run = copy.deepcopy(sample)
+    at = run.sim.state.step + reference.attrs["seating_steps"] + 300
+    path = tmp_path / "graded.checkpoint.npz"
+    with pytest.raises(ShearInterrupted):
+        run_shear_test(run, config, should_stop=lambda: run.sim.state.step >= at, checkpoint=path)
+    resumed = resume_shear_test(path)
+    xr.testing.assert_identical(_without_timing(resumed), _without_timing(reference))
+    assert resumed.attrs["graded"] == 1 and resumed.attrs["fine_band_m"] == 1e-3
+
+
 def test_callback_returning_true_ends_the_shear_early(sample_and_reference):
     sample, config, reference = sample_and_reference
     u_stop = 0.5 * reference["shear_displacement"].values[-1]
