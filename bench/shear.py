@@ -67,7 +67,13 @@ former 10 000-step linear ramp (session 2): planar +0.34 %, iso10 +0.92, iso20 +
 +0.80, right20 +1.22 %, halving −0.60 %, ~127 k steps, but on the real profiles a grip–joint
 difference of 6–7 % of the peak during the ramp (time-aligned; 9–15 % as reported then). The curve column is bounded by the block's inertia during the ramp,
 ``1.5 M v² / (2 D (1 − α) L t)`` ≈ 25 kPa (4 % of μ σ_n) at D = 0.15 mm; once the grip moves at
-constant speed the curves agree within 0.2–0.4 % on the real profiles, "steady" below.)
+constant speed the curves agree within 0.2–0.4 % on the real profiles, "steady" below.
+A graded iso20 sample — R_min 0.25 mm in the default 2.99 mm band, 0.375 mm elsewhere, 2619 disks
+(968 fine), 199 810 steps (48 k ramp), 41 s CPU + 17 s genesis, 15:03 UTC, load 2.9 — peaks at
+1.2751 MPa, +1.79 % over Patton (grip–joint −0.04 %, curve 1.14 %): within the 2 % criterion
+(the slow test tests/test_shearbox.py::test_full_box_graded_sawtooth_peak_within_two_percent_of_patton)
+but above the uniform 0.375 mm sample's +0.80 %; a uniform 0.25 mm sample was not run for
+comparison.)
 
 real suite (mid profile of the bundled scan, σ_n 1 MPa, 1 mm shear, thesis granite bonds
 (breakable), the study's sizes: R_min = step / 10 within [0.1, 0.375] mm, graded below 0.375 mm
