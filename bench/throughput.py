@@ -32,7 +32,10 @@ available CPUs.
 Scaling (issue 3 target: 2k, 8k and 32k disks within 1.3x of linear; NOT met)
 ------------------------------------------------------------------------------
 ``--scaling``, one thread, ns per particle-step 2k / 8k / 32k: quiet box (session 2) 49.2 / 58.9 / 72.3
-(1.20x / 1.47x); session 3 at load 1.5-1.7 (10,000 steps, median of 3) 61.1 / 74.3 / 90.0 (1.22x / 1.47x).
+(1.20x / 1.47x); session 3 at load 1.5-1.7 (10,000 steps, median of 3) 61.1 / 74.3 / 90.0 (1.22x / 1.47x);
+session 3 quiet box (lead, 15:17-15:20 UTC, 20,000 steps, median of 3) 49.2 / 57.8 / 80.1 (1.17x / 1.63x).
+Peer workload on the same quiet box (15:13-15:17 UTC), contact-steps/s: frictional 1 thread 2.88e7,
+2 threads 6.12e7 (2.13x); bonded 1 thread 2.63e7, 2 threads 4.58e7 (1.74x, median of 3).
 What was measured about it (session 3, one thread, variants run alternately in one process, load 1.7-2.2):
 
 * Each half of the step alone scales flat: contact rows only (balls not moved) 29-32 / 30 / 28-37 ns, law
@@ -190,7 +193,11 @@ def main(argv=None) -> int:
     parser.add_argument("--energy", action="store_true", help="track damping/boundary work (energy ledger)")
     parser.add_argument("--repeat", type=int, default=1, help="timed phases per case; the median is reported")
     args = parser.parse_args(argv)
-    threads = [args.threads] if args.threads else [1, 2]
+    if args.threads and args.threads > numba.config.NUMBA_NUM_THREADS:
+        parser.error(f"--threads {args.threads}: Numba was started with NUMBA_NUM_THREADS="
+                     f"{numba.config.NUMBA_NUM_THREADS}; expected at most that")
+    # default: 1 and 2 threads, as many of them as Numba was started with (NUMBA_NUM_THREADS=1 -> 1 only)
+    threads = [args.threads] if args.threads else [t for t in (1, 2) if t <= numba.config.NUMBA_NUM_THREADS]
     results = []
     if args.scaling:
         for target in (2000, 8000, 32000):
