@@ -14,58 +14,43 @@ A reduced run (fixed coarse R_min, a lower box, less shear) for a quick figure::
 
     python bench/study.py --steps 3 10 --rmin 0.375e-3 --height 0.02 --shear-displacement 0.3e-3
 
-Session 1 (2026-12-13 morning, grip advance 1.25e-5 R_min per step, box load 1-5):
-steps 3 and 10 mm at R_min 0.375 mm, 20 mm box, 0.3 mm shear: 75.2 s wall with 1 worker, 52.9 s
-with 2; steps 1.5, 3, 10 mm at the R_min rule, 30 mm box, 1 mm shear: 377.7 s (1 worker),
-397.1 s (2 workers; the 1.5 mm run is most of the work).
+Session 3 (2026-12-13, dem/ and dem/shearbox/ at commit 635817e..e37297d: graded samples, smooth
+0.15 mm grip ramp), **the full study**: ``python bench/study.py --workers 1`` then ``--workers 2``
+(steps 0.5 1 1.5 3 10 mm, σn 1 MPa, 30 mm box, 1 mm shear, two-block, seed 1):
 
-Session 2 (11:15 UTC, dem/ at commit b89d2d7: fused contact/motion kernel, grip advance
-2.5e-5 R_min per step with the grip damper; box shared with four other jobs, load average 6-7):
-``python bench/study.py --steps 3 10 --workers 2 1 --estimate-full`` (R_min 0.375 mm, 30 mm box,
-1 mm shear, σn = 1 MPa; 1982 and 1752 disks, ~126 k DEM steps each):
+======= ======= =================== =====================================================================
+workers wall s  sum of run walls s  conditions
+======= ======= =================== =====================================================================
+2       658.7   1266.5              15:01-15:12 UTC, nothing else running (load 0.9 -> 2.5: the study)
+1       1298.6  1293.9              14:38-15:00 UTC, the other core busy with one shear run (load 1.4-2.4)
+======= ======= =================== =====================================================================
 
-======= ====== =================== ================================================
-workers wall s sum of run walls s  per run (shear test + genesis, s)
-======= ====== =================== ================================================
-2       181.6  324.1               both at once on the loaded box
-1       199.3  194.5               3 mm: 82.1 + 32.8, 10 mm: 57.2 + 22.4
-======= ====== =================== ================================================
+2 workers: 11.0 min — the issue's target (<= 15 min on 2 cores) is met. The two Datasets are
+identical in every variable but the two wall-time ones. Per run (2 workers; wall s in the worker):
 
-Peaks 0.866 and 0.783 MPa, bit-identical with 1 and 2 workers; both still at the end of the 1 mm
-of shear (the 10 mm curve rises steeply to 0.72 MPa at 0.3 mm, then creeps ~1 % per 0.1 mm), so
-``--stop-after-peak`` does not fire on this scan at these settings (measured: no run stopped).
+==== ======= ========= ============= ======= ====== ======= ======= ======= ============= ====== =====
+step R_min   bulk/band particles     steps   test s genesis peak g  peak j  Patton bounds  inside curve
+==== ======= ========= ============= ======= ====== ======= ======= ======= ============= ====== =====
+0.5  0.1     0.375/3.0 7467          481 490 370.3  161.8   1.383   1.383   0.860-1.888   yes    0.50
+1    0.1     0.375/3.0 7459          482 070 383.9  125.6   1.324   1.323   0.831-1.499   yes    0.57
+1.5  0.15    0.375/3.0 4184          324 310 110.0  36.1    1.094   1.094   0.831-1.326   yes    0.80
+3    0.3     0.375/3.0 2194          167 480 32.8   15.6    0.937   0.936   0.823-1.101   yes    1.96
+10   0.375   uniform   1752          136 970 20.4   10.1    0.782   0.782   0.741-0.850   yes    3.16
+==== ======= ========= ============= ======= ====== ======= ======= ======= ============= ====== =====
 
-Check of the cost model at a finer R_min (11:45 UTC, load average 4): ``--steps 1.5 --workers 1``
-(R_min 0.25 mm): 4577 disks, 186 k steps, shear test 155.7 s + genesis 54.5 s (peak 1.085 MPa,
-again at the end of the 1 mm); the model from the 3/10 mm runs had predicted ~250 s + ~54 s at
-load 6-7 (per unit cost 2.9e-8 s here against 3.9-4.9e-8 s there). Scaled from this run by the
-cost model (×14.1 shear, ×6.25 genesis), the 0.5 mm run is ~2 200 s + ~340 s at load 4.
+(mm, MPa; curve = largest |grip − joint| from seating to the grip peak, ramp included, in % of the
+peak. Every peak is the value at 1 mm: the curves still rise, see
+:class:`dem.shearbox.test.ShearTestConfig` ``shear_displacement``.) What made the difference to
+session 2's estimate (~25 min on a quiet box, 0.5 mm at a uniform R_min 0.1 mm: ~29 k disks): the
+graded samples (7.5 k disks, 78 % of them in the 3 mm band) — the 0.5 and 1 mm runs now take
+~8.5 min each with their genesis, side by side on the two workers, the three others follow.
 
-**Full study: estimated, not run** (the box was shared). ``--estimate-full`` scales the measured
-shear-test seconds by :attr:`studies.study.RunSpec.estimated_cost` (particles × steps ∝
-L H s / R_min³) and the genesis seconds by the particle count, and schedules largest first
-(:func:`lpt_makespan`). From the table's runs at load 6-7:
-
-========= ======== ========= ==========
-step [mm] R_min    particles run [s]
-========= ======== ========= ==========
-0.5       0.1 mm   ~28 850   ~3 800
-1         0.167 mm ~10 390   ~915
-1.5       0.25 mm  ~4 580    ~304
-3         0.375 mm 1 982     ~103
-10        0.375 mm ~1 740    ~90
-========= ======== ========= ==========
-
-i.e. ~63 min on 2 workers (bounded by the 0.5 mm run alone) and ~87 min on 1 worker at that
-load. The shear-box helper measured these same runs at 25-35 s CPU (shear test), about 0.4× the
-loaded wall times here, which puts the quiet-box estimate near 25 min on 2 workers — still above
-the issue's 15 min: the 0.5 mm run at R_min 0.1 mm alone is ~25 min on one core. What the study
-level adds: one genesis per (profile, step) shared by all normal stresses (no gain with one σn),
-largest runs first (the 0.5 mm run starts at once; the others fit beside it on the second worker),
-``--threads 2`` for a run above ``Simulation.parallel_min_balls`` (4000) particles (not measurable
-on the shared box: two threads there stall at every barrier), and ``--stop-after-peak`` where the
-curves level off. Reaching 15 min needs the 0.5 mm run ~2× cheaper (kernel or steps), or a coarser
-R_min floor at 0.5 mm.
+Earlier sessions (uniform samples; reduced studies and estimates): session 1, steps 3 and 10 mm
+at R_min 0.375 mm, 20 mm box, 0.3 mm shear: 75.2 s (1 worker), 52.9 s (2); session 2 (load 6-7),
+steps 3 and 10 mm at 0.375 mm, 30 mm box, 1 mm shear: 199.3 s (1 worker), 181.6 s (2), and the
+full study estimated at ~63 min on 2 workers at that load. ``--estimate-full`` still predicts the
+full study from a reduced one (seconds per unit of :attr:`studies.study.RunSpec.estimated_cost`,
+genesis by particles, largest first, :func:`lpt_makespan`).
 
 Each worker count starts from an empty cache (a temporary folder), so every run is computed.
 Wall times include the cluster start, the scan reading and the report-free assembling.
