@@ -91,6 +91,8 @@ two-block 0.5  0.100/0.375   1.9   7467 (5814)   481 490 (120 k)  118    351    
 inserted  10   0.375 uniform 10.0  1732          124 580 (32 k)   8      17     7.4720 0.1276 0.741-0.850   NO     100    —      —
 inserted  3    0.300/0.375   3.8   2203 (629)    155 730 (40 k)   11     28     7.2141 0.0475 0.823-1.101   NO     99.8   —      —
 inserted  1.5  0.150/0.375   3.8   4189 (2576)   309 000 (80 k)   25     117    6.7506 0.0774 0.831-1.326   NO     100    —      —
+inserted  1    0.100/0.375   3.8   7488 (5863)   458 550 (112 k)  57     309    4.1600 0.0214 0.831-1.499   NO     100    —      —
+inserted  0.5  0.100/0.375   1.9   7500          456 410 (111 k)  58     304    6.7198 0.0298 0.860-1.888   NO     100    —      —
 ========= ==== ============= ===== ============= ================ ====== ===== ====== ====== ============= ====== ===== ====== ======
 
 (mm, MPa, CPU seconds of genesis and test; particles (fine ones); steps with seating, (ramp);
@@ -113,8 +115,10 @@ peaks 0.783 / 0.866 / 1.085 / 1.253 / 1.337 MPa; the finer graded samples give h
 step as in session 2: after seating 3-7 linear contacts across the joint (pairs that closed
 under σ_n get the linear model, ~3500 × stiffer than a smooth joint) carry the load: the smooth
 joints carry at most 0.10-0.20 MPa of the 1 MPa normal stress, the grip peaks at 6.8-7.5 MPa
-within 0.1 mm, then 23-87 bonds break. The 1 mm and 0.5 mm inserted runs were not run (nor in
-session 2) for lack of time before the quiet window.)
+within 0.1 mm, then 23-87 bonds break. The 1 mm and 0.5 mm inserted rows were run by the lead
+(15:20-15:27 UTC, the two side by side on the two cores, load 2): the same locking with 10-11
+linear contacts across the joint, grip 4.16 / 6.72 MPa within 0.02 / 0.09 mm, joint 0.02-0.03 MPa,
+59 / 151 bonds broken.)
 
 degradation suite (isosceles 20°, R_min 0.375 mm, ~2.08 k disks, thesis granite bonds,
 smooth joints stiffened by σ_n / 1 MPa, 1 mm shear; cracks within 2 R_max-diameters of the
