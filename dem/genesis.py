@@ -94,6 +94,7 @@ import numpy as np
 from numba import njit
 
 from profiles.atomic import atomic_path
+from profiles.validation import positive_number
 
 from . import observables
 from .errors import DEMInputError
@@ -215,18 +216,25 @@ def _inside(px, py, vx, vy):
 
 
 @njit(cache=True)
+def _segment_distance(px, py, ax, ay, bx, by):
+    """Distance of the point (px, py) to the segment a -> b."""
+    ex = bx - ax
+    ey = by - ay
+    s = ((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey)
+    s = min(max(s, 0.0), 1.0)
+    dx = px - ax - s * ex
+    dy = py - ay - s * ey
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
 def _edge_distance(px, py, vx, vy):
+    """Distance of a point to the edges of a closed polygon."""
     m = vx.shape[0]
     best = np.inf
     for i in range(m):
         k = (i + 1) % m
-        ex = vx[k] - vx[i]
-        ey = vy[k] - vy[i]
-        s = ((px - vx[i]) * ex + (py - vy[i]) * ey) / (ex * ex + ey * ey)
-        s = min(max(s, 0.0), 1.0)
-        dx = px - vx[i] - s * ex
-        dy = py - vy[i] - s * ey
-        d = math.sqrt(dx * dx + dy * dy)
+        d = _segment_distance(px, py, vx[i], vy[i], vx[k], vy[k])
         if d < best:
             best = d
     return best
@@ -237,13 +245,7 @@ def _polyline_distance(px, py, lx, ly):
     """Distance of a point to an open polyline (segments k -> k + 1, no closing edge)."""
     best = np.inf
     for i in range(lx.shape[0] - 1):
-        ex = lx[i + 1] - lx[i]
-        ey = ly[i + 1] - ly[i]
-        s = ((px - lx[i]) * ex + (py - ly[i]) * ey) / (ex * ex + ey * ey)
-        s = min(max(s, 0.0), 1.0)
-        dx = px - lx[i] - s * ex
-        dy = py - ly[i] - s * ey
-        d = math.sqrt(dx * dx + dy * dy)
+        d = _segment_distance(px, py, lx[i], ly[i], lx[i + 1], ly[i + 1])
         if d < best:
             best = d
     return best
@@ -1078,12 +1080,7 @@ def _check_grading(material, bulk_radius_min, fine_line, fine_band):
     if fine_line is None or fine_band is None:
         raise DEMInputError("generate: a graded genesis (bulk_radius_min) needs fine_line and fine_band")
     line = _check_line(fine_line, "fine_line")
-    try:
-        band = float(fine_band)
-    except (TypeError, ValueError):
-        raise DEMInputError(f"fine_band: expected a half-width in m, found {fine_band!r}") from None
-    if not (math.isfinite(band) and band > 0):
-        raise DEMInputError(f"fine_band: expected a finite half-width > 0 m, found {fine_band!r}")
+    band = positive_number("fine_band", fine_band, error=DEMInputError)
     return bulk, line, band
 
 

@@ -85,6 +85,7 @@ from pathlib import Path
 import numpy as np
 
 from profiles.atomic import atomic_path
+from profiles.validation import positive_number
 
 from ..errors import DEMInputError
 from ..genesis import generate, profile_vessel, rectangle_vessel
@@ -750,13 +751,7 @@ def _check_grading(material, bulk_radius_min, fine_band):
 
 
 def _positive_band(fine_band):
-    try:
-        band = float(fine_band)
-    except (TypeError, ValueError):
-        raise DEMInputError(f"fine_band: expected a half-width in m, found {fine_band!r}") from None
-    if not (math.isfinite(band) and band > 0):
-        raise DEMInputError(f"fine_band: expected a finite half-width > 0 m, found {fine_band!r}")
-    return band
+    return positive_number("fine_band", fine_band, error=DEMInputError)
 
 
 def _insert_joint(sim, x, z, joint):
