@@ -162,12 +162,17 @@ class RunSpec:
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
     @property
+    def graded(self) -> bool:
+        """A graded sample: ``bulk_radius_min`` larger than ``radius_min``."""
+        return self.bulk_radius_min is not None and self.bulk_radius_min > self.radius_min
+
+    @property
     def estimated_particles(self) -> float:
         """Particles in proportion to the sample's area over R_min²; a graded sample counts its
         fine band (``2 × band × L``) at ``radius_min`` and the rest at ``bulk_radius_min``."""
         length = float(self.profile_x[-1] - self.profile_x[0])
         area = length * self.height
-        if self.bulk_radius_min is None or self.bulk_radius_min <= self.radius_min:
+        if not self.graded:
             return area / self.radius_min ** 2
         band_area = min(area, 2.0 * self.band_half_width * length)
         return band_area / self.radius_min ** 2 + (area - band_area) / self.bulk_radius_min ** 2
@@ -176,7 +181,7 @@ class RunSpec:
     def band_half_width(self) -> float:
         """Half-width of the fine band [m] (nan for a uniform sample): ``fine_band`` or the
         default rule of :func:`dem.shearbox.sample.default_fine_band`."""
-        if self.bulk_radius_min is None or self.bulk_radius_min <= self.radius_min:
+        if not self.graded:
             return float("nan")
         if self.fine_band is not None:
             return float(self.fine_band)
