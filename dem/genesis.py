@@ -228,11 +228,12 @@ def _segment_distance(px, py, ax, ay, bx, by):
 
 
 @njit(cache=True)
-def _edge_distance(px, py, vx, vy):
-    """Distance of a point to the edges of a closed polygon."""
+def _path_distance(px, py, vx, vy, closed):
+    """Distance of a point to the segments k -> k + 1 of a vertex path, plus the closing edge
+    last -> first when ``closed`` (a polygon's edges)."""
     m = vx.shape[0]
     best = np.inf
-    for i in range(m):
+    for i in range(m if closed else m - 1):
         k = (i + 1) % m
         d = _segment_distance(px, py, vx[i], vy[i], vx[k], vy[k])
         if d < best:
@@ -241,22 +242,15 @@ def _edge_distance(px, py, vx, vy):
 
 
 @njit(cache=True)
-def _polyline_distance(px, py, lx, ly):
-    """Distance of a point to an open polyline (segments k -> k + 1, no closing edge)."""
-    best = np.inf
-    for i in range(lx.shape[0] - 1):
-        d = _segment_distance(px, py, lx[i], ly[i], lx[i + 1], ly[i + 1])
-        if d < best:
-            best = d
-    return best
+def _edge_distance(px, py, vx, vy):
+    """Distance of a point to the edges of a closed polygon."""
+    return _path_distance(px, py, vx, vy, True)
 
 
 @njit(cache=True)
-def _polyline_distance_many(points, lx, ly):
-    out = np.empty(points.shape[0])
-    for p in range(points.shape[0]):
-        out[p] = _polyline_distance(points[p, 0], points[p, 1], lx, ly)
-    return out
+def _polyline_distance(px, py, lx, ly):
+    """Distance of a point to an open polyline (no closing edge)."""
+    return _path_distance(px, py, lx, ly, False)
 
 
 @njit(cache=True)
@@ -282,10 +276,10 @@ def _inside_many(points, vx, vy):
 
 
 @njit(cache=True)
-def _distance_many(points, vx, vy):
+def _distance_many(points, vx, vy, closed=True):
     out = np.empty(points.shape[0])
     for p in range(points.shape[0]):
-        out[p] = _edge_distance(points[p, 0], points[p, 1], vx, vy)
+        out[p] = _path_distance(points[p, 0], points[p, 1], vx, vy, closed)
     return out
 
 
@@ -304,8 +298,8 @@ def distance_to_polygon(points, vertices) -> np.ndarray:
 def distance_to_polyline(points, line) -> np.ndarray:
     """Distance of each point to an open polyline ``line`` ((k >= 2, 2) vertices) [m]."""
     v = _check_line(line, "line")
-    return _polyline_distance_many(np.ascontiguousarray(points, dtype=float).reshape(-1, 2), v[:, 0].copy(),
-                                   v[:, 1].copy())
+    return _distance_many(np.ascontiguousarray(points, dtype=float).reshape(-1, 2), v[:, 0].copy(),
+                          v[:, 1].copy(), False)
 
 
 def _check_line(line, name):
