@@ -152,11 +152,16 @@ def ball_contact_rows(a, b_block, b_position, b_radius, b_spin, b_velocity, c_j,
 
 
 @njit(cache=True, inline="always", boundscheck=False, error_model="numpy")
-def ball_wall_rows(a, sum_fx, sum_fy, sum_m, b_position, b_radius, b_spin, b_velocity, w_p0, w_p1, w_velocity,
+def ball_wall_rows(a, sum_fx, sum_fy, sum_m, b_position, b_radius, b_spin, b_velocity, w_p0, w_p1, lane, w_velocity,
                    wc_active, wc_fn, wc_force_x, wc_force_y, wc_friction, wc_fs, wc_kn, wc_ks, wc_point_x,
                    wc_point_y, wc_slip_work, wc_wall, wc_start, dt, normal_mode):
     """Update ball ``a``'s wall contacts and add their actions to the running sums
-    ``sum_fx, sum_fy, sum_m`` (in row order); returns the new sums."""
+    ``sum_fx, sum_fy, sum_m`` (in row order); returns the new sums.
+
+    The wall ends are ``w_p0[lane, w], w_p1[lane, w]`` (steps x walls x 2: the sweeps of
+    :mod:`dem.wavefront` hold one set per step). Indexed, not passed as the view
+    ``w_p0[lane]``: each view of an array costs an atomic reference count, which two threads
+    sharing the array turn into cache-line traffic."""
     ax = b_position[a, 0]
     ay = b_position[a, 1]
     vax = b_velocity[a, 0]
@@ -165,7 +170,8 @@ def ball_wall_rows(a, sum_fx, sum_fy, sum_m, b_position, b_radius, b_spin, b_vel
     ra = b_radius[a]
     for q in range(np.uint64(wc_start[a]), np.uint64(wc_start[a + np.uint64(1)])):
         w = np.uint64(wc_wall[q])
-        cx, cy = closest_point_on_segment(ax, ay, w_p0[w, 0], w_p0[w, 1], w_p1[w, 0], w_p1[w, 1])
+        cx, cy = closest_point_on_segment(ax, ay, w_p0[lane, w, 0], w_p0[lane, w, 1], w_p1[lane, w, 0],
+                                         w_p1[lane, w, 1])
         ex = ax - cx
         ey = ay - cy
         d2 = ex * ex + ey * ey

@@ -176,8 +176,8 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
     c_kind = I[CI_KIND]
     c_moment_a = F[CF_MOMENT_A]
     c_moment_b = F[CF_MOMENT_B]
-    w_p0 = W.p0
-    w_p1 = W.p1
+    w_p0 = W.p0.reshape((1,) + W.p0.shape)  # ball_wall_rows reads the ends of step 0 of a (steps, walls, 2) array
+    w_p1 = W.p1.reshape((1,) + W.p1.shape)
     w_velocity = W.velocity
     wc_active = WC.active
     wc_fn = WC.fn
@@ -213,7 +213,7 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
                 a, b_block, b_position, b_radius, b_spin, b_velocity, c_j, F, I, c_active, c_fn, c_fs, c_kind,
                 c_force_x, c_force_y, c_moment_a, c_moment_b, i_start, break_mode, break_x, break_y, dt, thickness,
                 joint_rule, P)
-            fx, fy, m = ball_wall_rows(a, fx, fy, m, b_position, b_radius, b_spin, b_velocity, w_p0, w_p1,
+            fx, fy, m = ball_wall_rows(a, fx, fy, m, b_position, b_radius, b_spin, b_velocity, w_p0, w_p1, 0,
                                        w_velocity, wc_active, wc_fn, wc_force_x, wc_force_y, wc_friction, wc_fs,
                                        wc_kn, wc_ks, wc_point_x, wc_point_y, wc_slip_work, wc_wall, wc_start, dt,
                                        normal_mode)

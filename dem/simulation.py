@@ -43,7 +43,7 @@ from .laws.smooth_joint import segment_under_point
 from .neighbours import build_csr, chunk_plan, empty_neighbours, rebuild
 from .state import CONTACT_FLOAT_FIELDS, CONTACT_INT8_FIELDS, STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Parameters, State, WallContacts, Walls
 from .timestep import critical_timestep, density_scaling
-from .wavefront import DEFAULT_LANES, advance_wavefront, split_ranges
+from .wavefront import DEFAULT_LANES, advance_wavefront, balanced_cuts, split_ranges
 
 KernelParams = collections.namedtuple(
     "KernelParams",
@@ -126,10 +126,10 @@ class Simulation:
     #: buys nothing (10,000 disks numbered row by row, lag 395, 8 lanes: bonded 20 % slower than
     #: single steps; numbered by :func:`dem.neighbours.spatial_order`, lag 181: 8-26 % faster)
     wavefront_max_reach = 2500
-    #: two threads sweep (each its half, the balls near the cut after, on one thread) only when
-    #: ``lanes`` x lag is at most this fraction of the balls (about the share of that serial part);
-    #: else they run single steps in ball chunks. Measured against those (contact-steps/s): 10,000
-    #: disks (14.5 %) frictional 5.90e7 / 5.65e7, bonded 4.76e7 / 4.05e7; 32,000 (3.7 %) 4.78e7 / 3.89e7
+    #: two threads sweep (one the balls between two cuts, the other those outside, then each the
+    #: balls near one cut: :func:`dem.wavefront.split_ranges`) only when ``lanes`` x lag is at most
+    #: this fraction of the balls, which keeps every piece long enough for the lanes at cuts placed
+    #: by work (1/4, 3/4); else they run single steps in ball chunks
     wavefront_split_fraction = 0.2
 
     def __init__(self, state: State):
@@ -608,10 +608,11 @@ class Simulation:
             split = None
             if lanes > 1 and remaining >= lanes and self.step_chunks is None and len(chunk_start) <= 3 and \
                     len(s.balls) >= self.wavefront_min_balls and lanes * self._index_lag() <= self.wavefront_max_reach:
-                # one chunk: one thread sweeps all; two: each thread sweeps its half (dem.wavefront.split_ranges)
-                cut = None if len(chunk_start) == 2 else int(chunk_start[1])
-                if cut is None or lanes * self._index_lag() <= self.wavefront_split_fraction * len(s.balls):
-                    split = split_ranges(len(s.balls), lanes, self._index_lag(), cut)
+                # one chunk: one thread sweeps all; two: one thread the balls between two cuts, the other
+                # those outside them (dem.wavefront.split_ranges)
+                cuts = None if len(chunk_start) == 2 else balanced_cuts(nb.i_start, nb.j_start, nb.wc_start)
+                if cuts is None or lanes * self._index_lag() <= self.wavefront_split_fraction * len(s.balls):
+                    split = split_ranges(len(s.balls), lanes, self._index_lag(), cuts)
             if split is not None:
                 lag, buffers = self._wavefront_buffers(lanes, P)
                 if getattr(self, "wavefront_sweeps", None) is None:
@@ -666,7 +667,7 @@ class Simulation:
         if cached is None or cached[0] != shapes:
             saved = (tuple(np.empty_like(a) for a in live_float), tuple(np.empty_like(a) for a in live_int8),
                      np.empty((lanes + 1, nw, 2)), np.empty((lanes + 1, nw, 2)), np.zeros((lanes, len(wc), 5)),
-                     np.zeros((3, lanes, 3), np.int64))
+                     np.zeros((4, lanes, 3), np.int64))
             self._wavefront_saved = cached = (shapes, saved)
         saved_float, saved_int8, lane_p0, lane_p1, lane_wall, lane_events = cached[1]
         return lag, (live_float, saved_float, live_int8, saved_int8, lane_p0, lane_p1, lane_wall, lane_events)

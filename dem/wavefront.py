@@ -28,8 +28,8 @@ sweep writes first; if any step of the sweep needs a neighbour rebuild, fails th
 instability guard or breaks a bond, it puts the saved state back and runs those steps
 with :func:`dem.integrate.advance`, which stops at the right step. The results (rebuild
 steps, crack log, errors) are therefore the same bits as the one-step kernel with any
-number of threads. Two threads each sweep half of the balls and one of them then does the
-balls near the cut (:func:`split_ranges`).
+number of threads. On two threads, one sweeps the balls between two cuts and the other
+those outside them, then each does the balls near one cut (:func:`split_ranges`).
 
 References
 ----------
@@ -68,14 +68,17 @@ def sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_st
           P, break_mode, break_x, break_y, lane_p0, lane_p1, lane_wall, lane_events):
     """Advance ``lanes`` steps over the balls of each group, the groups in parallel.
 
-    ``ranges[g, :, t]`` = (first row ball, row end, first moved ball, move end) of group
-    ``g`` at lane ``t``: the group's blocks start at its smallest ball, lane ``t`` works on
-    block ``p - t`` at position ``p``, and of a block it updates the rows of the balls in
-    its row range, then moves the balls in its move range. ``lane_p0[t], lane_p1[t]`` hold
-    the wall ends at step ``s + t`` (``t <= lanes``); each wall-contact row's reaction on
-    its wall at step ``s + t`` goes to ``lane_wall[t, q]`` = (fx, fy, point x, point y,
-    active), and the counts of unstable balls, balls beyond half the skin and broken bonds
-    (those of :func:`dem.integrate.step_pass`) are added to ``lane_events[g, t]``.
+    ``ranges[g, k, :, t]`` = (first row ball, row end, first moved ball, move end) of piece
+    ``k`` of group ``g`` at lane ``t`` (a group's pieces one after another; an empty piece
+    is all zeros): a piece's blocks start at its smallest ball, lane ``t`` works on block
+    ``p - t`` at position ``p``, and of a block it updates the rows of the balls in its row
+    range, then moves the balls in its move range. ``lane_p0[t], lane_p1[t]`` hold the wall
+    ends at step ``s + t`` (``t <= lanes``; indexed, never viewed per lane: see
+    :func:`dem.forces.ball_wall_rows`); each wall-contact row's reaction on its wall at
+    step ``s + t`` goes to ``lane_wall[t, q]`` = (fx, fy, point x, point y, active), and the
+    counts of unstable balls, balls beyond half the skin and broken bonds (those of
+    :func:`dem.integrate.step_pass`) are added to ``lane_events[g, t]``.
+
     """
     b_block = B.block
     b_boundary_work = B.boundary_work
@@ -121,98 +124,119 @@ def sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_st
     # one parallel region (one thread per group; Numba also compiles the body of a prange as it
     # does step_pass's, several times faster than a plain loop here)
     for g in prange(ranges.shape[0]):
-        start = min(ranges[g, 0].min(), ranges[g, 2].min())
-        end = max(ranges[g, 1].max(), ranges[g, 3].max())
-        blocks = (end - start + lag - 1) // lag
-        for position in range(blocks + lanes - 1):
-            for t in range(lanes):
-                block = position - t
-                if block < 0 or block >= blocks:
-                    continue
-                lo = start + block * lag
-                hi = min(end, lo + lag)
-                p0 = lane_p0[t]
-                p1 = lane_p1[t]
-                # counted in locals, added once per block: the two threads' counters share a cache line
-                block_unstable = 0
-                block_moved = 0
-                block_broken = 0
-                # the block's rows, then its moves: the two loops of step_pass on one chunk
-                for c in range(max(lo, ranges[g, 0, t]), min(hi, ranges[g, 1, t])):
-                    a = np.uint64(c)
-                    fx, fy, m, broke = ball_contact_rows(
-                        a, b_block, b_position, b_radius, b_spin, b_velocity, contact_j, F, I, c_active, c_fn, c_fs,
-                        c_kind, c_force_x, c_force_y, c_moment_a, c_moment_b, i_start, break_mode, break_x, break_y,
-                        dt, thickness, joint_rule, P)
-                    fx, fy, m = ball_wall_rows(a, fx, fy, m, b_position, b_radius, b_spin, b_velocity, p0, p1,
-                                               w_velocity, wc_active, wc_fn, wc_force_x, wc_force_y, wc_friction,
-                                               wc_fs, wc_kn, wc_ks, wc_point_x, wc_point_y, wc_slip_work, wc_wall,
-                                               wc_start, dt, normal_mode)
-                    # the reactions on the walls, summed after the sweep in row order (dem.forces.wall_pass)
-                    for q in range(np.uint64(wc_start[a]), np.uint64(wc_start[a + np.uint64(1)])):
-                        lane_wall[t, q, 0] = -wc_force_x[q]
-                        lane_wall[t, q, 1] = -wc_force_y[q]
-                        lane_wall[t, q, 2] = wc_point_x[q]
-                        lane_wall[t, q, 3] = wc_point_y[q]
-                        lane_wall[t, q, 4] = wc_active[q]
-                    block_broken += broke
-                    b_force[a, 0] = fx
-                    b_force[a, 1] = fy
-                    b_moment[a] = m
-                for c in range(max(lo, ranges[g, 2, t]), min(hi, ranges[g, 3, t])):
-                    a = np.uint64(c)
-                    u, v = move_ball(a, b_force[a, 0], b_force[a, 1], b_moment[a], b_boundary_work, b_damping_work,
-                                     b_fixed, b_force, b_inertial_inertia, b_inertial_mass, b_mass, b_moment,
-                                     b_position, b_prescribed_spin, b_prescribed_velocity, b_radius, b_rotation,
-                                     b_spin, b_velocity, c_force_x, c_force_y, c_moment_b, j_start, j_list,
-                                     reference_position, P)
-                    block_unstable += u
-                    block_moved += v
-                lane_events[g, t, 0] += block_unstable
-                lane_events[g, t, 1] += block_moved
-                lane_events[g, t, 2] += block_broken
+        for piece in range(ranges.shape[1]):
+            first_row = ranges[g, piece, 0]
+            row_end = ranges[g, piece, 1]
+            first_move = ranges[g, piece, 2]
+            move_end = ranges[g, piece, 3]
+            start = min(first_row.min(), first_move.min())
+            end = max(row_end.max(), move_end.max())
+            if end <= start:
+                continue
+            blocks = (end - start + lag - 1) // lag
+            for position in range(blocks + lanes - 1):
+                for t in range(lanes):
+                    block = position - t
+                    if block < 0 or block >= blocks:
+                        continue
+                    lo = start + block * lag
+                    hi = min(end, lo + lag)
+                    # counted in locals, added once per block: the two threads' counters share a cache line
+                    block_unstable = 0
+                    block_moved = 0
+                    block_broken = 0
+                    # the block's rows, then its moves: the two loops of step_pass on one chunk
+                    for c in range(max(lo, first_row[t]), min(hi, row_end[t])):
+                        a = np.uint64(c)
+                        fx, fy, m, broke = ball_contact_rows(
+                            a, b_block, b_position, b_radius, b_spin, b_velocity, contact_j, F, I, c_active, c_fn,
+                            c_fs, c_kind, c_force_x, c_force_y, c_moment_a, c_moment_b, i_start, break_mode, break_x,
+                            break_y, dt, thickness, joint_rule, P)
+                        fx, fy, m = ball_wall_rows(a, fx, fy, m, b_position, b_radius, b_spin, b_velocity, lane_p0,
+                                                   lane_p1, t, w_velocity, wc_active, wc_fn, wc_force_x, wc_force_y,
+                                                   wc_friction, wc_fs, wc_kn, wc_ks, wc_point_x, wc_point_y,
+                                                   wc_slip_work, wc_wall, wc_start, dt, normal_mode)
+                        # the reactions on the walls, summed after the sweep in row order (dem.forces.wall_pass)
+                        for q in range(np.uint64(wc_start[a]), np.uint64(wc_start[a + np.uint64(1)])):
+                            lane_wall[t, q, 0] = -wc_force_x[q]
+                            lane_wall[t, q, 1] = -wc_force_y[q]
+                            lane_wall[t, q, 2] = wc_point_x[q]
+                            lane_wall[t, q, 3] = wc_point_y[q]
+                            lane_wall[t, q, 4] = wc_active[q]
+                        block_broken += broke
+                        b_force[a, 0] = fx
+                        b_force[a, 1] = fy
+                        b_moment[a] = m
+                    for c in range(max(lo, first_move[t]), min(hi, move_end[t])):
+                        a = np.uint64(c)
+                        u, v = move_ball(a, b_force[a, 0], b_force[a, 1], b_moment[a], b_boundary_work,
+                                         b_damping_work, b_fixed, b_force, b_inertial_inertia, b_inertial_mass, b_mass,
+                                         b_moment, b_position, b_prescribed_spin, b_prescribed_velocity, b_radius,
+                                         b_rotation, b_spin, b_velocity, c_force_x, c_force_y, c_moment_b, j_start,
+                                         j_list, reference_position, P)
+                        block_unstable += u
+                        block_moved += v
+                    lane_events[g, t, 0] += block_unstable
+                    lane_events[g, t, 1] += block_moved
+                    lane_events[g, t, 2] += block_broken
 
 
-def split_ranges(n: int, lanes: int, lag: int, cut: int | None = None):
+def split_ranges(n: int, lanes: int, lag: int, cuts: tuple[int, int] | None = None):
     """The work of a sweep as :func:`sweep` groups: ``(ranges, fill_ranges)``.
 
-    ``cut`` None: one group, every ball at every lane. Else two groups run in parallel, the
-    balls below ``cut`` (A) and from ``cut`` on (B), and the balls near the cut after them:
+    ``cuts`` None: one group, every ball at every lane. Else, with ``cuts = (c1, c2)``, two
+    groups run in parallel, then two more (the *fills*, one thread each) near the cuts:
 
-    * A, lane ``t``: rows and moves of the balls below ``cut - t * lag`` (their rows reach
-      only balls that A moved at lane ``t - 1``; at lane 0 they may read B's balls
-      ``cut .. cut + lag``, which B does not move);
-    * B, lane ``t``: rows of the balls from ``cut + t * lag``, moves from ``cut + (t + 1) *
-      lag`` (a ball's move needs the rows of the ``lag`` balls below it at the same lane);
-    * then, on one thread, lane ``t``: rows of ``cut - t * lag .. cut + t * lag`` and moves
-      of ``cut - t * lag .. cut + (t + 1) * lag``.
+    * group 0, the balls ``c1 .. c2``, lane ``t``: rows from ``c1 + t * lag``, moves from
+      ``c1 + (t + 1) * lag`` (a ball's move needs the rows of the ``lag`` balls below it at
+      the same lane), both below ``c2 - t * lag`` (those rows reach only balls moved at lane
+      ``t - 1``; at lane 0 they may read balls ``c2 .. c2 + lag``, which nobody has moved);
+    * group 1, the balls from ``c2`` on (rows from ``c2 + t * lag``, moves from ``c2 + (t +
+      1) * lag``), then those below ``c1`` (rows and moves below ``c1 - t * lag``);
+    * then fill ``k`` at cut ``c`` (``c2`` for group 0, ``c1`` for group 1: where that
+      group's sweep ended), lane ``t``: rows of ``c - t * lag .. c + t * lag`` and moves of
+      ``c - t * lag .. c + (t + 1) * lag``.
 
     Every ball and row is then worked once per lane, after what it reads and before what
-    overwrites what it reads, as in the one-thread sweep. Returns None when a half is too
-    short for ``lanes`` (it needs ``(lanes - 1) * lag`` balls below the cut and ``(lanes +
-    1) * lag`` from it).
+    overwrites what it reads, as in the one-thread sweep; the two fills are ``2 * lanes *
+    lag`` balls apart, so neither reads what the other writes. Each thread has about half
+    of the work in both phases when the pieces of group 1 together hold as much work as
+    group 0 (each group gives up about ``lanes * lanes * lag`` ball-steps to the fills).
+    Returns None when the pieces are too short for ``lanes`` (it needs ``(lanes - 1) * lag``
+    balls below ``c1``, ``(2 * lanes + 1) * lag`` from ``c1`` to ``c2`` and ``(lanes + 1) *
+    lag`` from ``c2``).
     """
     t = np.arange(lanes, dtype=np.int64)
-    if cut is None:
-        ranges = np.zeros((1, 4, lanes), np.int64)
-        ranges[0, 1] = n
-        ranges[0, 3] = n
-        return ranges, np.zeros((0, 4, lanes), np.int64)
-    if cut - (lanes - 1) * lag < 0 or cut + (lanes + 1) * lag > n:
+    if cuts is None:
+        ranges = np.zeros((1, 1, 4, lanes), np.int64)
+        ranges[0, 0, 1] = n
+        ranges[0, 0, 3] = n
+        return ranges, np.zeros((0, 1, 4, lanes), np.int64)
+    c1, c2 = (int(c) for c in cuts)
+    if c1 - (lanes - 1) * lag < 0 or c2 - c1 < (2 * lanes + 1) * lag or c2 + (lanes + 1) * lag > n:
         return None
-    ranges = np.zeros((2, 4, lanes), np.int64)
-    ranges[0, 1] = cut - t * lag
-    ranges[0, 3] = cut - t * lag
-    ranges[1, 0] = cut + t * lag
-    ranges[1, 1] = n
-    ranges[1, 2] = cut + (t + 1) * lag
-    ranges[1, 3] = n
-    fill = np.zeros((1, 4, lanes), np.int64)
-    fill[0, 0] = cut - t * lag
-    fill[0, 1] = cut + t * lag
-    fill[0, 2] = cut - t * lag
-    fill[0, 3] = cut + (t + 1) * lag
+    below = c1 - t * lag
+    ranges = np.zeros((2, 2, 4, lanes), np.int64)
+    ranges[0, 0] = (c1 + t * lag, c2 - t * lag, c1 + (t + 1) * lag, c2 - t * lag)
+    ranges[1, 0] = (c2 + t * lag, n + 0 * t, c2 + (t + 1) * lag, n + 0 * t)
+    ranges[1, 1] = (0 * t, below, 0 * t, below)
+    fill = np.zeros((2, 1, 4, lanes), np.int64)
+    for k, c in enumerate((c2, c1)):  # each thread's fill where its sweep ended (that data is in its cache)
+        fill[k, 0] = (c - t * lag, c + t * lag, c - t * lag, c + (t + 1) * lag)
     return ranges, fill
+
+
+def balanced_cuts(i_start: np.ndarray, j_start: np.ndarray, wc_start: np.ndarray) -> tuple[int, int]:
+    """The cuts ``(c1, c2)`` of :func:`split_ranges` for two threads: the balls ``c1 .. c2``
+    hold half of the work, a quarter lies below ``c1`` and a quarter from ``c2`` on.
+
+    Work per ball is counted as :func:`dem.neighbours.chunk_plan` does (1 + its rows as A +
+    its wall rows + half its rows as B), from the CSR offsets of the neighbour lists.
+    """
+    work = 1.0 + np.diff(i_start) + np.diff(wc_start) + 0.5 * np.diff(j_start)
+    cumulative = np.cumsum(work)
+    c1, c2 = np.searchsorted(cumulative, cumulative[-1] * np.array([0.25, 0.75]))
+    return int(c1), int(c2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -223,15 +247,15 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
     """:func:`dem.integrate.advance` (same arguments, same returns) in sweeps of ``lanes`` steps.
 
     ``ranges`` are the groups of :func:`sweep` (one: the whole model on one thread; two: the
-    halves on two threads) and ``fill_ranges`` the work they leave, done after them on one
-    thread (none, or the steps of the balls near the cut; see :func:`split_ranges`).
+    balls between two cuts and those outside them, on two threads) and ``fill_ranges`` the
+    work they leave, done after them (none, or the steps of the balls near each cut, one
+    thread each; see :func:`split_ranges`).
     ``sweep_counts[0]`` counts the sweeps kept, ``sweep_counts[1]`` those redone step by step.
 
     ``live_float`` / ``live_int8`` are flat views of every array a sweep writes (ball,
     contact and wall-contact state; the walls and the clock change only when a sweep is
-    kept) and ``saved_*`` their copies: saved before each sweep,
-    put back when the sweep met an event, after which :func:`dem.integrate.advance` redoes
-    those steps one by one. Steps that do not fill a sweep, and sweeps whose walls would
+    kept) and ``saved_*`` their copies: saved before each sweep, put back when the sweep
+    met an event, after which :func:`dem.integrate.advance` redoes those steps one by one. Steps that do not fill a sweep, and sweeps whose walls would
     leave half the skin, go to :func:`dem.integrate.advance` directly.
     """
     done = 0
@@ -258,6 +282,8 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
                     else:
                         walls_rebuild = True
         if not walls_leave_skin:
+            # one long copy (50-70 us at 10,000 balls, 2-3 % of a two-thread sweep); saving piece by
+            # piece or block by block inside the sweep, on both threads, measured slower
             copy_arrays(live_float, saved_float)
             copy_arrays(live_int8, saved_int8)
             lane_events[...] = 0
@@ -268,7 +294,7 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
             if fill_ranges.shape[0] > 0:
                 sweep(lanes, lag, fill_ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list,
                       reference_position, P, break_mode, break_x, break_y, lane_p0, lane_p1, lane_wall,
-                      lane_events[groups:])
+                      lane_events[groups:groups + fill_ranges.shape[0]])
             # a ball beyond half the skin is an event only before the last step (the one-step
             # kernel would rebuild there); instability and breakage need the one-step kernel's
             # stop and crack log

@@ -56,7 +56,7 @@ def assert_same(one, two):
         x, y = getattr(one.state, block), getattr(two.state, block)
         for name in x.SPEC:
             np.testing.assert_array_equal(getattr(x, name), getattr(y, name), err_msg=f"{block}.{name}")
-    assert one.energy() == two.energy()
+    np.testing.assert_equal(one.energy(), two.energy())  # exact; NaN (energy not tracked) equals NaN
     for name, values in one.crack_log().items():
         np.testing.assert_array_equal(values, two.crack_log()[name], err_msg=f"crack_log.{name}")
 

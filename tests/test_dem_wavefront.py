@@ -12,28 +12,32 @@ import pytest
 from dem.errors import InstabilityError
 from dem.neighbours import candidate_pairs, spatial_order
 from dem.simulation import Simulation
-from dem.wavefront import split_ranges
+from dem.wavefront import balanced_cuts, split_ranges
 from test_dem_reproducible import assert_same, settling
 
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
-def falling_box(order=None, track_energy=False, dt=2e-6):
-    """360 frictional disks thrown into a box whose right wall moves in: walls move, balls
-    leave the skin (rebuilds), no bonds and no joint rule (the linear-only save set)."""
+def falling_box(order=None, track_energy=False, dt=2e-6, columns=30):
+    """360 (``columns`` x 12) frictional disks thrown into a box whose right wall moves in:
+    walls move, balls leave the skin (rebuilds), no bonds and no joint rule (the linear-only
+    save set). ``order``: a numbering of the balls, or "spatial" (dem.neighbours.spatial_order)."""
     rng = np.random.default_rng(7)
-    gx, gy = np.meshgrid(np.arange(30), np.arange(12))
+    gx, gy = np.meshgrid(np.arange(columns), np.arange(12))
     n = gx.size
     position = np.stack([gx.ravel(), gy.ravel()], 1) * 2.1e-3 + 1.5e-3 + rng.uniform(-2e-4, 2e-4, (n, 2))
     radius = rng.uniform(0.8e-3, 1.0e-3, n)
     velocity = rng.normal(0.0, 0.2, (n, 2))
+    if isinstance(order, str):
+        order = spatial_order(position, radius)
     if order is not None:
         position, radius, velocity = position[order], radius[order], velocity[order]
+    width = 2.1e-3 * columns + 3e-3
     sim = Simulation.from_arrays(position, radius, kn=2e6, ks=1e6, friction=0.5, density=2650.0, damping=0.7,
                                  gravity=(0.0, -9.81), dt=dt, velocity=velocity, track_energy=track_energy)
-    sim.add_wall((0.0, 0.0), (0.07, 0.0), kn=2e6, friction=0.5)
+    sim.add_wall((0.0, 0.0), (width + 0.004, 0.0), kn=2e6, friction=0.5)
     sim.add_wall((0.0, 0.0), (0.0, 0.05), kn=2e6, friction=0.5)
-    sim.add_wall((0.066, 0.0), (0.066, 0.05), kn=2e6, friction=0.5)
+    sim.add_wall((width, 0.0), (width, 0.05), kn=2e6, friction=0.5)
     sim.state.walls.velocity[2] = (-0.05, 0.0)
     return sim
 
@@ -160,28 +164,58 @@ def test_spatial_order_puts_contact_partners_close_in_index():
 
 
 def test_split_ranges_cover_every_ball_once_per_lane():
-    """Two halves and the fill between them: each ball's rows and its move at every lane,
-    exactly once; halves too short for the lanes are refused."""
-    n, lanes, lag, cut = 1000, 8, 37, 480
-    ranges, fill = split_ranges(n, lanes, lag, cut)
+    """Two cuts: the balls between them, those outside, and a fill at each cut: each ball's
+    rows and its move at every lane, exactly once; the groups' pieces (which save the state
+    block by block) cover every ball once; the fills lie apart; pieces too short for the
+    lanes are refused."""
+    n, lanes, lag, cuts = 2000, 8, 37, (480, 1300)
+    ranges, fill = split_ranges(n, lanes, lag, cuts)
+    assert ranges.shape == (2, 2, 4, lanes) and fill.shape == (2, 1, 4, lanes)
+    pieces = [p for g in ranges for p in g] + [p for g in fill for p in g]
     for t in range(lanes):
         for first, end in ((0, 1), (2, 3)):  # rows, moves
             count = np.zeros(n, int)
-            for g in list(ranges) + list(fill):
-                count[g[first, t]:g[end, t]] += 1
+            for p in pieces:
+                count[p[first, t]:p[end, t]] += 1
             assert (count == 1).all(), (t, first)
+    saved = np.zeros(n, int)
+    for p in (p for g in ranges for p in g):
+        saved[min(p[0].min(), p[2].min()):max(p[1].max(), p[3].max())] += 1
+    assert (saved == 1).all()
+    spans = sorted((p[[0, 2]].min(), p[[1, 3]].max()) for g in fill for p in g)
+    assert spans[0][1] + lag <= spans[1][0]  # what one fill reads (its rows reach lag further), the other never writes
     one, none = split_ranges(n, lanes, lag)
-    assert one.shape == (1, 4, lanes) and (one[0, 1] == n).all() and none.shape[0] == 0
-    assert split_ranges(n, lanes, lag, cut=(lanes - 1) * lag - 1) is None
-    assert split_ranges(n, lanes, lag, cut=n - (lanes + 1) * lag + 1) is None
+    assert one.shape == (1, 1, 4, lanes) and (one[0, 0, 1] == n).all() and none.shape[0] == 0
+    assert split_ranges(n, lanes, lag, ((lanes - 1) * lag - 1, 1300)) is None
+    assert split_ranges(n, lanes, lag, (480, n - (lanes + 1) * lag + 1)) is None
+    assert split_ranges(n, lanes, lag, (480, 480 + (2 * lanes + 1) * lag - 1)) is None
+    assert split_ranges(n, lanes, lag, (480, 480 + (2 * lanes + 1) * lag)) is not None
+
+
+def test_balanced_cuts_put_half_the_work_between_them():
+    """Work 1 + rows as A + wall rows + half the rows as B per ball: uniform balls give cuts at
+    n / 4 and 3 n / 4; heavy balls at the start pull both cuts down."""
+    n = 1000
+    uniform = np.arange(n + 1) * 2
+    assert balanced_cuts(uniform, uniform, np.zeros(n + 1, int)) == (n // 4 - 1, 3 * n // 4 - 1)
+    rows = np.ones(n, int)
+    rows[:100] = 40  # 4000 + 900 rows
+    i_start = np.concatenate([[0], np.cumsum(rows)])
+    c1, c2 = balanced_cuts(i_start, np.zeros(n + 1, int), np.zeros(n + 1, int))
+    work = 1.0 + rows
+    below, between = work[:c1].sum(), work[c1:c2].sum()
+    assert abs(below / work.sum() - 0.25) < 0.01 and abs(between / work.sum() - 0.5) < 0.01
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two Numba threads")
-@pytest.mark.parametrize("build, lanes", [(settling, 2), (settling, 3),
-                                          (lambda: falling_box(track_energy=True), 3)])
+@pytest.mark.parametrize("build, lanes", [
+    (settling, 2),  # 400 balls, lag 25-30: two lanes fit the pieces (split_ranges)
+    (lambda: falling_box(order="spatial", track_energy=True, columns=60), 3),
+    (lambda: falling_box(order="spatial", columns=60), 4)])
 def test_two_thread_sweeps_equal_single_steps(build, lanes):
-    """Two threads, each sweeping its half of the balls, the balls near the cut after them:
-    the same bits as one thread's single steps (every law, breakage, moving wall, rebuilds)."""
+    """Two threads, one sweeping the balls between two cuts, the other those outside them,
+    then each the balls near one cut: the same bits as one thread's single steps (every law,
+    breakage, moving wall, rebuilds)."""
     single = run(build, 1, 1500)
     numba.set_num_threads(2)
     try:
