@@ -282,8 +282,9 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
                     else:
                         walls_rebuild = True
         if not walls_leave_skin:
-            # one long copy (50-70 us at 10,000 balls, 2-3 % of a two-thread sweep); saving piece by
-            # piece or block by block inside the sweep, on both threads, measured slower
+            # the save, one thread: ~2 MB at 10,000 balls, 180-240 us in a run (5 % of a one-thread
+            # sweep, 7 % of a two-thread one); copying on both threads (each half of every array)
+            # took 350-420 us, and block by block inside the sweep was slower too
             copy_arrays(live_float, saved_float)
             copy_arrays(live_int8, saved_int8)
             lane_events[...] = 0
