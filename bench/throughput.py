@@ -51,7 +51,10 @@ run                                          2k      8k      32k     32k / 2k
 sweeps of 8 (default), 17:51-17:54 UTC       61.9    52.1    55.7    0.90x
 single steps (``--lanes 1``), 17:54-17:58    55.2    60.7    101.1   1.83x
 sweeps of 8, final code, 18:46-18:49 UTC     51.9    52.4    66.7    1.28x
+sweeps of 8, session 5 code, 21:02-21:06 UTC 53.0*   48.8    63.6    1.20x
 ============================================ ======= ======= ======= ============
+
+(* from the printed ratios 0.92x / 1.20x; that run's two-thread rows: 8k 38.0, 32k 38.0 ns.)
 
 The 2k model fits the 1 MiB L2 of a core and runs single steps either way (``Simulation.
 wavefront_min_balls`` = 6,000; the two 2k rows differ by the machine's drift alone). With single
@@ -64,12 +67,31 @@ alone scaled flat, the excess appeared when both passes ran over a working set b
 blocked, three-pass, packed-record, prefetching and staggered variants of the single step were
 tried bit-identically and none was faster at 32k: the cure was fewer sweeps over memory per step.
 
-Two threads sweep too: each its half of the balls, then one thread the balls near the cut (about
-lanes x lag x lanes ball-steps, 14.5 % of a sweep at 10k, 3.7 % at 32k; :func:`dem.wavefront.
-split_ranges`). Session 4 A/B in one process (contact-steps/s, 2 threads, sweeps / chunked single
-steps): 10k frictional 5.90e7 / 5.65e7, bonded 4.76e7 / 4.05e7; 32k frictional 4.78e7 / 3.89e7 (one
-thread's sweeps 2.55e7 there: 1.87x). A first version was slower (4.3-5.0e7 at 10k): it made a view
-of the wall ends per ball, and the two threads added their event counts to one cache line per ball.
+Two threads sweep too (:func:`dem.wavefront.split_ranges`): one the balls between two cuts placed
+by work at 1/4 and 3/4, the other those outside them, then each the balls near one cut (about lanes
+x lag x lanes ball-steps each), so both phases are shared evenly. Session 5 A/B in one process
+(interleaved runs of 1,600 steps, 2026-12-13 20:40-21:10 UTC, the box in a slow phase; ns per
+particle-step, one-thread sweeps / two threads with one cut and the balls near it on one thread
+(session 4) / two cuts):
+
+=================================== ========= ============ ============ =================
+run                                 1 thread  2, one cut   2, two cuts  ratios
+=================================== ========= ============ ============ =================
+10k frictional, median of 20        57.6      40.2         37.3         1.43x -> 1.54x
+10k frictional, 10th percentile     49.4      32.0         27.2         1.55x -> 1.82x
+10k bonded, median of 20            77.0      52.6         46.8         1.46x -> 1.64x
+8k frictional, median of 12         69.3      45.0         40.5         1.54x -> 1.71x
+32k frictional, median of 8         68.6      42.2         42.2         1.63x both
+=================================== ========= ============ ============ =================
+
+What limits two threads here: the speed of each core varies by 20-50 % from one sweep to the next
+(other tenants of the host; two independent one-thread processes on the two cores do not slow each
+other), and a two-thread sweep waits for the slower core twice; the one-thread save copy (~2 MB,
+5-7 % of a sweep) idles the other core. Tried and dropped (bit-identical, slower or no better):
+copying the save on both threads (bandwidth-bound: 350-420 against 180-240 us), saving piece by piece
+or block by block inside the sweep, 4, 6 or 10 lanes on two threads. Found and fixed: a view of the
+wall ends per block costs an atomic reference count on an array both threads share (now indexed),
+as did, in session 4, a view per ball and event counters of both threads on one cache line.
 
 Usage::
 
