@@ -87,7 +87,9 @@ run                                 1 thread  2, one cut   2, two cuts  ratios
 What limits two threads here: the speed of each core varies by 20-50 % from one sweep to the next
 (other tenants of the host; two independent one-thread processes on the two cores do not slow each
 other), and a two-thread sweep waits for the slower core twice; the one-thread save copy (~2 MB,
-5-7 % of a sweep) idles the other core. Tried and dropped (bit-identical, slower or no better):
+5-7 % of a sweep) idles the other core (since 21:45 UTC a checkpoint every 1-4 sweeps: A/B in one
+process, 12 rounds, median ns one / two threads: frictional 49.3 / 28.8 -> 46.5 / 28.5, bonded
+62.5 / 39.9 -> 57.8 / 35.9; the table above is without it). Tried and dropped (bit-identical, slower or no better):
 copying the save on both threads (bandwidth-bound: 350-420 against 180-240 us), saving piece by piece
 or block by block inside the sweep, 4, 6 or 10 lanes on two threads. Found and fixed: a view of the
 wall ends per block costs an atomic reference count on an array both threads share (now indexed),

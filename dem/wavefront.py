@@ -23,10 +23,11 @@ lane in row order, as :func:`dem.forces.wall_pass` does, and the walls (constant
 within a run) take the same positions. So a sweep gives the bits of ``lanes`` single
 steps.
 
-A sweep cannot stop in the middle of its steps, so :func:`advance_wavefront` saves what a
-sweep writes first; if any step of the sweep needs a neighbour rebuild, fails the
-instability guard or breaks a bond, it puts the saved state back and runs those steps
-with :func:`dem.integrate.advance`, which stops at the right step. The results (rebuild
+A sweep cannot stop in the middle of its steps, so :func:`advance_wavefront` saves what
+sweeps write (a checkpoint every 1 to ``MAX_SWEEPS_PER_SAVE`` sweeps); if any step of a sweep
+needs a neighbour rebuild, fails the instability guard or breaks a bond, it puts the saved
+state back and runs the steps since the checkpoint with :func:`dem.integrate.advance`,
+which stops at the right step. The results (rebuild
 steps, crack log, errors) are therefore the same bits as the one-step kernel with any
 number of threads. On two threads, one sweeps the balls between two cuts and the other
 those outside them, then each does the balls near one cut (:func:`split_ranges`).
@@ -51,6 +52,11 @@ from .state import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_
 #: 60 ns, 8 lanes 52-53 ns, 16 lanes 50 ns per particle-step against 64-90 ns single steps). More
 #: lanes need ``lanes * lag`` balls in L2 and redo more steps when a sweep meets an event.
 DEFAULT_LANES = 8
+
+#: most sweeps between two saves of the state (the copy is 5-7 % of a sweep at 10,000 balls); an
+#: event then redoes up to this many kept sweeps step by step, so the interval doubles only while
+#: sweeps keep being kept and falls back to one sweep at each event
+MAX_SWEEPS_PER_SAVE = 4
 
 
 @njit(cache=True, boundscheck=False)
@@ -250,18 +256,32 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
     balls between two cuts and those outside them, on two threads) and ``fill_ranges`` the
     work they leave, done after them (none, or the steps of the balls near each cut, one
     thread each; see :func:`split_ranges`).
-    ``sweep_counts[0]`` counts the sweeps kept, ``sweep_counts[1]`` those redone step by step.
+    ``sweep_counts[0]`` counts the sweeps kept, ``sweep_counts[1]`` those redone step by step
+    (a sweep that met an event and the kept ones since the checkpoint before it).
 
     ``live_float`` / ``live_int8`` are flat views of every array a sweep writes (ball,
-    contact and wall-contact state; the walls and the clock change only when a sweep is
-    kept) and ``saved_*`` their copies: saved before each sweep, put back when the sweep
-    met an event, after which :func:`dem.integrate.advance` redoes those steps one by one. Steps that do not fill a sweep, and sweeps whose walls would
-    leave half the skin, go to :func:`dem.integrate.advance` directly.
+    contact and wall-contact state) and ``saved_*`` their copies, the checkpoint, with the
+    walls and the clock (which change only when a sweep is kept): taken before a sweep
+    every ``save_every`` kept sweeps (1 after an event, doubling up to
+    ``MAX_SWEEPS_PER_SAVE``), put back when a sweep meets an event, after which
+    :func:`dem.integrate.advance` redoes the steps since the checkpoint one by one. Steps
+    that do not fill a sweep, and sweeps whose walls would leave half the skin, go to
+    :func:`dem.integrate.advance` directly.
     """
     done = 0
     failures = 0  # sweeps redone in a row
     nw = W.velocity.shape[0]
     dt = P.dt
+    # the checkpoint: saved_* and these hold the state after step `done_at_save`; a new one is taken
+    # every `save_every` kept sweeps (1 after an event, doubling to MAX_SWEEPS_PER_SAVE while none
+    # comes), so that a long calm run pays the copy only every few sweeps
+    saved_walls = np.empty((nw, 8))
+    saved_clock = clock[0]
+    done_at_save = 0
+    kept_since_save = 0
+    checkpoint = False
+    save_every = 1
+    redo = 0
     while steps - done >= lanes:
         # wall ends at each step of the sweep, by the additions dem.forces.wall_pass makes
         walls_leave_skin = False  # before the last step of the sweep
@@ -285,8 +305,20 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
             # the save, one thread: ~2 MB at 10,000 balls, 180-240 us in a run (5 % of a one-thread
             # sweep, 7 % of a two-thread one); copying on both threads (each half of every array)
             # took 350-420 us, and block by block inside the sweep was slower too
-            copy_arrays(live_float, saved_float)
-            copy_arrays(live_int8, saved_int8)
+            if not checkpoint:
+                copy_arrays(live_float, saved_float)
+                copy_arrays(live_int8, saved_int8)
+                for w in range(nw):
+                    for e in range(2):
+                        saved_walls[w, e] = W.p0[w, e]
+                        saved_walls[w, 2 + e] = W.p1[w, e]
+                        saved_walls[w, 4 + e] = W.force[w, e]
+                    saved_walls[w, 6] = W.moment[w]
+                    saved_walls[w, 7] = W.work[w]
+                saved_clock = clock[0]
+                done_at_save = done
+                kept_since_save = 0
+                checkpoint = True
             lane_events[...] = 0
             groups = ranges.shape[0]
             sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list,
@@ -334,18 +366,37 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
                 done += lanes
                 sweep_counts[0] += 1
                 failures = 0
+                kept_since_save += 1
+                if kept_since_save >= save_every:
+                    checkpoint = False
+                    save_every = min(2 * save_every, MAX_SWEEPS_PER_SAVE)
                 if moved_last > 0 or walls_rebuild:
                     return done, STATUS_REBUILD, -1
                 continue
+            # back to the checkpoint: this sweep and those kept since it are redone step by step
             copy_arrays(saved_float, live_float)
             copy_arrays(saved_int8, live_int8)
-            sweep_counts[1] += 1
+            for w in range(nw):
+                for e in range(2):
+                    W.p0[w, e] = saved_walls[w, e]
+                    W.p1[w, e] = saved_walls[w, 2 + e]
+                    W.force[w, e] = saved_walls[w, 4 + e]
+                W.moment[w] = saved_walls[w, 6]
+                W.work[w] = saved_walls[w, 7]
+            clock[0] = saved_clock
+            sweep_counts[0] -= kept_since_save
+            sweep_counts[1] += 1 + kept_since_save
+            redo = done - done_at_save + lanes
+            done = done_at_save
+            save_every = 1
             for k in range(break_mode.shape[0]):
                 break_mode[k] = 0
             failures += 1
         # one step at a time through the event; while events keep coming (bonds breaking every few
         # steps), twice as many steps after each failed sweep, so a redone sweep costs little
-        single = min(steps - done, lanes * (1 << min(failures, 6)))
+        single = min(steps - done, max(redo, lanes * (1 << min(failures, 6))))
+        checkpoint = False
+        redo = 0
         completed, status, ball = advance(single, B, W, contact_i, contact_j, F, I, WC, i_start, j_start, j_list,
                                           wc_start, reference_position, P, clock, step0 + done, chunk_start,
                                           deferred, deferred_list, break_mode, break_x, break_y, log_int, log_float,

@@ -52,6 +52,7 @@ def test_one_and_two_threads_bit_identical():
 
 
 def assert_same(one, two):
+    assert (one.state.step, one.state.time) == (two.state.step, two.state.time)
     for block in ("balls", "contacts", "wall_contacts", "walls"):
         x, y = getattr(one.state, block), getattr(two.state, block)
         for name in x.SPEC:
