@@ -610,7 +610,7 @@ class Simulation:
                     len(s.balls) >= self.wavefront_min_balls and lanes * self._index_lag() <= self.wavefront_max_reach:
                 # one chunk: one thread sweeps all; two: one thread the balls between two cuts, the other
                 # those outside them (dem.wavefront.split_ranges)
-                cuts = None if len(chunk_start) == 2 else balanced_cuts(nb.i_start, nb.j_start, nb.wc_start)
+                cuts = None if len(chunk_start) == 2 else self._wavefront_cuts()
                 if cuts is None or lanes * self._index_lag() <= self.wavefront_split_fraction * len(s.balls):
                     split = split_ranges(len(s.balls), lanes, self._index_lag(), cuts)
             if split is not None:
@@ -638,6 +638,14 @@ class Simulation:
         if cached is None or cached[0] is not c.i or cached[1] is not c.j:
             cached = self._wavefront_lag = (c.i, c.j, max(1, int(np.max(c.j - c.i))) if len(c) else 1)
         return cached[2]
+
+    def _wavefront_cuts(self) -> tuple[int, int]:
+        """:func:`dem.wavefront.balanced_cuts` of the present neighbour lists, kept until they change."""
+        nb = self.state.neighbours
+        cached = getattr(self, "_wavefront_cut_pair", None)
+        if cached is None or cached[0] is not nb.j_start:
+            cached = self._wavefront_cut_pair = (nb.j_start, balanced_cuts(nb.i_start, nb.j_start, nb.wc_start))
+        return cached[1]
 
     def _wavefront_buffers(self, lanes: int, P) -> tuple:
         """The lag of :func:`dem.wavefront.advance_wavefront` (the largest ``j - i`` of a contact

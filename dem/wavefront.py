@@ -24,12 +24,12 @@ within a run) take the same positions. So a sweep gives the bits of ``lanes`` si
 steps.
 
 A sweep cannot stop in the middle of its steps, so :func:`advance_wavefront` saves what
-sweeps write (a checkpoint every 1 to ``MAX_SWEEPS_PER_SAVE`` sweeps); if any step of a sweep
-needs a neighbour rebuild, fails the instability guard or breaks a bond, it puts the saved
-state back and runs the steps since the checkpoint with :func:`dem.integrate.advance`,
-which stops at the right step. The results (rebuild
-steps, crack log, errors) are therefore the same bits as the one-step kernel with any
-number of threads. On two threads, one sweeps the balls between two cuts and the other
+sweeps write (a checkpoint every 1 to ``MAX_SWEEPS_PER_SAVE`` sweeps); if any step of a
+sweep needs a neighbour rebuild, fails the instability guard or breaks a bond, it puts the
+saved state back and runs the steps since the checkpoint with
+:func:`dem.integrate.advance`, which stops at the right step. The results (rebuild steps,
+crack log, errors) are therefore the same bits as the one-step kernel with any number of
+threads. On two threads, one sweeps the balls between two cuts and the other
 those outside them, then each does the balls near one cut (:func:`split_ranges`).
 
 References
@@ -84,7 +84,6 @@ def sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_st
     step ``s + t`` goes to ``lane_wall[t, q]`` = (fx, fy, point x, point y, active), and the
     counts of unstable balls, balls beyond half the skin and broken bonds (those of
     :func:`dem.integrate.step_pass`) are added to ``lane_events[g, t]``.
-
     """
     b_block = B.block
     b_boundary_work = B.boundary_work
@@ -204,8 +203,8 @@ def split_ranges(n: int, lanes: int, lag: int, cuts: tuple[int, int] | None = No
       ``c - t * lag .. c + (t + 1) * lag``.
 
     Every ball and row is then worked once per lane, after what it reads and before what
-    overwrites what it reads, as in the one-thread sweep; the two fills are ``2 * lanes *
-    lag`` balls apart, so neither reads what the other writes. Each thread has about half
+    overwrites what it reads, as in the one-thread sweep; the balls the two fills work on
+    are at least ``2 * lag`` apart, so neither reads what the other writes. Each thread has about half
     of the work in both phases when the pieces of group 1 together hold as much work as
     group 0 (each group gives up about ``lanes * lanes * lag`` ball-steps to the fills).
     Returns None when the pieces are too short for ``lanes`` (it needs ``(lanes - 1) * lag``
