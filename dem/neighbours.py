@@ -296,6 +296,12 @@ def empty_neighbours(n: int) -> Neighbours:
 
 
 
+def step_work(i_start: np.ndarray, j_start: np.ndarray, wc_start: np.ndarray) -> np.ndarray:
+    """Work of each ball in a step, as the thread splits count it: 1 + its contact rows as A +
+    its wall rows + half its rows as B (from the CSR offsets of the neighbour lists)."""
+    return 1.0 + np.diff(i_start) + np.diff(wc_start) + 0.5 * np.diff(j_start)
+
+
 def chunk_plan(contact_i: np.ndarray, i_start: np.ndarray, j_start: np.ndarray, j_list: np.ndarray,
                wc_start: np.ndarray, chunks: int):
     """Split the balls into ``chunks`` contiguous ranges of about equal work for the step
@@ -321,8 +327,7 @@ def chunk_plan(contact_i: np.ndarray, i_start: np.ndarray, j_start: np.ndarray, 
     deferred = np.zeros(n, np.int8)
     if chunks == 1:
         return np.array([0, n], np.uint64), deferred, np.zeros(0, np.uint64)
-    work = 1.0 + np.diff(i_start) + np.diff(wc_start) + 0.5 * np.diff(j_start)
-    cumulative = np.cumsum(work)
+    cumulative = np.cumsum(step_work(i_start, j_start, wc_start))
     cuts = np.searchsorted(cumulative, cumulative[-1] * np.arange(1, chunks) / chunks)
     chunk_start = np.unique(np.concatenate([[0], cuts, [n]])).astype(np.int64)
     starts = chunk_start

@@ -46,6 +46,7 @@ from numba import njit, prange
 
 from .forces import ball_contact_rows, ball_wall_rows
 from .integrate import STATUS_DONE, STATUS_REBUILD, advance, move_ball
+from .neighbours import step_work
 from .state import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_B, CI_ACTIVE, CI_KIND
 
 #: Steps per sweep: 8 takes 7/8 of the L3 traffic away (measured 32,000 disks, one thread: 4 lanes
@@ -235,11 +236,10 @@ def balanced_cuts(i_start: np.ndarray, j_start: np.ndarray, wc_start: np.ndarray
     """The cuts ``(c1, c2)`` of :func:`split_ranges` for two threads: the balls ``c1 .. c2``
     hold half of the work, a quarter lies below ``c1`` and a quarter from ``c2`` on.
 
-    Work per ball is counted as :func:`dem.neighbours.chunk_plan` does (1 + its rows as A +
-    its wall rows + half its rows as B), from the CSR offsets of the neighbour lists.
+    Work per ball is :func:`dem.neighbours.step_work`, as :func:`dem.neighbours.chunk_plan`
+    counts it.
     """
-    work = 1.0 + np.diff(i_start) + np.diff(wc_start) + 0.5 * np.diff(j_start)
-    cumulative = np.cumsum(work)
+    cumulative = np.cumsum(step_work(i_start, j_start, wc_start))
     c1, c2 = np.searchsorted(cumulative, cumulative[-1] * np.array([0.25, 0.75]))
     return int(c1), int(c2)
 
