@@ -25,9 +25,15 @@ contacts = touching ball pairs at the end (frictional) or number of bonds (bonde
 about 1 on one thread, up to 2 when a second thread works; on a busy machine a
 one-thread figure below 1 means the run was descheduled, and two-thread figures are
 then not meaningful (the threads meet at a barrier every step). ``cpus_available``
-(the process's CPU affinity) and ``load_average_1min`` (at the start of the case) say
-under which conditions a figure was taken; the table warns when threads exceed the
-available CPUs.
+(the process's CPU affinity) and ``load_average_1min`` (at the start of the case's first
+timed phase) say under which conditions a figure was taken; the table warns when threads
+exceed the available CPUs.
+
+Each variant is one model: after the untimed steps on each thread count, ``--repeat`` rounds
+time the thread counts in turn (one thread, then two, on the model as it goes on), so that
+the two-thread ratio compares phases a few seconds apart on a host whose speed drifts over
+minutes; each case reports its median round (``wall_seconds_all`` in JSON lists them all) and
+the table prints the ratio with the round-by-round ratios.
 
 Numbering and sweeps
 --------------------
@@ -188,10 +194,14 @@ def touching_pairs(sim: Simulation) -> int:
     return int(np.count_nonzero(d < b.radius[c.i] + b.radius[c.j]))
 
 
-def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | None = None,
-             track_energy: bool = False, repeat: int = 1, lanes: int | None = None,
-             file_order: bool = False) -> dict:
-    numba.set_num_threads(threads)
+def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target: int | None = None,
+              track_energy: bool = False, repeat: int = 1, lanes: int | None = None,
+              file_order: bool = False) -> list[dict]:
+    """One model of ``variant``, ``warmup`` untimed steps on each thread count, then ``repeat``
+    rounds in which every thread count in turn times ``steps`` steps (the same model continues;
+    the engine's results do not depend on the thread count). Taking the thread counts in turn
+    within each round gives their ratio under the same conditions of a shared host; the median
+    round is reported."""
     load = os.getloadavg()[0]
     xyr, width = packing(target)
     bonds = None
@@ -204,39 +214,50 @@ def run_case(variant: str, threads: int, steps: int, warmup: int, target: int | 
     sim = build(xyr, width, bonds, track_energy)
     if lanes is not None:
         sim.wavefront_lanes = lanes
-    sim.run(warmup)
-    sweeps_before = sim.wavefront_sweeps.copy()
-    walls = []
-    cpus = []
-    for _ in range(repeat):  # repeated timed phases continue the same run; report the median
-        start = time.perf_counter()
-        cpu_start = time.process_time()
-        sim.run(steps)
-        walls.append(time.perf_counter() - start)
-        cpus.append(time.process_time() - cpu_start)
-    wall = float(np.median(walls))
-    cpu = float(cpus[int(np.argsort(walls)[len(walls) // 2])])
+    for t in threads:
+        numba.set_num_threads(t)
+        sim.run(warmup)
+    walls = {t: [] for t in threads}
+    cpus = {t: [] for t in threads}
+    loads = {t: [] for t in threads}
+    sweeps = {t: np.zeros_like(sim.wavefront_sweeps) for t in threads}
+    for _ in range(repeat):
+        for t in threads:
+            numba.set_num_threads(t)
+            loads[t].append(os.getloadavg()[0])
+            before = sim.wavefront_sweeps.copy()
+            start = time.perf_counter()
+            cpu_start = time.process_time()
+            sim.run(steps)
+            walls[t].append(time.perf_counter() - start)
+            cpus[t].append(time.process_time() - cpu_start)
+            sweeps[t] += sim.wavefront_sweeps - before
     contacts = touching_pairs(sim) if bonds is None else len(bonds)
     n = len(xyr)
     c = sim.state.contacts
-    sweeps = sim.wavefront_sweeps - sweeps_before
-    return {
-        "variant": variant,
-        "threads": threads,
-        "particles": n,
-        "contacts": contacts,
-        "steps": steps,
-        "wall_seconds": wall,
-        "particle_steps_per_s": n * steps / wall,
-        "contact_steps_per_s": contacts * steps / wall,
-        "cpu_seconds": cpu,
-        "cpus_available": len(os.sched_getaffinity(0)),
-        "load_average_1min": load,
-        "index_lag": int(np.max(c.j - c.i)) if len(c) else 0,
-        "wavefront_lanes": int(sim.wavefront_lanes),
-        "sweeps_kept": int(sweeps[0]),
-        "sweeps_redone": int(sweeps[1]),
-    }
+    results = []
+    for t in threads:
+        median_round = int(np.argsort(walls[t])[len(walls[t]) // 2])
+        wall = float(np.median(walls[t]))
+        results.append({
+            "variant": variant,
+            "threads": t,
+            "particles": n,
+            "contacts": contacts,
+            "steps": steps,
+            "wall_seconds": wall,
+            "particle_steps_per_s": n * steps / wall,
+            "contact_steps_per_s": contacts * steps / wall,
+            "cpu_seconds": float(cpus[t][median_round]),
+            "cpus_available": len(os.sched_getaffinity(0)),
+            "load_average_1min": loads[t][0] if loads[t] else load,
+            "index_lag": int(np.max(c.j - c.i)) if len(c) else 0,
+            "wavefront_lanes": int(sim.wavefront_lanes),
+            "sweeps_kept": int(sweeps[t][0]),
+            "sweeps_redone": int(sweeps[t][1]),
+            "wall_seconds_all": [float(w) for w in walls[t]],
+        })
+    return results
 
 
 def main(argv=None) -> int:
@@ -248,7 +269,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--scaling", action="store_true", help="frictional runs at 2k, 8k and 32k disks")
     parser.add_argument("--energy", action="store_true", help="track damping/boundary work (energy ledger)")
-    parser.add_argument("--repeat", type=int, default=1, help="timed phases per case; the median is reported")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="rounds of timed phases (each thread count in turn); the median is reported")
     parser.add_argument("--lanes", type=int, help="steps per one-thread sweep (dem.wavefront; 1: single steps; "
                                                   "default: the engine's, 8)")
     parser.add_argument("--file-order", action="store_true",
@@ -265,15 +287,13 @@ def main(argv=None) -> int:
     results = []
     if args.scaling:
         for target in (2000, 8000, 32000):
-            for t in threads:
-                results.append(run_case("frictional", t, args.steps, args.warmup, target, args.energy, args.repeat,
-                                        args.lanes, args.file_order))
+            results += run_cases("frictional", threads, args.steps, args.warmup, target, args.energy, args.repeat,
+                                 args.lanes, args.file_order)
     else:
         variants = [args.variant] if args.variant else ["frictional", "bonded"]
         for variant in variants:
-            for t in threads:
-                results.append(run_case(variant, t, args.steps, args.warmup, None, args.energy, args.repeat, args.lanes,
-                                        args.file_order))
+            results += run_cases(variant, threads, args.steps, args.warmup, None, args.energy, args.repeat, args.lanes,
+                                 args.file_order)
     if args.json:
         print(json.dumps(results, indent=1))
         return 0
@@ -287,6 +307,12 @@ def main(argv=None) -> int:
               f"{1e9 / r['particle_steps_per_s']:>18.1f}{r['cpu_seconds'] / r['wall_seconds']:>10.2f}"
               f"   (load {r['load_average_1min']:.1f} on {r['cpus_available']} CPUs; index lag {r['index_lag']}, "
               f"sweeps of {r['wavefront_lanes']} steps kept/redone {r['sweeps_kept']}/{r['sweeps_redone']})")
+    for one in (r for r in results if r["threads"] == 1):
+        for two in (r for r in results if r["threads"] == 2 and r["variant"] == one["variant"]
+                    and r["particles"] == one["particles"]):
+            rounds = np.array(one["wall_seconds_all"]) / np.array(two["wall_seconds_all"])
+            print(f"{one['variant']} {one['particles']}: two threads / one thread {one['wall_seconds'] / two['wall_seconds']:.2f}x "
+                  f"(median rounds; round by round {', '.join(f'{x:.2f}' for x in rounds)}; issue 3 target: 1.7x)")
     if args.scaling:
         for t in threads:
             cases = [r for r in results if r["threads"] == t]
