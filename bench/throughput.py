@@ -33,7 +33,11 @@ Each variant is one model: after the untimed steps on each thread count, ``--rep
 time the thread counts in turn (one thread, then two, on the model as it goes on), so that
 the two-thread ratio compares phases a few seconds apart on a host whose speed drifts over
 minutes; each case reports its median round (``wall_seconds_all`` in JSON lists them all) and
-the table prints the ratio with the round-by-round ratios.
+the table prints the ratio with the round-by-round ratios. ``--pair`` starts each round with
+two one-thread runs of the same model at once, in two processes pinned one per CPU: their
+speed against the one-thread phase says what the host gives each core while both work (on
+a shared host it varies; the two-thread ratio follows it), so that twice it bounds the
+two-thread ratio at that time (``pair_wall_seconds_all`` in JSON).
 
 Numbering and sweeps
 --------------------
@@ -106,6 +110,7 @@ Usage::
     python bench/throughput.py                      # both variants, 1 and 2 threads
     python bench/throughput.py --variant bonded --threads 1 --steps 5000
     python bench/throughput.py --json
+    python bench/throughput.py --repeat 5 --pair     # rounds of 1 thread, 2 threads, 2 x 1 thread at once
     python bench/throughput.py --scaling            # 2k, 8k, 32k disks, frictional (tiled / cropped
                                                     # from the top); compare ns per particle-step
 """
@@ -194,15 +199,10 @@ def touching_pairs(sim: Simulation) -> int:
     return int(np.count_nonzero(d < b.radius[c.i] + b.radius[c.j]))
 
 
-def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target: int | None = None,
-              track_energy: bool = False, repeat: int = 1, lanes: int | None = None,
-              file_order: bool = False) -> list[dict]:
-    """One model of ``variant``, ``warmup`` untimed steps on each thread count, then ``repeat``
-    rounds in which every thread count in turn times ``steps`` steps (the same model continues;
-    the engine's results do not depend on the thread count). Taking the thread counts in turn
-    within each round gives their ratio under the same conditions of a shared host; the median
-    round is reported."""
-    load = os.getloadavg()[0]
+def model(variant: str, target: int | None, track_energy: bool, lanes: int | None,
+          file_order: bool) -> tuple[Simulation, int, np.ndarray | None]:
+    """The benchmark model of ``variant`` (``target`` disks for the scaling runs), its number of
+    disks and its bond pairs (None: frictional)."""
     xyr, width = packing(target)
     bonds = None
     if variant == "bonded":
@@ -214,6 +214,61 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
     sim = build(xyr, width, bonds, track_energy)
     if lanes is not None:
         sim.wavefront_lanes = lanes
+    return sim, len(xyr), bonds
+
+
+def pair_worker(connection, core: int, variant: str, warmup: int, target: int | None, track_energy: bool,
+                lanes: int | None, file_order: bool) -> None:
+    """One process of ``--pair``: pinned to ``core``, one thread; times ``steps`` steps of its
+    own model whenever the parent sends ``steps`` (None ends it)."""
+    os.sched_setaffinity(0, {core})
+    numba.set_num_threads(1)
+    sim = model(variant, target, track_energy, lanes, file_order)[0]
+    sim.run(warmup)
+    connection.send("ready")
+    while (steps := connection.recv()) is not None:
+        start = time.perf_counter()
+        sim.run(steps)
+        connection.send(time.perf_counter() - start)
+
+
+def start_pair(variant, steps, warmup, target, track_energy, lanes, file_order) -> list:
+    """Two :func:`pair_worker` processes (spawned: the parent's OpenMP threads do not survive a
+    fork), pinned to the first two CPUs of this process, warmed up and waiting."""
+    import multiprocessing
+
+    cores = sorted(os.sched_getaffinity(0))[:2]
+    context = multiprocessing.get_context("spawn")
+    workers = []
+    for core in cores:
+        parent, child = context.Pipe()
+        process = context.Process(target=pair_worker, daemon=True,
+                                  args=(child, core, variant, warmup, target, track_energy, lanes, file_order))
+        process.start()
+        workers.append((parent, process))
+    for connection, _process in workers:
+        if connection.recv() != "ready":
+            raise RuntimeError("--pair: a worker did not start")
+    return workers
+
+
+def stop_pair(workers: list) -> None:
+    for connection, process in workers:
+        connection.send(None)
+        process.join()
+
+
+def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target: int | None = None,
+              track_energy: bool = False, repeat: int = 1, lanes: int | None = None,
+              file_order: bool = False, pair: bool = False) -> list[dict]:
+    """One model of ``variant``, ``warmup`` untimed steps on each thread count, then ``repeat``
+    rounds in which every thread count in turn times ``steps`` steps (the same model continues;
+    the engine's results do not depend on the thread count). Taking the thread counts in turn
+    within each round gives their ratio under the same conditions of a shared host; the median
+    round is reported. ``pair``: each round first times ``steps`` steps of two one-thread models
+    at once in two processes pinned to the two CPUs (:func:`start_pair`)."""
+    load = os.getloadavg()[0]
+    sim, n, bonds = model(variant, target, track_energy, lanes, file_order)
     for t in threads:
         numba.set_num_threads(t)
         sim.run(warmup)
@@ -221,7 +276,13 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
     cpus = {t: [] for t in threads}
     loads = {t: [] for t in threads}
     sweeps = {t: np.zeros_like(sim.wavefront_sweeps) for t in threads}
+    pair_walls = []
+    workers = start_pair(variant, steps, warmup, target, track_energy, lanes, file_order) if pair else []
     for _ in range(repeat):
+        if workers:  # two one-thread models at once, one per core: what the host gives each core when both work
+            for connection, _process in workers:
+                connection.send(steps)
+            pair_walls.append([connection.recv() for connection, _process in workers])
         for t in threads:
             numba.set_num_threads(t)
             loads[t].append(os.getloadavg()[0])
@@ -232,8 +293,8 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
             walls[t].append(time.perf_counter() - start)
             cpus[t].append(time.process_time() - cpu_start)
             sweeps[t] += sim.wavefront_sweeps - before
+    stop_pair(workers)
     contacts = touching_pairs(sim) if bonds is None else len(bonds)
-    n = len(xyr)
     c = sim.state.contacts
     results = []
     for t in threads:
@@ -257,6 +318,8 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
             "sweeps_redone": int(sweeps[t][1]),
             "wall_seconds_all": [float(w) for w in walls[t]],
         })
+        if pair and t == 1:
+            results[-1]["pair_wall_seconds_all"] = [[float(w) for w in both] for both in pair_walls]
     return results
 
 
@@ -273,6 +336,9 @@ def main(argv=None) -> int:
                         help="rounds of timed phases (each thread count in turn); the median is reported")
     parser.add_argument("--lanes", type=int, help="steps per one-thread sweep (dem.wavefront; 1: single steps; "
                                                   "default: the engine's, 8)")
+    parser.add_argument("--pair", action="store_true",
+                        help="each round also times two one-thread runs at once, one process per CPU: the speed the "
+                             "host gives each core while both work, the bound of the two-thread ratio")
     parser.add_argument("--file-order", action="store_true",
                         help="keep the disks numbered as in the packing file (tiles one after the other) instead "
                              "of dem.neighbours.spatial_order")
@@ -284,16 +350,19 @@ def main(argv=None) -> int:
                      f"{numba.config.NUMBA_NUM_THREADS}; expected at most that")
     # default: 1 and 2 threads, as many of them as Numba was started with (NUMBA_NUM_THREADS=1 -> 1 only)
     threads = [args.threads] if args.threads else [t for t in (1, 2) if t <= numba.config.NUMBA_NUM_THREADS]
+    if args.pair and (1 not in threads or len(os.sched_getaffinity(0)) < 2):
+        parser.error("--pair compares with the one-thread case on two CPUs: expected one thread among those run "
+                     f"and two CPUs available (have {len(os.sched_getaffinity(0))})")
     results = []
     if args.scaling:
         for target in (2000, 8000, 32000):
             results += run_cases("frictional", threads, args.steps, args.warmup, target, args.energy, args.repeat,
-                                 args.lanes, args.file_order)
+                                 args.lanes, args.file_order, args.pair)
     else:
         variants = [args.variant] if args.variant else ["frictional", "bonded"]
         for variant in variants:
             results += run_cases(variant, threads, args.steps, args.warmup, None, args.energy, args.repeat, args.lanes,
-                                 args.file_order)
+                                 args.file_order, args.pair)
     if args.json:
         print(json.dumps(results, indent=1))
         return 0
@@ -313,6 +382,12 @@ def main(argv=None) -> int:
             rounds = np.array(one["wall_seconds_all"]) / np.array(two["wall_seconds_all"])
             print(f"{one['variant']} {one['particles']}: two threads / one thread {one['wall_seconds'] / two['wall_seconds']:.2f}x "
                   f"(median rounds; round by round {', '.join(f'{x:.2f}' for x in rounds)}; issue 3 target: 1.7x)")
+        if "pair_wall_seconds_all" in one:
+            # per round: the one-thread phase's time over the mean time of the two runs at once
+            speed = np.array(one["wall_seconds_all"]) / np.mean(one["pair_wall_seconds_all"], axis=1)
+            print(f"{one['variant']} {one['particles']}: two one-thread runs at once, one per CPU, each at "
+                  f"{np.median(speed):.2f}x the speed of one alone (round by round {', '.join(f'{x:.2f}' for x in speed)}): "
+                  f"two threads could reach {2 * np.median(speed):.2f}x on this host now")
     if args.scaling:
         for t in threads:
             cases = [r for r in results if r["threads"] == t]
