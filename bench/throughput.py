@@ -101,7 +101,11 @@ other), and a two-thread sweep waits for the slower core twice; the one-thread s
 process, 12 rounds, median ns one / two threads: frictional 49.3 / 28.8 -> 46.5 / 28.5, bonded
 62.5 / 39.9 -> 57.8 / 35.9; the table above is without it). Tried and dropped (bit-identical, slower or no better):
 copying the save on both threads (bandwidth-bound: 350-420 against 180-240 us), saving piece by piece
-or block by block inside the sweep, 4, 6 or 10 lanes on two threads. Found and fixed: a view of the
+or block by block inside the sweep, 4, 6 or 10 lanes on two threads; (session 6) one parallel region
+per sweep, each thread starting its fill once an acquire load of the other's progress counter showed
+it past the cut (LLVM atomics through a Numba intrinsic; bit-identical, tested, and 0-1 % faster in 60
+paired rounds, so not kept), and the bond strength test without its divisions (no change once both
+sides were pinned to one core: unpinned one-thread processes can land on cores 10 % apart). Found and fixed: a view of the
 wall ends per block costs an atomic reference count on an array both threads share (now indexed),
 as did, in session 4, a view per ball and event counters of both threads on one cache line.
 
