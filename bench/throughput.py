@@ -136,6 +136,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numba  # noqa: E402
 
+from dem.cycles import cycle_counter  # noqa: E402
 from dem.neighbours import spatial_order  # noqa: E402
 from dem.simulation import Simulation  # noqa: E402
 
@@ -280,6 +281,7 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
     cpus = {t: [] for t in threads}
     loads = {t: [] for t in threads}
     sweeps = {t: np.zeros_like(sim.wavefront_sweeps) for t in threads}
+    cycles = {t: [] for t in threads}
     pair_walls = []
     workers = start_pair(variant, steps, warmup, target, track_energy, lanes, file_order) if pair else []
     for _ in range(repeat):
@@ -291,12 +293,16 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
             numba.set_num_threads(t)
             loads[t].append(os.getloadavg()[0])
             before = sim.wavefront_sweeps.copy()
+            cycles_before = sim.wavefront_cycles.copy()
             start = time.perf_counter()
             cpu_start = time.process_time()
+            cycle_start = cycle_counter()
             sim.run(steps)
+            phase = cycle_counter() - cycle_start
             walls[t].append(time.perf_counter() - start)
             cpus[t].append(time.process_time() - cpu_start)
             sweeps[t] += sim.wavefront_sweeps - before
+            cycles[t].append([int(x) for x in sim.wavefront_cycles - cycles_before] + [int(phase)])
     stop_pair(workers)
     contacts = touching_pairs(sim) if bonds is None else len(bonds)
     c = sim.state.contacts
@@ -321,6 +327,9 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
             "sweeps_kept": int(sweeps[t][0]),
             "sweeps_redone": int(sweeps[t][1]),
             "wall_seconds_all": [float(w) for w in walls[t]],
+            # per round: cycles the sweeps' first and second thread worked, cycles inside their
+            # parallel regions, cycles of the whole phase (dem.cycles.cycle_counter)
+            "sweep_cycles_all": cycles[t],
         })
         if pair and t == 1:
             results[-1]["pair_wall_seconds_all"] = [[float(w) for w in both] for both in pair_walls]
@@ -386,6 +395,20 @@ def main(argv=None) -> int:
             rounds = np.array(one["wall_seconds_all"]) / np.array(two["wall_seconds_all"])
             print(f"{one['variant']} {one['particles']}: two threads / one thread {one['wall_seconds'] / two['wall_seconds']:.2f}x "
                   f"(median rounds; round by round {', '.join(f'{x:.2f}' for x in rounds)}; issue 3 target: 1.7x)")
+            c1, c2 = np.array(one["sweep_cycles_all"], float), np.array(two["sweep_cycles_all"], float)
+            if c1[:, 2].min() > 0 and c2[:, 2].min() > 0:  # sweeps ran (not single steps) and a cycle counter exists
+                # per round, in cycles: ratio = one-thread phase / two-thread phase
+                #   = 2 x (each thread's share of the regions it works) x (one-thread work / both threads' work)
+                #     x (share of the phase in regions, two threads / one thread)
+                working = (c2[:, 0] + c2[:, 1]) / (2 * c2[:, 2]) / (c1[:, 0] / c1[:, 2])
+                speed = c1[:, 0] / (c2[:, 0] + c2[:, 1])
+                regions = (c2[:, 2] / c2[:, 3]) / (c1[:, 2] / c1[:, 3])
+                product = 2 * working * speed * regions
+                k = int(np.argsort(product)[len(product) // 2])
+                print(f"    median round, by cycle counts: {product[k]:.2f}x = 2 x {working[k]:.3f} (the share of a "
+                      f"parallel region each thread works; the rest waits for the other) x {speed[k]:.3f} (a core's "
+                      f"speed against one thread alone) x {regions[k]:.3f} (the share of the phase in the regions, "
+                      f"two threads against one: checkpoints, wall sums, rebuilds run on one thread)")
         if "pair_wall_seconds_all" in one:
             # per round: the one-thread phase's time over the mean time of the two runs at once
             speed = np.array(one["wall_seconds_all"]) / np.mean(one["pair_wall_seconds_all"], axis=1)

@@ -139,6 +139,9 @@ class Simulation:
         self._prepared = None
         #: sweeps of the cache-blocked kernel kept / redone step by step (after an event), cumulative
         self.wavefront_sweeps = np.zeros(2, np.int64)
+        #: cycles (dem.cycles.cycle_counter) the sweeps' first / second thread worked and those spent
+        #: inside their parallel regions, cumulative (what bench/throughput.py reports; no effect on results)
+        self.wavefront_cycles = np.zeros(3, np.int64)
         #: folder where a state is written when the instability guard fires
         self.dump_folder = tempfile.gettempdir()
 
@@ -617,8 +620,10 @@ class Simulation:
                 lag, buffers = self._wavefront_buffers(lanes, P)
                 if getattr(self, "wavefront_sweeps", None) is None:
                     self.wavefront_sweeps = np.zeros(2, np.int64)
+                if getattr(self, "wavefront_cycles", None) is None:  # absent on objects pickled before
+                    self.wavefront_cycles = np.zeros(3, np.int64)
                 done, status, ball = advance_wavefront(remaining, lanes, lag, *common, *buffers,
-                                                       self.wavefront_sweeps, *split)
+                                                       self.wavefront_sweeps, *split, self.wavefront_cycles)
             else:
                 done, status, ball = advance(remaining, *common)
             s.step += int(done)

@@ -44,6 +44,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .cycles import cycle_counter
 from .forces import ball_contact_rows, ball_wall_rows
 from .integrate import STATUS_DONE, STATUS_REBUILD, advance, move_ball
 from .neighbours import step_work
@@ -72,7 +73,7 @@ def copy_arrays(source, destination):
 
 @njit(cache=True, parallel=True, boundscheck=False, error_model="numpy")
 def sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, reference_position,
-          P, break_mode, break_x, break_y, lane_p0, lane_p1, lane_wall, lane_events):
+          P, break_mode, break_x, break_y, lane_p0, lane_p1, lane_wall, lane_events, busy_cycles):
     """Advance ``lanes`` steps over the balls of each group, the groups in parallel.
 
     ``ranges[g, k, :, t]`` = (first row ball, row end, first moved ball, move end) of piece
@@ -84,7 +85,8 @@ def sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_st
     :func:`dem.forces.ball_wall_rows`); each wall-contact row's reaction on its wall at
     step ``s + t`` goes to ``lane_wall[t, q]`` = (fx, fy, point x, point y, active), and the
     counts of unstable balls, balls beyond half the skin and broken bonds (those of
-    :func:`dem.integrate.step_pass`) are added to ``lane_events[g, t]``.
+    :func:`dem.integrate.step_pass`) are added to ``lane_events[g, t]``, and the cycles group
+    ``g`` took (:func:`dem.cycles.cycle_counter`) to ``busy_cycles[g]``.
     """
     b_block = B.block
     b_boundary_work = B.boundary_work
@@ -130,6 +132,7 @@ def sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_st
     # one parallel region (one thread per group; Numba also compiles the body of a prange as it
     # does step_pass's, several times faster than a plain loop here)
     for g in prange(ranges.shape[0]):
+        began = cycle_counter()
         for piece in range(ranges.shape[1]):
             first_row = ranges[g, piece, 0]
             row_end = ranges[g, piece, 1]
@@ -185,6 +188,7 @@ def sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_st
                     lane_events[g, t, 0] += block_unstable
                     lane_events[g, t, 1] += block_moved
                     lane_events[g, t, 2] += block_broken
+        busy_cycles[g] += cycle_counter() - began
 
 
 def split_ranges(n: int, lanes: int, lag: int, cuts: tuple[int, int] | None = None):
@@ -248,7 +252,8 @@ def balanced_cuts(i_start: np.ndarray, j_start: np.ndarray, wc_start: np.ndarray
 def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i_start, j_start, j_list, wc_start,
                       reference_position, P, clock, step0, chunk_start, deferred, deferred_list, break_mode, break_x,
                       break_y, log_int, log_float, log_count, live_float, saved_float, live_int8, saved_int8,
-                      lane_p0, lane_p1, lane_wall, lane_events, sweep_counts, ranges, fill_ranges):
+                      lane_p0, lane_p1, lane_wall, lane_events, sweep_counts, ranges, fill_ranges,
+                      thread_cycles):
     """:func:`dem.integrate.advance` (same arguments, same returns) in sweeps of ``lanes`` steps.
 
     ``ranges`` are the groups of :func:`sweep` (one: the whole model on one thread; two: the
@@ -257,6 +262,9 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
     thread each; see :func:`split_ranges`).
     ``sweep_counts[0]`` counts the sweeps kept, ``sweep_counts[1]`` those redone step by step
     (a sweep that met an event and the kept ones since the checkpoint before it).
+    ``thread_cycles`` adds up the cycles (:func:`dem.cycles.cycle_counter`) the first and second
+    group of each parallel region worked (``[0]``, ``[1]``: thread by thread when each region has
+    one group per thread) and those spent inside the regions (``[2]``).
 
     ``live_float`` / ``live_int8`` are flat views of every array a sweep writes (ball,
     contact and wall-contact state) and ``saved_*`` their copies, the checkpoint, with the
@@ -320,13 +328,15 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
                 checkpoint = True
             lane_events[...] = 0
             groups = ranges.shape[0]
+            began = cycle_counter()
             sweep(lanes, lag, ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list,
                   reference_position, P, break_mode, break_x, break_y, lane_p0, lane_p1, lane_wall,
-                  lane_events[:groups])
+                  lane_events[:groups], thread_cycles[:2])
             if fill_ranges.shape[0] > 0:
                 sweep(lanes, lag, fill_ranges, B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list,
                       reference_position, P, break_mode, break_x, break_y, lane_p0, lane_p1, lane_wall,
-                      lane_events[groups:groups + fill_ranges.shape[0]])
+                      lane_events[groups:groups + fill_ranges.shape[0]], thread_cycles[:2])
+            thread_cycles[2] += cycle_counter() - began
             # a ball beyond half the skin is an event only before the last step (the one-step
             # kernel would rebuild there); instability and breakage need the one-step kernel's
             # stop and crack log

@@ -62,6 +62,8 @@ def test_sweeps_equal_single_steps_with_every_law_and_breakage(lanes):
     kept, redone = swept.wavefront_sweeps
     assert single.wavefront_sweeps.sum() == 0
     assert kept * lanes > 1000 and redone > 0  # most steps swept; events (breaks, rebuilds) redone step by step
+    first, second, regions = swept.wavefront_cycles  # (zero without a cycle counter: not x86-64)
+    assert second == 0 and 0 <= first <= regions and single.wavefront_cycles.sum() == 0
     c = swept.state.contacts
     assert (c.kind == 2).any() and (c.kind == 1).any() and swept.crack_count()["tension"] > 0
     assert_same(single, swept)
@@ -225,6 +227,8 @@ def test_two_thread_sweeps_equal_single_steps(build, lanes):
         numba.set_num_threads(1)
     kept, redone = swept.wavefront_sweeps
     assert kept * lanes > 700 and redone > 0
+    first, second, regions = swept.wavefront_cycles  # each thread works inside the regions only
+    assert 0 <= first <= regions and 0 <= second <= regions and (first > 0) == (second > 0)
     assert_same(single, swept)
     numba.set_num_threads(2)
     try:  # lanes x lag above wavefront_split_fraction of the balls: chunked single steps
