@@ -237,7 +237,7 @@ def pair_worker(connection, core: int, variant: str, warmup: int, target: int | 
         connection.send(time.perf_counter() - start)
 
 
-def start_pair(variant, steps, warmup, target, track_energy, lanes, file_order) -> list:
+def start_pair(variant, warmup, target, track_energy, lanes, file_order) -> list:
     """Two :func:`pair_worker` processes (spawned: the parent's OpenMP threads do not survive a
     fork), pinned to the first two CPUs of this process, warmed up and waiting."""
     import multiprocessing
@@ -283,7 +283,7 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
     sweeps = {t: np.zeros_like(sim.wavefront_sweeps) for t in threads}
     cycles = {t: [] for t in threads}
     pair_walls = []
-    workers = start_pair(variant, steps, warmup, target, track_energy, lanes, file_order) if pair else []
+    workers = start_pair(variant, warmup, target, track_energy, lanes, file_order) if pair else []
     for _ in range(repeat):
         if workers:  # two one-thread models at once, one per core: what the host gives each core when both work
             for connection, _process in workers:
