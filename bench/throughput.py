@@ -37,7 +37,11 @@ the table prints the ratio with the round-by-round ratios. ``--pair`` starts eac
 two one-thread runs of the same model at once, in two processes pinned one per CPU: their
 speed against the one-thread phase says what the host gives each core while both work (on
 a shared host it varies; the two-thread ratio follows it), so that twice it bounds the
-two-thread ratio at that time (``pair_wall_seconds_all`` in JSON).
+two-thread ratio at that time (``pair_wall_seconds_all`` in JSON). The table also splits the
+median round's ratio, from the cycle counts the sweeps keep (``Simulation.wavefront_cycles``,
+``sweep_cycles_all`` in JSON), into the share of a parallel region each thread works (the rest
+waits at a barrier), a core's speed against one thread alone, and what runs on one thread
+outside the regions (checkpoint copies, wall sums, rebuilds).
 
 Numbering and sweeps
 --------------------
