@@ -397,8 +397,10 @@ def main(argv=None) -> int:
         for two in (r for r in results if r["threads"] == 2 and r["variant"] == one["variant"]
                     and r["particles"] == one["particles"]):
             rounds = np.array(one["wall_seconds_all"]) / np.array(two["wall_seconds_all"])
+            note = "issue 3 target: 1.7x" if one["particles"] >= Simulation.parallel_min_balls else \
+                f"below Simulation.parallel_min_balls = {Simulation.parallel_min_balls}: one thread either way"
             print(f"{one['variant']} {one['particles']}: two threads / one thread {one['wall_seconds'] / two['wall_seconds']:.2f}x "
-                  f"(median rounds; round by round {', '.join(f'{x:.2f}' for x in rounds)}; issue 3 target: 1.7x)")
+                  f"(median rounds; round by round {', '.join(f'{x:.2f}' for x in rounds)}; {note})")
             c1, c2 = np.array(one["sweep_cycles_all"], float), np.array(two["sweep_cycles_all"], float)
             if c1[:, 2].min() > 0 and c2[:, 2].min() > 0:  # sweeps ran (not single steps) and a cycle counter exists
                 # per round, in cycles: ratio = one-thread phase / two-thread phase
