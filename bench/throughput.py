@@ -107,8 +107,8 @@ process, 12 rounds, median ns one / two threads: frictional 49.3 / 28.8 -> 46.5 
 copying the save on both threads (bandwidth-bound: 350-420 against 180-240 us), saving piece by piece
 or block by block inside the sweep, 4, 6 or 10 lanes on two threads; (session 6) one parallel region
 per sweep, each thread starting its fill once an acquire load of the other's progress counter showed
-it past the cut (LLVM atomics through a Numba intrinsic; bit-identical, tested, and 0-1 % faster in 60
-paired rounds, so not kept), and the bond strength test without its divisions (no change once both
+it past the cut (LLVM atomics through a Numba intrinsic; bit-identical, tested, and no faster in 60
+paired rounds: -0.4 % and +0.8 %, each +- 1 %; not kept), and the bond strength test without its divisions (no change once both
 sides were pinned to one core: unpinned one-thread processes can land on cores 10 % apart). Found and fixed: a view of the
 wall ends per block costs an atomic reference count on an array both threads share (now indexed),
 as did, in session 4, a view per ball and event counters of both threads on one cache line.
@@ -276,7 +276,6 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
     within each round gives their ratio under the same conditions of a shared host; the median
     round is reported. ``pair``: each round first times ``steps`` steps of two one-thread models
     at once in two processes pinned to the two CPUs (:func:`start_pair`)."""
-    load = os.getloadavg()[0]
     sim, n, bonds = model(variant, target, track_energy, lanes, file_order)
     for t in threads:
         numba.set_num_threads(t)
@@ -325,7 +324,7 @@ def run_cases(variant: str, threads: list[int], steps: int, warmup: int, target:
             "contact_steps_per_s": contacts * steps / wall,
             "cpu_seconds": float(cpus[t][median_round]),
             "cpus_available": len(os.sched_getaffinity(0)),
-            "load_average_1min": loads[t][0] if loads[t] else load,
+            "load_average_1min": loads[t][0],
             "index_lag": int(np.max(c.j - c.i)) if len(c) else 0,
             "wavefront_lanes": int(sim.wavefront_lanes),
             "sweeps_kept": int(sweeps[t][0]),
@@ -360,6 +359,8 @@ def main(argv=None) -> int:
                         help="keep the disks numbered as in the packing file (tiles one after the other) instead "
                              "of dem.neighbours.spatial_order")
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error(f"--repeat {args.repeat}: expected a whole number >= 1")
     if args.lanes is not None and args.lanes < 1:
         parser.error(f"--lanes {args.lanes}: expected a whole number >= 1")
     if args.threads and args.threads > numba.config.NUMBA_NUM_THREADS:
