@@ -617,7 +617,7 @@ class Simulation:
                 if cuts is None or lanes * self._index_lag() <= self.wavefront_split_fraction * len(s.balls):
                     split = split_ranges(len(s.balls), lanes, self._index_lag(), cuts)
             if split is not None:
-                lag, buffers = self._wavefront_buffers(lanes, P)
+                lag, buffers = self._wavefront_buffers(lanes, P, clock)
                 if getattr(self, "wavefront_sweeps", None) is None:
                     self.wavefront_sweeps = np.zeros(2, np.int64)
                 if getattr(self, "wavefront_cycles", None) is None:  # absent on objects pickled before
@@ -652,9 +652,10 @@ class Simulation:
             cached = self._wavefront_cut_pair = (nb.j_start, balanced_cuts(nb.i_start, nb.j_start, nb.wc_start))
         return cached[1]
 
-    def _wavefront_buffers(self, lanes: int, P) -> tuple:
+    def _wavefront_buffers(self, lanes: int, P, clock: np.ndarray) -> tuple:
         """The lag of :func:`dem.wavefront.advance_wavefront` (the largest ``j - i`` of a contact
-        row, at least 1), flat views of every array a sweep writes, their save buffers (kept
+        row, at least 1), flat views of every array a sweep writes (``clock``, the one-element
+        time of :meth:`_advance_steps`, included), their save buffers (kept
         while the shapes stay) and the per-step wall scratch."""
         s = self.state
         b, c, wc = s.balls, s.contacts, s.wall_contacts
@@ -671,6 +672,8 @@ class Simulation:
                                                       "damping_work", "boundary_work"))
         floats += tuple(getattr(wc, name) for name in ("fn", "fs", "force_x", "force_y", "point_x", "point_y",
                                                        "slip_work"))
+        # the walls and the clock change when a sweep is kept: the checkpoint holds them too
+        floats += tuple(getattr(s.walls, name) for name in ("p0", "p1", "force", "moment", "work")) + (clock,)
         int8s += (wc.active,)
         live_float = tuple(_flat_view(a) for a in floats)
         live_int8 = tuple(_flat_view(a) for a in int8s)

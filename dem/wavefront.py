@@ -267,8 +267,8 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
     one group per thread) and those spent inside the regions (``[2]``).
 
     ``live_float`` / ``live_int8`` are flat views of every array a sweep writes (ball,
-    contact and wall-contact state) and ``saved_*`` their copies, the checkpoint, with the
-    walls and the clock (which change only when a sweep is kept): taken before a sweep
+    contact and wall-contact state; the walls' ends, force, moment and work and the clock,
+    which change only when a sweep is kept) and ``saved_*`` their copies, the checkpoint: taken before a sweep
     every ``save_every`` kept sweeps (1 after an event, doubling up to
     ``MAX_SWEEPS_PER_SAVE``), put back when a sweep meets an event, after which
     :func:`dem.integrate.advance` redoes the steps since the checkpoint one by one. Steps
@@ -279,11 +279,9 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
     failures = 0  # sweeps redone in a row
     nw = W.velocity.shape[0]
     dt = P.dt
-    # the checkpoint: saved_* and these hold the state after step `done_at_save`; a new one is taken
-    # every `save_every` kept sweeps (1 after an event, doubling to MAX_SWEEPS_PER_SAVE while none
-    # comes), so that a long calm run pays the copy only every few sweeps
-    saved_walls = np.empty((nw, 8))
-    saved_clock = clock[0]
+    # the checkpoint: saved_* hold the state after step `done_at_save`; a new one is taken every
+    # `save_every` kept sweeps (1 after an event, doubling to MAX_SWEEPS_PER_SAVE while none comes),
+    # so that a long calm run pays the copy only every few sweeps
     done_at_save = 0
     kept_since_save = 0
     checkpoint = False
@@ -315,14 +313,6 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
             if not checkpoint:
                 copy_arrays(live_float, saved_float)
                 copy_arrays(live_int8, saved_int8)
-                for w in range(nw):
-                    for e in range(2):
-                        saved_walls[w, e] = W.p0[w, e]
-                        saved_walls[w, 2 + e] = W.p1[w, e]
-                        saved_walls[w, 4 + e] = W.force[w, e]
-                    saved_walls[w, 6] = W.moment[w]
-                    saved_walls[w, 7] = W.work[w]
-                saved_clock = clock[0]
                 done_at_save = done
                 kept_since_save = 0
                 checkpoint = True
@@ -385,14 +375,6 @@ def advance_wavefront(steps, lanes, lag, B, W, contact_i, contact_j, F, I, WC, i
             # back to the checkpoint: this sweep and those kept since it are redone step by step
             copy_arrays(saved_float, live_float)
             copy_arrays(saved_int8, live_int8)
-            for w in range(nw):
-                for e in range(2):
-                    W.p0[w, e] = saved_walls[w, e]
-                    W.p1[w, e] = saved_walls[w, 2 + e]
-                    W.force[w, e] = saved_walls[w, 4 + e]
-                W.moment[w] = saved_walls[w, 6]
-                W.work[w] = saved_walls[w, 7]
-            clock[0] = saved_clock
             sweep_counts[0] -= kept_since_save
             sweep_counts[1] += 1 + kept_since_save
             redo = done - done_at_save + lanes
