@@ -40,6 +40,7 @@ from numba import njit
 
 from .laws.linear import linear_strain_energy
 from .laws.registry import BONDED, SMOOTH_JOINT, bond_strain_energy
+from .laws.surface_joint import surface_joint_strain
 from .state import State
 
 
@@ -104,7 +105,12 @@ def energy_ledger(state: State, include_balance: bool = True) -> dict:
         "breakage": float(np.sum(state.contacts.breakage_energy) + state.ledger[1]),
         "boundary_work": float(np.sum(state.walls.work) + np.sum(b.boundary_work)),
     }
-    out["strain"] = out["strain_linear"] + out["strain_wall"] + out["strain_bond"] + out["strain_smooth_joint"]
+    joint_model = getattr(state, "surface_joint", None)
+    out["strain_surface_joint"] = 0.0 if joint_model is None else surface_joint_strain(joint_model)
+    if joint_model is not None:
+        out["friction"] += float(joint_model.slip_work[0])
+    out["strain"] = (out["strain_linear"] + out["strain_wall"] + out["strain_bond"] + out["strain_smooth_joint"]
+                     + out["strain_surface_joint"])
     w = state.walls
     power = (np.sum(b.force * b.velocity) + np.sum(b.moment * b.spin) + np.sum(w.force * w.velocity))
     out["strain_half_step_shift"] = float(-0.5 * state.params.dt * power)

@@ -105,7 +105,8 @@ def ball_contact_rows(a, b_block, b_position, b_radius, b_spin, b_velocity, c_j,
         rsum = ra + rb
         d2 = dx * dx + dy * dy
         kind = c_kind[k]
-        if kind == LINEAR and d2 >= rsum * rsum:
+        # with a surface joint, balls of different blocks meet only through its walls
+        if kind == LINEAR and (d2 >= rsum * rsum or (P.joint_ball.shape[0] > 0 and b_block[a] != b_block[b])):
             # not touching: no force, history forgotten (contact deleted in PFC terms)
             if c_active[k] != 0:
                 c_fn[k] = 0.0

@@ -28,6 +28,7 @@ from numba import njit, prange
 
 from .laws.registry import BONDED, SMOOTH_JOINT
 from .forces import ball_contact_rows, ball_wall_rows, wall_pass
+from .laws.surface_joint import surface_joint_forces
 from .state import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_B, CI_ACTIVE, CI_KIND
 
 STATUS_DONE = 0
@@ -196,6 +197,10 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
     joint_rule = P.joint_rule
     normal_mode = P.normal_mode
 
+    joint_force = P.joint_force
+    joint_moment = P.joint_moment
+    has_joint = joint_force.shape[0] > 0
+
     chunks = chunk_start.shape[0] - 1
     unstable = 0
     moved = 0
@@ -218,6 +223,10 @@ def step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list, ref
                                        wc_kn, wc_ks, wc_point_x, wc_point_y, wc_slip_work, wc_wall, wc_start, dt,
                                        normal_mode)
             chunk_breaks += broke
+            if has_joint:
+                fx += joint_force[a, 0]
+                fy += joint_force[a, 1]
+                m += joint_moment[a]
             b_force[a, 0] = fx
             b_force[a, 1] = fy
             b_moment[a] = m
@@ -330,6 +339,12 @@ def advance(steps, B, W, contact_i, contact_j, F, I, WC, i_start, j_start, j_lis
         First unstable ball (STATUS_UNSTABLE) else -1.
     """
     for s in range(steps):
+        if P.joint_ball.shape[0] > 0:
+            P.joint_energy[0] = surface_joint_forces(
+                P.joint_ball, P.joint_offset, P.joint_reference_rotation, P.joint_area, P.joint_fn, P.joint_fs,
+                P.joint_gap, P.joint_cursor, P.joint_xi, P.joint_cover, P.joint_slip_work, P.joint_lower_count, P.joint_kn,
+                P.joint_ks, P.joint_friction, B.position, B.rotation, B.velocity, B.spin, P.dt, P.joint_nodes,
+                P.joint_node_velocity, P.joint_force, P.joint_moment)
         unstable, moved, breaks = step_pass(B, W, contact_j, F, I, WC, i_start, wc_start, j_start, j_list,
                                             reference_position, P, chunk_start, deferred, break_mode, break_x,
                                             break_y)

@@ -19,6 +19,7 @@ import numpy as np
 from profiles.atomic import atomic_path
 
 from .errors import DEMInputError
+from .laws.surface_joint import SurfaceJoint
 from .state import (CRACK_FLOAT_COLUMNS, CRACK_INT_COLUMNS, STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Neighbours,
                     Parameters, State, WallContacts, Walls)
 
@@ -37,6 +38,8 @@ def save_state(state: State, path: str | os.PathLike) -> None:
     arrays["ledger"] = state.ledger
     arrays["cracks/integers"] = state.cracks.integers[:len(state.cracks)]
     arrays["cracks/floats"] = state.cracks.floats[:len(state.cracks)]
+    if getattr(state, "surface_joint", None) is not None:
+        arrays.update(state.surface_joint.to_dict("surface_joint/"))
     header = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
@@ -93,6 +96,8 @@ def load_state(path: str | os.PathLike) -> State:
                     raise DEMInputError(f"{path}: crack log arrays of shape {integers.shape} and {floats.shape}, "
                                         f"expected (n, {len(CRACK_INT_COLUMNS)}) and (n, {len(CRACK_FLOAT_COLUMNS)})")
                 cracks = CrackLog(integers, floats, np.array([integers.shape[0], 0], np.int64))
+            surface_joint = (SurfaceJoint.from_dict(data, "surface_joint/")
+                             if "surface_joint/scalars" in data.files else None)
         except KeyError as error:
             raise DEMInputError(f"{path}: missing array {error}") from None
     n = len(balls)
@@ -101,7 +106,8 @@ def load_state(path: str | os.PathLike) -> State:
     state = State(balls=balls, walls=walls, contacts=contacts, wall_contacts=wall_contacts, neighbours=neighbours,
                   params=Parameters.from_json_dict(header["params"]), step=int(header["step"]),
                   time=float.fromhex(header["time"]), ledger=ledger,
-                  energy_reference=float.fromhex(header["energy_reference"]), cracks=cracks)
+                  energy_reference=float.fromhex(header["energy_reference"]), cracks=cracks,
+                  surface_joint=surface_joint)
     for block in (balls, walls, contacts, wall_contacts):
         try:
             block.validate()

@@ -40,6 +40,7 @@ from .laws.parallel_bond import BOND_BROKEN_SHEAR, BOND_BROKEN_TENSION
 from .laws.registry import (BONDED, JOINT_RULE_FIELDS, KERNEL_OUTPUT_FIELDS, KIND_NAMES, LINEAR, SMOOTH_JOINT,
                             WRITTEN_FIELDS)
 from .laws.smooth_joint import segment_under_point
+from .laws.surface_joint import SurfaceJoint
 from .neighbours import build_csr, chunk_plan, empty_neighbours, rebuild
 from .state import CONTACT_FLOAT_FIELDS, CONTACT_INT8_FIELDS, STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Parameters, State, WallContacts, Walls
 from .timestep import critical_timestep, density_scaling
@@ -50,8 +51,25 @@ KernelParams = collections.namedtuple(
     ["dt", "thickness", "gravity_x", "gravity_y", "damping", "max_step_fraction", "half_skin2", "normal_mode",
      "joint_rule", "track_energy", "upper_block", "profile_x", "profile_y", "sj_kn", "sj_ks",
      "sj_radius_multiplier",
-     "sj_friction", "sj_tan_dilation", "sj_tensile", "sj_cohesion", "sj_tan_bond_friction", "sj_bonded"],
+     "sj_friction", "sj_tan_dilation", "sj_tensile", "sj_cohesion", "sj_tan_bond_friction", "sj_bonded",
+     # surface joint (dem.laws.surface_joint): empty arrays when the model has none; with one,
+     # contacts between balls of different blocks carry no force (the joint walls do)
+     "joint_ball", "joint_offset", "joint_reference_rotation", "joint_area", "joint_fn", "joint_fs", "joint_gap",
+     "joint_cursor", "joint_xi", "joint_cover", "joint_slip_work", "joint_lower_count", "joint_kn", "joint_ks", "joint_friction",
+     "joint_nodes", "joint_node_velocity", "joint_force", "joint_moment", "joint_energy"],
 )
+
+
+def _joint_kernel_fields(joint, n_balls):
+    """The surface-joint fields of :data:`KernelParams` (empty arrays without a joint)."""
+    if joint is None:
+        empty2 = np.zeros((0, 2))
+        return (np.zeros(0, np.int32), empty2, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+                np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(1), 0, 0.0, 0.0, 0.0, empty2, empty2.copy(),
+                empty2.copy(), np.zeros(0), np.zeros(1))
+    return (joint.ball, joint.offset, joint.reference_rotation, joint.area, joint.fn, joint.fs, joint.gap,
+            joint.cursor, joint.xi, joint.cover, joint.slip_work, int(joint.lower_count), float(joint.normal_stiffness),
+            float(joint.shear_stiffness), float(joint.friction), *joint.scratch(n_balls))
 
 
 _PARAMETER_FIELDS = tuple(field.name for field in dataclasses.fields(Parameters)
@@ -333,6 +351,13 @@ class Simulation:
         drop[np.atleast_1d(np.asarray(balls, dtype=np.int64))] = True
         keep = ~drop
         new_index = np.cumsum(keep) - 1
+        joint = getattr(s, "surface_joint", None)
+        if joint is not None:
+            if np.any(drop[joint.ball]):
+                raise DEMInputError("remove_balls: a removed ball carries surface-joint nodes; expected balls "
+                                    "away from the joint")
+            joint.ball[:] = new_index[joint.ball]
+            self._prepared = None
         c = s.contacts
         keep_rows = keep[c.i] & keep[c.j]
         s.ledger[0] += float(np.sum(c.slip_work[~keep_rows]))
@@ -476,6 +501,18 @@ class Simulation:
         c.sj_fn[rows] = c.sj_fs[rows] = c.sj_un[rows] = c.sj_us[rows] = 0.0
         c.fn[rows] = c.fs[rows] = 0.0
 
+    def set_surface_joint(self, joint) -> None:
+        """Give the model a surface joint (:class:`dem.laws.surface_joint.SurfaceJoint`; None removes
+        it). With one, contacts between balls of different blocks carry no force: the blocks meet
+        only through the joint's walls."""
+        if joint is not None:
+            if not isinstance(joint, SurfaceJoint):
+                raise DEMInputError(f"joint: expected a SurfaceJoint, found {type(joint).__name__}")
+            if len(joint) and (joint.ball.min() < 0 or joint.ball.max() >= len(self.state.balls)):
+                raise DEMInputError(f"joint: node balls must index the {len(self.state.balls)} balls")
+        self.state.surface_joint = joint
+        self._prepared = None
+
     def apply_joint_rule(self) -> int:
         """Turn every touching contact between balls of different blocks into a smooth joint,
         frame from the joint-profile segment under its contact point (the rule that
@@ -518,7 +555,8 @@ class Simulation:
             np.ascontiguousarray(profile[:, 1]),
             float(p.sj_kn), float(p.sj_ks), float(p.sj_radius_multiplier), float(p.sj_friction),
             float(p.sj_tan_dilation), float(p.sj_tensile), float(p.sj_cohesion), float(p.sj_tan_bond_friction),
-            bool(p.sj_bonded))
+            bool(p.sj_bonded), *_joint_kernel_fields(getattr(self.state, "surface_joint", None),
+                                                     len(self.state.balls)))
 
     def _ensure_built(self) -> None:
         if self._needs_rebuild:
@@ -576,6 +614,9 @@ class Simulation:
         cached."""
         p = self.state.params
         key = _params_key(p)
+        joint = getattr(self.state, "surface_joint", None)
+        if key is not None:
+            key = key + (id(joint), None if joint is None else id(joint.fn), len(self.state.balls))
         cached = getattr(self, "_prepared", None)  # absent on objects pickled by older versions
         if key is not None and cached is not None and cached[0] == key and \
                 (not p.joint_rule or _profile_bytes(p.joint_profile) == cached[1]):
@@ -610,6 +651,7 @@ class Simulation:
             lanes = int(self.wavefront_lanes)
             split = None
             if lanes > 1 and remaining >= lanes and self.step_chunks is None and len(chunk_start) <= 3 and \
+                    P.joint_ball.shape[0] == 0 and \
                     len(s.balls) >= self.wavefront_min_balls and lanes * self._index_lag() <= self.wavefront_max_reach:
                 # one chunk: one thread sweeps all; two: one thread the balls between two cuts, the other
                 # those outside them (dem.wavefront.split_ranges)
@@ -788,6 +830,8 @@ class Simulation:
         s.contacts.slip_work[:] = 0
         s.contacts.breakage_energy[:] = 0
         s.wall_contacts.slip_work[:] = 0
+        if getattr(s, "surface_joint", None) is not None:
+            s.surface_joint.slip_work[:] = 0
         s.ledger[:] = 0
         s.energy_reference = _energy.mechanical_energy(s)
 

@@ -601,3 +601,5 @@ class State:
     ledger: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     energy_reference: float = 0.0
     cracks: CrackLog = dataclasses.field(default_factory=CrackLog.empty)
+    #: the surface joint between two blocks (:class:`dem.laws.surface_joint.SurfaceJoint`), or None
+    surface_joint: object = None

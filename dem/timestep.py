@@ -69,6 +69,12 @@ def ball_stiffness(state: State) -> tuple[np.ndarray, np.ndarray]:
         arm = r - 0.5 * (r - dist)
         np.add.at(k_tran, wc.ball, np.where(touch, wc.kn + wc.ks, 0.0))
         np.add.at(k_rot, wc.ball, np.where(touch, wc.ks * arm ** 2, 0.0))
+    joint = getattr(state, "surface_joint", None)
+    if joint is not None and len(joint):
+        # a node's spring acts on its own ball (slave) and on the opposite edge's balls (master)
+        stiffness = (joint.normal_stiffness + joint.shear_stiffness) * joint.area
+        np.add.at(k_tran, joint.ball, stiffness)
+        np.add.at(k_rot, joint.ball, stiffness * np.einsum("ij,ij->i", joint.offset, joint.offset))
     lonely = k_tran == 0
     k_tran[lonely] = balls.kn[lonely] + balls.ks[lonely]
     lonely_rot = k_rot == 0

@@ -91,6 +91,7 @@ from ..errors import DEMInputError
 from ..genesis import generate, profile_vessel, rectangle_vessel
 from ..laws.registry import BONDED, SMOOTH_JOINT
 from ..laws.smooth_joint import profile_height_at, segment_under_point
+from ..laws.surface_joint import build_surface_joint
 from ..material import Material, load_material
 from ..simulation import Simulation
 from ..state import Parameters
@@ -107,6 +108,9 @@ GENESIS_APPROACHES = ("two-block", "inserted")
 DATA_FOLDER = Path(__file__).resolve().parents[2] / "data"
 #: fewer particles than this along a joint segment triggers :class:`ShearBoxWarning`
 MIN_PARTICLES_PER_SEGMENT = 3.0
+#: largest edge of the two-block sample's joint walls, in R_min (every disk along the joint carries
+#: at least a few nodes, and the profile's vertices are nodes whatever the spacing)
+JOINT_NODE_SPACING_RADII = 0.5
 
 
 class ShearBoxWarning(UserWarning):
@@ -240,7 +244,8 @@ def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ra
         raise DEMInputError(f"genesis: expected one of {GENESIS_APPROACHES}, found {genesis!r}")
     path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
     lab = load_planar_lab(path)
-    ratio = JOINT_LENGTH_RATIO if length_ratio is None else float(length_ratio)
+    # the two-block sample's joint walls are the whole trace: no length ratio to correct for
+    ratio = (1.0 if genesis == "two-block" else JOINT_LENGTH_RATIO) if length_ratio is None else float(length_ratio)
     if not (np.isfinite(ratio) and ratio > 0):
         raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
     props = smooth_joint_properties(lab["normal_stiffness"], lab["shear_stiffness"], lab["friction_angle_deg"], ratio)
@@ -472,6 +477,11 @@ def set_joint_properties(sample: ShearSample, joint: JointProperties) -> ShearSa
     c.sj_ks[rows] = joint.shear_stiffness
     c.sj_friction[rows] = joint.friction
     c.sj_tan_dilation[rows] = joint.tan_dilation
+    wall_joint = getattr(sim.state, "surface_joint", None)
+    if wall_joint is not None:
+        sim.set_surface_joint(wall_joint.with_properties(normal_stiffness=joint.normal_stiffness,
+                                                         shear_stiffness=joint.shear_stiffness,
+                                                         friction=joint.friction))
     sample.joint = joint
     sample.report["joint_length_ratio_used"] = float(joint.length_ratio)
     return sample
@@ -544,11 +554,15 @@ def _joint_report(sim, length):
     joint = c.kind == SMOOTH_JOINT
     intact = (c.kind == BONDED) & (c.pb_state == 0)
     contact_length = float(np.sum(c.sj_area[joint])) / sim.state.params.thickness
+    walls = getattr(sim.state, "surface_joint", None)
+    if walls is not None:  # the joint walls cover the whole trace
+        contact_length = float(np.sum(walls.area[:walls.lower_count])) / sim.state.params.thickness
     return {"particles": int(len(b)),
             "particles_lower": int(np.count_nonzero(b.block == LOWER_BLOCK)),
             "particles_upper": int(np.count_nonzero(b.block == UPPER_BLOCK)),
             "bonds": int(np.count_nonzero(intact)),
             "smooth_joints": int(np.count_nonzero(joint)),
+            "joint_wall_nodes": 0 if walls is None else int(walls.lower_count),
             "measured_length_ratio": contact_length / length}
 
 
@@ -694,8 +708,12 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
                                            seed=int(child[1]), **options)
         params["dt"] = min(lower.state.params.dt, upper.state.params.dt)
         sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
-                     params=Parameters(joint_rule=True, **params))
-        sim.apply_joint_rule()
+                     params=Parameters(joint_rule=False, **params))
+        b = sim.state.balls
+        sim.set_surface_joint(build_surface_joint(
+            x, z, b.position, b.radius, b.rotation, b.block, lower_block=LOWER_BLOCK, upper_block=UPPER_BLOCK,
+            normal_stiffness=joint.normal_stiffness, shear_stiffness=joint.shear_stiffness, friction=joint.friction,
+            node_spacing=JOINT_NODE_SPACING_RADII * material.radius_min, thickness=thickness))
         zones = [getattr(lower, "genesis_fine", None), getattr(upper, "genesis_fine", None)]
         fine_zone = None if any(zone is None for zone in zones) else np.concatenate(zones)
     else:

@@ -359,8 +359,41 @@ def joint_stresses(sim, tangent, normal, length):
     ay = up_sign * c.force_y[across]
     interface_shear = -float(np.sum(ax * tangent[0] + ay * tangent[1]))
     interface_normal = float(np.sum(ax * normal[0] + ay * normal[1]))
-    return (shear, normal_force, contact_length, int(np.count_nonzero(active)), int(np.count_nonzero(joint)),
-            interface_shear, interface_normal)
+    active_count, total = int(np.count_nonzero(active)), int(np.count_nonzero(joint))
+    walls = getattr(sim.state, "surface_joint", None)
+    if walls is not None:
+        # the joint walls' force on the upper block (the kernel's last step)
+        ball_force = walls.scratch(len(b))[2]
+        upper = b.block == UPPER_BLOCK
+        fx = float(np.sum(ball_force[upper, 0]))
+        fy = float(np.sum(ball_force[upper, 1]))
+        wall_shear = -(fx * tangent[0] + fy * tangent[1])
+        wall_normal = fx * normal[0] + fy * normal[1]
+        shear += wall_shear
+        normal_force += wall_normal
+        interface_shear += wall_shear
+        interface_normal += wall_normal
+        loaded = walls.fn > 0
+        # each wall covers the trace; the contact length is the loaded share of it
+        contact_length += float(np.sum(walls.area[loaded] * walls.cover[loaded])) / (2.0 * sim.state.params.thickness)
+        active_count += int(np.count_nonzero(loaded))
+        total += len(walls)
+    return (shear, normal_force, contact_length, active_count, total, interface_shear, interface_normal)
+
+
+def joint_wall_displacement(sim) -> tuple:
+    """Mean positions (m) of the upper joint wall relative to the lower one, along x and y
+    (area-weighted node means; the surface joint's present node coordinates), or (nan, nan)
+    for a sample without a surface joint. Differences between two moments are the joint's own
+    relative shear and normal displacements."""
+    walls = getattr(sim.state, "surface_joint", None)
+    if walls is None:
+        return float("nan"), float("nan")
+    nodes = walls.scratch(len(sim.state.balls))[0]
+    n = walls.lower_count
+    lower = np.average(nodes[:n], axis=0, weights=walls.area[:n])
+    upper = np.average(nodes[n:], axis=0, weights=walls.area[n:])
+    return float(upper[0] - lower[0]), float(upper[1] - lower[1])
 
 
 @dataclasses.dataclass
@@ -820,6 +853,9 @@ class _ShearRun:
             sim.scale_density(dt, 0.8)
         walls = sim.state.walls
         s["seating_displacement"] = s["top_start"] - float(walls.p0[box.top, 1])  # > 0: the plate moved down
+        s["joint_wall_seated"] = list(joint_wall_displacement(sim))
+        joint_walls = getattr(sim.state, "surface_joint", None)
+        s["joint_normal_closure_seated"] = float("nan") if joint_walls is None else joint_walls.normal_closure()
         s["top_seated"] = float(walls.p0[box.top, 1])
         s["grip_seated"] = float(walls.p0[box.grip, 0])
         self.snapshots["seating"] = _snapshot(sim)
@@ -950,8 +986,14 @@ class _ShearRun:
         log = self._shear_cracks()
         modes = (log["mode"] if log is not None
                  else np.array([v[0] for v in self.broken_mode.values()], dtype=np.int64))
+        walls_now = getattr(sim.state, "surface_joint", None)
+        wall_x, wall_y = joint_wall_displacement(sim)
+        seated_x, seated_y = s.get("joint_wall_seated", (float("nan"), float("nan")))
         row = {
             "shear_displacement": u_s,
+            "joint_normal_closure": float("nan") if walls_now is None else walls_now.normal_closure(),
+            "joint_shear_displacement": wall_x - seated_x,
+            "joint_normal_displacement": wall_y - seated_y,
             "normal_displacement": float(w.p0[box.top, 1]) - s["top_seated"],
             "grip_shear_stress": grip_force / (length * t),
             "joint_shear_stress": shear_j / (length * t),
@@ -1180,6 +1222,9 @@ def checkpoint_info(checkpoint) -> dict:
 
 _VARIABLES = {
     "normal_displacement": ("m", "normal displacement of the top plate since seating (dilation positive)"),
+    "joint_normal_closure": ("m", "mean closure of the surface joint: area-weighted overlap of its two walls where they face each other (NaN without one)"),
+    "joint_shear_displacement": ("m", "relative x-displacement of the upper joint wall over the lower one since seating (the joint's own shear displacement)"),
+    "joint_normal_displacement": ("m", "relative y-displacement of the upper joint wall over the lower one since seating (the joint's own dilation)"),
     "grip_shear_stress": ("Pa", "grip shear stress: x-force of the upper box on the upper block / (L t), mean over the record interval"),
     "joint_shear_stress": ("Pa", "joint shear stress: smooth-joint forces on the upper block along the mean joint plane / (L t)"),
     "joint_normal_stress": ("Pa", "joint normal stress: smooth-joint forces on the upper block normal to the mean joint plane / (L t), compression positive"),
