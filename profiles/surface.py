@@ -1,22 +1,23 @@
 """Orient a scanned point cloud and interpolate it on a regular (x, y) grid.
 
 physics.md §9.0 steps 1–2: rotate the scan so the shear direction is +x,
-optionally remove the mean plane, then grid the heights with
-:func:`scipy.interpolate.griddata` (Delaunay triangulation of the points),
-NaN outside their convex hull.
+optionally remove the mean plane, then grid the heights: a lattice scan as a
+grid (:class:`scipy.interpolate.RegularGridInterpolator`), a scattered scan
+with :func:`scipy.interpolate.griddata` (Delaunay triangulation of the
+points, in normalised coordinates), NaN outside their convex hull.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from scipy.interpolate import griddata
+from scipy.interpolate import CloughTocher2DInterpolator, RegularGridInterpolator, griddata
 from scipy.spatial import ConvexHull, QhullError
 from threadpoolctl import threadpool_limits
 
 from profiles.errors import ProfileInputError
 
-__all__ = ["fit_plane", "orient_points", "grid_surface", "GRID_METHODS", "MAX_GRID_NODES"]
+__all__ = ["fit_plane", "orient_points", "grid_surface", "lattice_axes", "GRID_METHODS", "MAX_GRID_NODES"]
 
 #: Interpolation methods of :func:`grid_surface` (as in ``scipy.interpolate.griddata``).
 GRID_METHODS = ("linear", "cubic", "nearest")
@@ -198,6 +199,78 @@ def _inside_hull(xy: np.ndarray, query: np.ndarray) -> np.ndarray:
     return np.all(query @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-12 * scale, axis=1)
 
 
+#: Relative tolerance (to the extent of the scan) within which coordinates count as one lattice line.
+LATTICE_RTOL = 1e-9
+_LATTICE_SAMPLE = 4096
+
+
+def _axis_clusters(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct values (gaps > tolerance start a new one): per-point label and per-label mean."""
+    order = np.argsort(values, kind="stable")
+    ordered = values[order]
+    new = np.empty(values.size, dtype=bool)
+    new[0] = True
+    new[1:] = np.diff(ordered) > tolerance
+    label_sorted = np.cumsum(new) - 1
+    labels = np.empty(values.size, dtype=np.int64)
+    labels[order] = label_sorted
+    means = np.bincount(label_sorted, weights=ordered) / np.bincount(label_sorted)
+    means[0], means[-1] = ordered[0], ordered[-1]  # the lattice spans exactly the points
+    return labels, means
+
+
+def lattice_axes(xy) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The axes of a full rectilinear lattice on which the (x, y) points lie, or None.
+
+    Points form a lattice when their x take ``n_x`` distinct values and their
+    y ``n_y`` distinct values (values closer than :data:`LATTICE_RTOL` times
+    the extent count as one), ``n_x n_y`` equals the number of points and each
+    (x, y) node holds exactly one point. Gridded scans (DEM exports, gridded
+    laser scans) are lattices; scattered scans are not.
+
+    Parameters
+    ----------
+    xy : (N, 2) array_like
+        x, y in m.
+
+    Returns
+    -------
+    (x_axis, y_axis, ix, iy) or None
+        Increasing axis values in m (the end values are the extreme
+        coordinates), and each point's column and row index.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    n = xy.shape[0]
+    if n < 4:
+        return None
+    extent = np.ptp(xy, axis=0)
+    if not np.all(extent > 0):
+        return None
+    tolerance = LATTICE_RTOL * extent
+    if n > _LATTICE_SAMPLE:  # cheap rejection of scattered scans from an evenly strided sample
+        sample = xy[:: n // _LATTICE_SAMPLE]
+        counts = [np.unique(_axis_clusters(sample[:, k], tolerance[k])[0]).size for k in range(2)]
+        if counts[0] * counts[1] > n:
+            return None
+    ix, x_axis = _axis_clusters(xy[:, 0], tolerance[0])
+    iy, y_axis = _axis_clusters(xy[:, 1], tolerance[1])
+    if x_axis.size < 2 or y_axis.size < 2 or x_axis.size * y_axis.size != n:
+        return None
+    if np.bincount(iy * x_axis.size + ix, minlength=n).max() != 1:
+        return None
+    return x_axis, y_axis, ix, iy
+
+
+def _interpolate_lattice(lattice, z: np.ndarray, query: np.ndarray, method: str) -> np.ndarray:
+    """Heights at the query points from a lattice scan, interpolated as a grid (NaN outside)."""
+    x_axis, y_axis, ix, iy = lattice
+    heights = np.empty((y_axis.size, x_axis.size))
+    heights[iy, ix] = z
+    interpolator = RegularGridInterpolator((y_axis, x_axis), heights, method=method, bounds_error=False,
+                                           fill_value=np.nan)
+    return interpolator(query[:, ::-1])
+
+
 def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.DataArray:
     """Interpolate scan heights on a regular grid ``z(y, x)``.
 
@@ -224,14 +297,31 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
 
     Notes
     -----
-    The heights are those of :func:`scipy.interpolate.griddata` with the
-    same method, evaluated only at nodes inside the convex hull of the points
-    (the others are NaN, for "nearest" too; nodes on the hull within rounding
-    count as inside). The points are passed in Z (Morton) order, which makes
-    Qhull's triangulation of a 1 M-point scan about 1.5x faster and changes
-    nothing but ties between co-circular points (where any Delaunay
-    triangulation is as valid). A plane is reproduced exactly (to rounding)
-    by "linear" and to the gradient-solve tolerance by "cubic".
+    Two cases, neither of which depends on the length unit or origin of the
+    file (the same scan in m and in mm gives the same heights to rounding):
+
+    * **Lattice scans** (every point on a node of a full rectilinear lattice,
+      :func:`lattice_axes`) are interpolated as a grid with
+      :class:`scipy.interpolate.RegularGridInterpolator`: bilinear for
+      "linear", the nearest node for "nearest", a cubic spline for "cubic"
+      (lattices of at least 4 x 4 nodes). A Delaunay triangulation of a lattice
+      is not unique (the four corners of each cell are co-circular), so which
+      diagonal it takes would depend on rounding, and with it the heights.
+    * **Scattered scans**: the heights are those of
+      :func:`scipy.interpolate.griddata` with the same method ("cubic":
+      :class:`scipy.interpolate.CloughTocher2DInterpolator` with the nodal
+      gradients solved to 1e-12 instead of griddata's 1e-6), computed on
+      coordinates normalised to the unit square (origin at the lower corner,
+      divided by the larger extent), evaluated only at nodes inside the convex
+      hull of the points (the others are NaN, for "nearest" too; nodes on the
+      hull within rounding count as inside). The points are passed in Z
+      (Morton) order, which makes Qhull's triangulation of a 1 M-point scan
+      about 1.5x faster and changes nothing but ties between co-circular
+      points.
+
+    A plane is reproduced exactly (to rounding) by "linear" and to the
+    gradient-solve tolerance by "cubic". ``attrs["interpolation"]`` says
+    which case applied ("lattice" or "delaunay").
 
     References
     ----------
@@ -273,13 +363,33 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
     query = np.column_stack((grid_x.ravel(), grid_y.ravel()))
     # griddata itself falls back to a brute-force simplex search for every node
     # outside the hull, so mask the hull first and interpolate only inside it.
-    inside = _inside_hull(xy, query)
-    order = _spatial_order(xy)
-    heights = np.full(query.shape[0], np.nan)
-    # scipy sets up one small LAPACK solve per triangle; a multi-threaded BLAS
-    # only adds overhead there (measured 2-5x slower on the 2-core machine).
-    with threadpool_limits(limits=1):
-        heights[inside] = griddata(xy[order], array[order, 2], query[inside], method=method)
+    lattice = lattice_axes(xy)
+    lattice_method = {"linear": "linear", "nearest": "nearest", "cubic": "cubic"}[method]
+    if lattice is not None and method == "cubic" and min(lattice[0].size, lattice[1].size) < 4:
+        lattice = None  # a cubic spline needs 4 nodes per axis
+    if lattice is not None:
+        heights = _interpolate_lattice(lattice, array[:, 2], query, lattice_method)
+    else:
+        # Delaunay triangulation of coordinates normalised to the unit square: the triangles, and
+        # so the heights, do not depend on the length unit or the origin of the file.
+        scale = float(extent.max())
+        unit_xy = (xy - lower) / scale
+        unit_query = (query - lower) / scale
+        # griddata itself falls back to a brute-force simplex search for every node
+        # outside the hull, so mask the hull first and interpolate only inside it.
+        inside = _inside_hull(unit_xy, unit_query)
+        order = _spatial_order(unit_xy)
+        heights = np.full(query.shape[0], np.nan)
+        # scipy sets up one small LAPACK solve per triangle; a multi-threaded BLAS
+        # only adds overhead there (measured 2-5x slower on the 2-core machine).
+        with threadpool_limits(limits=1):
+            if method == "cubic":  # nodal gradients solved to 1e-12 (griddata: 1e-6), so that they do not
+                # depend on the coordinate scaling either
+                interpolator = CloughTocher2DInterpolator(unit_xy[order], array[order, 2], tol=1e-12,
+                                                          maxiter=10_000)
+                heights[inside] = interpolator(unit_query[inside])
+            else:
+                heights[inside] = griddata(unit_xy[order], array[order, 2], unit_query[inside], method=method)
     heights = heights.reshape(grid_x.shape)
     return xr.DataArray(
         heights,
@@ -295,5 +405,6 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
             "grid_step_m": step,
             "method": method,
             "n_points": int(array.shape[0]),
+            "interpolation": "lattice" if lattice is not None else "delaunay",
         },
     )

@@ -1,0 +1,108 @@
+"""The gridded surface and the roughness do not depend on the length unit of the scan file."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from profiles.extract import extract_profiles, resample_profile
+from profiles.io import read_scan
+from profiles.roughness import profile_roughness
+from profiles.surface import grid_surface, lattice_axes, orient_points
+from profiles.synthetic import self_affine_surface
+
+KEYS = ("imax_deg", "iavg_deg", "imax_reverse_deg", "z2", "rp", "theta_max_c1_deg", "theta_max_c1_reverse_deg")
+
+
+def _lattice_points(tilt: float = 0.0) -> np.ndarray:
+    """A 40 mm x 30 mm lattice at 0.7 mm of a self-affine surface, in m.
+
+    0.7 mm is not a multiple of the 0.5 mm grid step, so the grid nodes fall inside lattice cells, where a
+    Delaunay triangulation of the lattice would pick one of two diagonals by rounding (measured: i_max
+    differs by 15 % between the m and the mm file when the lattice is triangulated).
+    """
+    z = self_affine_surface(58, 43, 0.7e-3, 0.8, 0.4e-3, 3)
+    x, y = np.meshgrid(np.arange(58) * 0.7e-3, np.arange(43) * 0.7e-3)
+    return np.column_stack([x.ravel(), y.ravel(), z.ravel() + tilt * x.ravel()])
+
+
+def _scattered_points() -> np.ndarray:
+    from scipy.interpolate import RegularGridInterpolator
+
+    z = self_affine_surface(81, 61, 0.5e-3, 0.8, 0.4e-3, 5)
+    axis_x, axis_y = np.arange(81) * 0.5e-3, np.arange(61) * 0.5e-3
+    rng = np.random.default_rng(2)
+    xy = rng.uniform([0.0, 0.0], [axis_x[-1], axis_y[-1]], (6000, 2))
+    return np.column_stack([xy, RegularGridInterpolator((axis_y, axis_x), z)(xy[:, ::-1])])
+
+
+def _write_both(points_m: np.ndarray, folder) -> tuple:
+    """The same scan as two text files: in mm (6 decimals) and in m (9 decimals): identical digits."""
+    mm = folder / "scan_mm.txt"
+    m = folder / "scan_m.txt"
+    np.savetxt(mm, points_m * 1e3, fmt="%.6f")
+    np.savetxt(m, np.round(points_m * 1e3, 6) * 1e-3, fmt="%.9f")
+    return read_scan(mm, units="mm"), read_scan(m, units="m")
+
+
+def _roughness(points, grid_step=0.5e-3, steps=(0.5e-3, 1e-3, 2e-3)):
+    surface = grid_surface(orient_points(points, remove_plane=True), step=grid_step)
+    rows = []
+    for fine in extract_profiles(surface, n_profiles=3):
+        x, z = fine[fine.dims[0]].values, fine.values
+        for step in steps:
+            rows.append(profile_roughness(*resample_profile(x, z, step), step=step))
+    return surface, rows
+
+
+def _max_relative(rows_a, rows_b) -> float:
+    worst = 0.0
+    for a, b in zip(rows_a, rows_b, strict=True):
+        for key in KEYS:
+            worst = max(worst, abs(a[key] - b[key]) / max(abs(a[key]), 1e-300))
+    return worst
+
+
+@pytest.mark.parametrize("kind", ["lattice", "tilted lattice", "scattered"])
+def test_same_scan_in_m_and_mm_gives_the_same_roughness(kind, tmp_path):
+    points = {"lattice": lambda: _lattice_points(), "tilted lattice": lambda: _lattice_points(np.tan(np.radians(1.0))),
+              "scattered": _scattered_points}[kind]()
+    in_mm, in_m = _write_both(points, tmp_path)
+    # the two files hold the same digits; read, they differ by rounding of the unit conversion
+    assert not np.array_equal(in_mm, in_m) or kind == "scattered"
+    surface_mm, rows_mm = _roughness(in_mm)
+    surface_m, rows_m = _roughness(in_m)
+    assert surface_mm.attrs["interpolation"] == ("delaunay" if kind == "scattered" else "lattice")
+    inside = np.isfinite(surface_mm.values)
+    assert np.array_equal(inside, np.isfinite(surface_m.values))
+    scale = np.nanmax(np.abs(surface_mm.values))
+    assert np.nanmax(np.abs(surface_mm.values - surface_m.values)) <= 1e-9 * scale
+    assert _max_relative(rows_mm, rows_m) <= 1e-9
+
+
+def test_lattice_detection():
+    points = _lattice_points()
+    found = lattice_axes(points[:, :2])
+    assert found is not None
+    x_axis, y_axis, ix, iy = found
+    assert x_axis.size == 58 and y_axis.size == 43
+    np.testing.assert_allclose(x_axis, np.arange(58) * 0.7e-3, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(x_axis[ix], points[:, 0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(y_axis[iy], points[:, 1], rtol=0, atol=1e-15)
+    # a lattice with one node missing, shuffled points, scattered points, a rotated lattice: not lattices
+    assert lattice_axes(points[1:, :2]) is None
+    assert lattice_axes(np.random.default_rng(0).permutation(points)[:, :2]) is not None
+    assert lattice_axes(_scattered_points()[:, :2]) is None
+    angle = np.radians(10.0)
+    rotated = points[:, :2] @ np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
+    assert lattice_axes(rotated) is None
+
+
+def test_lattice_is_interpolated_bilinearly():
+    # heights z = x y are reproduced exactly by bilinear interpolation (not by any triangulation)
+    x, y = np.meshgrid(np.arange(11) * 1e-3, np.arange(9) * 1e-3)
+    points = np.column_stack([x.ravel(), y.ravel(), (x * y).ravel()])
+    surface = grid_surface(points, step=0.25e-3)
+    gx, gy = np.meshgrid(surface.x.values, surface.y.values)
+    assert np.isfinite(surface.values).all()
+    np.testing.assert_allclose(surface.values, gx * gy, rtol=0, atol=1e-18)
