@@ -90,7 +90,9 @@ def register(subparsers) -> None:
                              help="shear direction in the scan frame, degrees counter-clockwise from +x")
     orientation.add_argument("--appendix-orientation", action="store_true",
                              help="the thesis' Appendix A frame change x' = -y, y' = x")
-    profiles.add_argument("--remove-plane", action="store_true", help="subtract the least-squares mean plane")
+    profiles.add_argument("--remove-plane", action=argparse.BooleanOptionalAction, default=True,
+                          help="level the scan: subtract its least-squares plane (the removed tilt is printed); "
+                               "--no-remove-plane keeps the heights as scanned")
     profiles.add_argument("--method", choices=("linear", "cubic", "nearest"), default="linear",
                           help="griddata interpolation method")
     profiles.add_argument("--detrend", action="store_true",
@@ -306,6 +308,34 @@ def _roughness_quietly(x, z, step_m, warned: list[str]):
     return result
 
 
+def _levelled(points: np.ndarray) -> tuple[np.ndarray, str]:
+    """Points with their least-squares plane subtracted, and a line saying which tilt was removed."""
+    from profiles.surface import fit_plane
+
+    a, b, c = fit_plane(points)
+    levelled = points.copy()
+    levelled[:, 2] -= a * points[:, 0] + b * points[:, 1] + c
+    dip = math.degrees(math.atan(math.hypot(a, b)))
+    return levelled, (f"levelled: removed the best-fit plane, tilt {dip:.4g} deg (dz/dx = {a:.4g}, "
+                      f"dz/dy = {b:.4g}, i.e. {math.degrees(math.atan(a)):.4g} deg along the shear direction x); "
+                      "--no-remove-plane keeps the heights as scanned")
+
+
+def _reason(error: ProfileInputError) -> str:
+    """The message of an error without the leading ``--option:`` (the caller names the cell)."""
+    text = " ".join(str(error).split())
+    head, sep, rest = text.partition(": ")
+    return rest if sep and head.startswith("--") else text
+
+
+def _empty_roughness(keys, step_mm: float) -> dict:
+    """A roughness row for a (profile, step) that could not be computed: 0 segments, NaN elsewhere."""
+    row = {key: math.nan for key in keys}
+    row["n_segments"] = 0
+    row["step_mm"] = float(step_mm)
+    return row
+
+
 def _detrended(x: np.ndarray, z: np.ndarray) -> np.ndarray:
     # least-squares line removed (physics.md 9.0 step 5)
     slope, intercept = np.polyfit(x, z, 1)
@@ -320,7 +350,7 @@ def _run_profiles(args) -> int:
     from profiles.io import read_scan
     from profiles.plots import plot_profiles, plot_surface_map
     from profiles.render import render_surface
-    from profiles.roughness import ROUGHNESS_ATTRS
+    from profiles.roughness import ROUGHNESS_ATTRS, ROUGHNESS_KEYS
     from profiles.surface import grid_surface, orient_points
     from profiles.tables import profiles_dataset, write_netcdf, write_pfc_tables, write_profile_csv
 
@@ -343,8 +373,10 @@ def _run_profiles(args) -> int:
     if grid_warning:  # after reading, so that a bad scan still gives a one-line error only
         _note("profiles", grid_warning)
     points = orient_points(points, shear_angle_deg=0.0 if args.appendix_orientation else args.shear_angle,
-                           convention="appendix" if args.appendix_orientation else None,
-                           remove_plane=args.remove_plane)
+                           convention="appendix" if args.appendix_orientation else None)
+    if args.remove_plane:
+        points, tilt_note = _levelled(points)
+        _note("profiles", tilt_note)
     try:
         surface = grid_surface(points, step=grid_step_mm * 1e-3, method=args.method)
     except ProfileInputError as error:
@@ -359,6 +391,7 @@ def _run_profiles(args) -> int:
     roughness: list[list[dict]] = []
     rows: list[dict] = []
     warned: list[str] = []
+    skipped: list[str] = []
     for index, fine in enumerate(fine_profiles, start=1):
         number = int(fine.attrs.get("profile", index))
         y_m = float(fine.attrs.get("y_position_m", math.nan))
@@ -367,19 +400,28 @@ def _run_profiles(args) -> int:
         per_step, per_rough = [], []
         for step_mm in steps_mm:
             where = f"profile {number} (y = {y_m * 1e3:.2f} mm) at step {step_mm:g} mm"
-            _check_points(x_fine, step_mm, "--steps", f"profile {number} at y = {y_m * 1e3:.2f} mm")
             try:
+                _check_points(x_fine, step_mm, "--steps", f"profile {number} at y = {y_m * 1e3:.2f} mm")
                 x, z = resample_profile(x_fine, z_fine, step_mm * 1e-3)
                 result = _roughness_quietly(x, z, step_mm * 1e-3, warned)
             except ProfileInputError as error:
-                raise ProfileInputError(f"{where}: {error}") from None
-            per_step.append((np.asarray(x, float), np.asarray(z, float)))
+                # this cell cannot be computed: NaN, named in one warning, and the others go on
+                skipped.append(f"{where}: {_reason(error)}")
+                per_step.append(None)
+                result = _empty_roughness(ROUGHNESS_KEYS, step_mm)
+            else:
+                per_step.append((np.asarray(x, float), np.asarray(z, float)))
             per_rough.append(result)
             row = {"profile": number, "y_mm": y_m * 1e3, "step_mm": step_mm}
             row.update((k, v) for k, v in result.items() if k != "step_mm")
             rows.append(row)
         sampled.append(per_step)
         roughness.append(per_rough)
+    if len(skipped) == len(rows):
+        raise ProfileInputError(f"no (profile, step) could be computed: {'; '.join(skipped)}")
+    if skipped:
+        _note("profiles", f"warning: {len(skipped)} of {len(rows)} (profile, step) cells not computed (NaN in "
+                          f"every output): {'; '.join(skipped)}")
 
     provenance = {
         "source": str(args.scan),
@@ -400,7 +442,10 @@ def _run_profiles(args) -> int:
         (staging / "profiles").mkdir()
         (staging / "pfc").mkdir()
         for per_step, row_group in zip(sampled, _group_rows(rows, len(steps_mm))):
-            for (x, z), row in zip(per_step, row_group):
+            for pair, row in zip(per_step, row_group):
+                if pair is None:  # not computed: no files
+                    continue
+                x, z = pair
                 stem = f"profile_{row['profile']}_step_{_step_label(row['step_mm'])}"
                 write_profile_csv(staging / "profiles" / f"{stem}.csv", x, z)
                 write_pfc_tables(staging / "pfc", x, z, name=stem)
@@ -410,10 +455,13 @@ def _run_profiles(args) -> int:
                          profile_y=y_positions,
                          title=f"gridded surface of {Path(args.scan).name} (grid {grid_step_mm:g} mm, {args.method})")
         for s, step_mm in enumerate(steps_mm):
-            plot_profiles([per_step[s] for per_step in sampled],
+            computed = [(per_step[s], row) for per_step, row in zip(sampled, rows[s::len(steps_mm)])
+                        if per_step[s] is not None]
+            if not computed:
+                continue
+            plot_profiles([pair for pair, _ in computed],
                           staging / f"profiles_step_{_step_label(step_mm)}.png", step=step_mm * 1e-3,
-                          labels=[f"profile {row['profile']} (y = {row['y_mm']:.1f} mm)"
-                                  for row in rows[s::len(steps_mm)]])
+                          labels=[f"profile {row['profile']} (y = {row['y_mm']:.1f} mm)" for _, row in computed])
         if args.no_render:
             _note("profiles", "3-D rendering skipped (--no-render)")
         else:
@@ -425,7 +473,8 @@ def _run_profiles(args) -> int:
         _print_json(rows)
     else:
         _print_table(rows)
-        print(f"wrote {out}/: roughness.csv, profiles.nc, {len(rows)} profile CSVs and PFC table pairs, figures")
+        print(f"wrote {out}/: roughness.csv, profiles.nc, {len(rows) - len(skipped)} profile CSVs and PFC table "
+              "pairs, figures")
     return 0
 
 

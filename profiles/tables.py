@@ -307,7 +307,8 @@ def profiles_dataset(profiles: Sequence[Sequence], steps, roughness_rows: Sequen
     profiles : sequence of sequences
         ``profiles[p][s]`` is profile ``p`` sampled at ``steps[s]``: an
         ``(x, z)`` pair of 1-D arrays in m, or a 1-D DataArray with its
-        abscissa as coordinate.
+        abscissa as coordinate; None for a (profile, step) that could not be
+        computed (stored with ``n_points`` 0 and all-NaN x, z).
     steps : (S,) array_like
         Sampling steps in m, one per column of ``profiles``.
     roughness_rows : sequence of sequences of mappings
@@ -354,9 +355,10 @@ def profiles_dataset(profiles: Sequence[Sequence], steps, roughness_rows: Sequen
             raise ProfileInputError(
                 f"profiles_dataset: profile {p + 1} has {len(per_step)} sampled profiles and "
                 f"{len(roughness_rows[p])} roughness rows, expected {steps.size} (one per step)")
-        pairs.append([_profile_xz(item, f"profile {p + 1}, step {steps[s]:g} m")
+        pairs.append([(np.empty(0), np.empty(0)) if item is None else
+                      _profile_xz(item, f"profile {p + 1}, step {steps[s]:g} m")
                       for s, item in enumerate(per_step)])
-    n_point = max(x.size for row in pairs for x, _ in row)
+    n_point = max(1, max(x.size for row in pairs for x, _ in row))
     x_all = np.full((n_profiles, steps.size, n_point), np.nan)
     z_all = np.full_like(x_all, np.nan)
     n_points = np.zeros((n_profiles, steps.size), dtype=np.int64)

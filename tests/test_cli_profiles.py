@@ -284,9 +284,20 @@ def test_remove_plane_undoes_a_tilt(scan, tmp_path, reference_rows):
     assert status == 0, stderr
     rows = _roughness_rows(out)
     _assert_same_roughness(rows, reference_rows, rtol=1e-4)
+    # levelling is the default, and the removed tilt is printed: that of the least-squares plane of the file
+    tilted_points = np.loadtxt(tilted)
+    design = np.column_stack([tilted_points[:, :2], np.ones(len(tilted_points))])
+    (a, b, _), *_ = np.linalg.lstsq(design, tilted_points[:, 2], rcond=None)
+    expected_tilt = f"tilt {math.degrees(math.atan(math.hypot(a, b))):.4g} deg"
+    status, _, stderr = _run(["profiles", tilted, "--steps", "1", "3", "--n-profiles", 2, "--out",
+                              tmp_path / "default", "--no-render"])
+    assert status == 0, stderr
+    _assert_same_roughness(_roughness_rows(tmp_path / "default"), reference_rows, rtol=1e-4)
+    assert "levelled" in stderr and expected_tilt in stderr
     # without plane removal the tilt of 0.05 (2.9 degrees) shows in the inclinations
-    status, _, _ = _run(["profiles", tilted, "--steps", "1", "3", "--n-profiles", 2, "--out", tmp_path / "raw",
-                         "--no-render"])
+    status, _, stderr = _run(["profiles", tilted, "--steps", "1", "3", "--n-profiles", 2, "--out", tmp_path / "raw",
+                              "--no-render", "--no-remove-plane"])
+    assert status == 0 and "levelled" not in stderr
     raw = _roughness_rows(tmp_path / "raw")
     assert all(r["iavg_deg"] > ref["iavg_deg"] + 0.5 for r, ref in zip(raw, reference_rows))
 
