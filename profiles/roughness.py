@@ -809,12 +809,60 @@ def _sample_lags(name: str, values, step: float, intervals: int) -> np.ndarray:
     return samples
 
 
+#: Fewest scales (variogram lags, roughness-length windows) a Hurst fit uses; fewer give nan.
+MIN_HURST_SCALES = 4
+#: Fewest profile points a Hurst fit uses; fewer give nan.
+MIN_HURST_POINTS = 32
+#: An rms height increment below this fraction of the profile's height range is rounding noise.
+ZERO_INCREMENT_RTOL = 1e-10
+
+
+def _r_squared(scale: np.ndarray, value: np.ndarray, slope: float) -> float:
+    """Coefficient of determination of the log10-log10 least-squares line."""
+    lx, ly = np.log10(scale), np.log10(value)
+    intercept = float(np.mean(ly) - slope * np.mean(lx))
+    total = float(np.sum((ly - ly.mean()) ** 2))
+    if total == 0.0:
+        return math.nan
+    return 1.0 - float(np.sum((ly - (slope * lx + intercept)) ** 2)) / total
+
+
+def _hurst_fit(result: dict, scales_m: np.ndarray, values: np.ndarray, keep: np.ndarray, n_points: int,
+               exponent_per_slope: float, what: str) -> dict:
+    """Fill ``result`` with the log-log fit over the kept scales, or nan and a reason."""
+    kept = int(np.count_nonzero(keep))
+    result["n_scales"] = kept
+    if n_points < MIN_HURST_POINTS:
+        result["reason"] = f"{n_points} points; the {what} fit needs at least {MIN_HURST_POINTS}"
+        return result
+    if kept < MIN_HURST_SCALES:
+        result["reason"] = (f"{kept} {what} scale(s) with a non-zero value (numerically zero ones dropped); "
+                            f"the fit needs at least {MIN_HURST_SCALES}")
+        return result
+    slope, residual = _loglog_fit(scales_m[keep], values[keep])
+    hurst = exponent_per_slope * slope
+    result.update(fit_range_m=(float(scales_m[keep][0]), float(scales_m[keep][-1])), residual=residual,
+                  r_squared=_r_squared(scales_m[keep], values[keep], slope), hurst_raw=hurst)
+    if not (0.0 < hurst <= 1.0):
+        result["reason"] = f"fitted H = {hurst:.4g} is outside the physical range 0 < H <= 1"
+        return result
+    result.update(hurst=hurst, dimension=2.0 - hurst)
+    return result
+
+
 def hurst_variogram(x, z, *, lags=None) -> dict:
     """Hurst exponent from the variogram (height-height correlation).
 
     ``γ(h) = (1/(2 N(h))) Σ [z(x+h) - z(x)]²`` at integer lags ``h = kΔx``;
     ``H = slope/2`` of log γ against log h (ordinary least squares in
     log-log), ``D = 2 - H`` (physics.md 9.6b).
+
+    Lags whose rms increment ``sqrt(2γ)`` is below 1e-10 of the height range
+    are rounding noise (e.g. a periodic profile at multiples of its period)
+    and are dropped. The result is nan, with a ``reason``, when the profile
+    has fewer than :data:`MIN_HURST_POINTS` points, fewer than
+    :data:`MIN_HURST_SCALES` lags remain, or the fitted H is outside the
+    physical range ``0 < H <= 1`` (then ``hurst_raw`` holds the fitted value).
 
     Parameters
     ----------
@@ -823,14 +871,17 @@ def hurst_variogram(x, z, *, lags=None) -> dict:
     lags : array_like, optional
         Lags in m (rounded to whole steps). Default: up to 20 distinct
         integer lags on a geometric sequence from Δx to L/10 (lags with many
-        pairs); at least two lags are used when the profile allows.
+        pairs), at least :data:`MIN_HURST_SCALES` when the profile allows.
 
     Returns
     -------
     dict
-        ``hurst`` (nan if fewer than two lags have γ > 0, e.g. a flat
-        profile), ``dimension`` (2 - H), ``fit_range_m`` (min, max lag),
-        ``residual`` (rms of the log10 fit), ``lags_m``, ``variogram``.
+        ``hurst`` (nan as above), ``dimension`` (2 - H), ``fit_range_m``
+        (smallest and largest lag of the fit), ``residual`` (rms of the log10
+        fit), ``r_squared`` (of the log-log fit), ``n_scales`` (lags fitted),
+        ``hurst_raw`` (fitted slope / 2, nan without a fit), ``reason`` (why
+        ``hurst`` is nan; empty otherwise), ``lags_m``, ``variogram`` (γ at
+        every lag, m²).
 
     References
     ----------
@@ -844,7 +895,7 @@ def hurst_variogram(x, z, *, lags=None) -> dict:
     step = _require_uniform(x, "the variogram")
     intervals = x.size - 1
     if lags is None:
-        max_lag = min(max(2, intervals // 10), intervals - 1)
+        max_lag = min(max(MIN_HURST_SCALES, intervals // 10), intervals - 1)
         samples = np.unique(np.rint(np.geomspace(1, max(max_lag, 1), 20)).astype(np.int64))
     else:
         samples = _sample_lags("lags", lags, step, intervals - 1 if intervals > 1 else 1)
@@ -856,20 +907,24 @@ def hurst_variogram(x, z, *, lags=None) -> dict:
     with np.errstate(over="ignore"):
         gamma = unit_gamma * np.float64(height_scale) ** 2
     lags_m = samples * step
-    keep = unit_gamma > 0
+    unit_range = float(np.ptp(unit_z))
+    keep = 2.0 * unit_gamma > (ZERO_INCREMENT_RTOL * unit_range) ** 2 if unit_range > 0 else np.zeros(samples.size, bool)
     result = {
         "hurst": math.nan,
         "dimension": math.nan,
         "fit_range_m": (float(lags_m[0]), float(lags_m[-1])),
         "residual": math.nan,
+        "r_squared": math.nan,
+        "n_scales": 0,
+        "hurst_raw": math.nan,
+        "reason": "",
         "lags_m": lags_m,
         "variogram": gamma,
     }
-    if np.count_nonzero(keep) < 2:
+    if unit_range == 0:
+        result["reason"] = "flat profile"
         return result
-    slope, residual = _loglog_fit(lags_m[keep], unit_gamma[keep])
-    result.update(hurst=0.5 * slope, dimension=2.0 - 0.5 * slope, residual=residual)
-    return result
+    return _hurst_fit(result, lags_m, unit_gamma, keep, x.size, 0.5, "variogram")
 
 
 def hurst_roughness_length(x, z, *, windows=None) -> dict:
@@ -893,8 +948,11 @@ def hurst_roughness_length(x, z, *, windows=None) -> dict:
     Returns
     -------
     dict
-        ``hurst`` (nan if fewer than two windows have s > 0, e.g. a flat or
-        straight profile), ``dimension``, ``fit_range_m``, ``residual``,
+        ``hurst`` (nan, with a ``reason``, for fewer than
+        :data:`MIN_HURST_POINTS` points, fewer than :data:`MIN_HURST_SCALES`
+        windows with s > 0, e.g. a flat or straight profile, or a fitted H
+        outside ``0 < H <= 1``), ``dimension``, ``fit_range_m``,
+        ``residual``, ``r_squared``, ``n_scales``, ``hurst_raw``, ``reason``,
         ``windows_m``, ``rms_residual``.
 
     References
@@ -937,14 +995,14 @@ def hurst_roughness_length(x, z, *, windows=None) -> dict:
         "dimension": math.nan,
         "fit_range_m": (float(spans_m[0]), float(spans_m[-1])),
         "residual": math.nan,
+        "r_squared": math.nan,
+        "n_scales": 0,
+        "hurst_raw": math.nan,
+        "reason": "",
         "windows_m": spans_m,
         "rms_residual": rms_residual,
     }
-    if np.count_nonzero(keep) < 2:
-        return result
-    slope, residual = _loglog_fit(spans_m[keep], s[keep])
-    result.update(hurst=slope, dimension=2.0 - slope, residual=residual)
-    return result
+    return _hurst_fit(result, spans_m, s, keep, x.size, 1.0, "roughness-length")
 
 
 # =========================================================================== everything at once
@@ -955,7 +1013,8 @@ ROUGHNESS_KEYS: tuple[str, ...] = (
     "sigma_i_deg", "z2", "rp", "jrc_tse_cruden", "jrc_yu_vayssade", "jrc_tatone_grasselli",
     "theta_max_deg", "c_param", "l0", "theta_max_c1_deg", "theta_max_c1_reverse_deg", "theta_fit_residual",
     "fractal_dimension", "fractal_fit_min_mm", "fractal_fit_max_mm",
-    "hurst_exponent", "hurst_fit_min_mm", "hurst_fit_max_mm", "hurst_exponent_rl",
+    "hurst_exponent", "hurst_fit_min_mm", "hurst_fit_max_mm", "hurst_r2", "hurst_n_lags",
+    "fractal_dimension_variogram", "hurst_exponent_rl",
     "ra_mm", "rq_mm", "peak_to_valley_mm",
 )  # fmt: skip
 
@@ -988,6 +1047,10 @@ ROUGHNESS_ATTRS: dict[str, tuple[str, str]] = {
     "hurst_exponent": ("1", "Hurst exponent from the variogram"),
     "hurst_fit_min_mm": ("mm", "smallest lag of the variogram fit"),
     "hurst_fit_max_mm": ("mm", "largest lag of the variogram fit"),
+    "hurst_r2": ("1", "coefficient of determination R2 of the log-log variogram fit"),
+    "hurst_n_lags": ("1", "number of variogram lags fitted (numerically zero lags dropped)"),
+    "fractal_dimension_variogram": ("1", "fractal dimension D = 2 - H from the variogram Hurst exponent "
+                                         "(independent of the length unit)"),
     "hurst_exponent_rl": ("1", "Hurst exponent by the roughness-length method (Malinverno 1990)"),
     "ra_mm": ("mm", "arithmetic mean height deviation Ra"),
     "rq_mm": ("mm", "root-mean-square height deviation Rq"),
@@ -1054,10 +1117,12 @@ def profile_roughness(x, z, *, direction: int = +1, step: float | None = None) -
         variogram = hurst_variogram(x, z)
         roughness_length = hurst_roughness_length(x, z)
         hurst_value = variogram["hurst"]
-        hurst_range = variogram["fit_range_m"]
+        hurst_range = variogram["fit_range_m"] if variogram["n_scales"] else (math.nan, math.nan)
+        hurst_r2, hurst_lags = variogram["r_squared"], variogram["n_scales"]
         hurst_rl = roughness_length["hurst"]
     else:
         hurst_value, hurst_range, hurst_rl = math.nan, (math.nan, math.nan), math.nan
+        hurst_r2, hurst_lags = math.nan, 0
     z2_for_jrc = z2_value if math.isfinite(z2_value) else 0.0
     result = {
         "n_segments": int(x.size - 1),
@@ -1089,6 +1154,9 @@ def profile_roughness(x, z, *, direction: int = +1, step: float | None = None) -
         "hurst_exponent": hurst_value,
         "hurst_fit_min_mm": hurst_range[0] * 1e3,
         "hurst_fit_max_mm": hurst_range[1] * 1e3,
+        "hurst_r2": hurst_r2,
+        "hurst_n_lags": hurst_lags,
+        "fractal_dimension_variogram": 2.0 - hurst_value,
         "hurst_exponent_rl": hurst_rl,
         "ra_mm": ra(x, z) * 1e3,
         "rq_mm": rq(x, z) * 1e3,
