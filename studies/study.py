@@ -473,15 +473,33 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     items, description, sha, surface = _read_source(source, units=units, grid_step=grid_step, n_profiles=n_profiles,
                                            profile_index=profile_index)
     resampled = {}
+    skipped = []  # (profile, step) cells that cannot be run: left out of the study, with the reason
     for p, (label, _, x, z) in enumerate(items):
         length = float(x[-1] - x[0])
         for s, step in enumerate(steps):
-            if step >= length:
-                raise DEMInputError(f"steps: {step * 1e3:g} mm is not shorter than profile {label} "
-                                    f"({length * 1e3:g} mm long); expected steps < profile length")
-            resampled[(p, s)] = resample_profile(x, z, float(step))
-            _check_run_geometry(*resampled[(p, s)], radius=float(radii[s]), height=height,
-                                where=f"profile {label} at step {step * 1e3:g} mm", bulk_radius=bulks[s])
+            try:
+                if step >= length:
+                    raise DEMInputError(f"steps: {step * 1e3:g} mm is not shorter than profile {label} "
+                                        f"({length * 1e3:g} mm long); expected steps < profile length")
+                cell = resample_profile(x, z, float(step))
+                _check_run_geometry(*cell, radius=float(radii[s]), height=height,
+                                    where=f"profile {label} at step {step * 1e3:g} mm", bulk_radius=bulks[s])
+            except DEMInputError as error:
+                skipped.append({"profile": label, "step_m": float(step), "reason": str(error), "error": error})
+                continue
+            resampled[(p, s)] = cell
+    if not resampled:
+        if len(skipped) == 1:
+            raise skipped[0]["error"]
+        raise DEMInputError(f"{skipped[0]['reason']}; no (profile, step) of the study can be run ("
+                            + "; ".join(f"profile {c['profile']} at {c['step_m'] * 1e3:g} mm: {c['reason']}"
+                                        for c in skipped[1:]) + ")")
+    for cell in skipped:
+        del cell["error"]
+    if skipped:
+        warnings.warn(f"{len(skipped)} (profile, step) cell(s) of the study cannot be run and are left out (NaN): "
+                      + "; ".join(f"profile {c['profile']} at step {c['step_m'] * 1e3:g} mm: {c['reason']}"
+                                  for c in skipped), UserWarning, stacklevel=2)
     joint_tuple = (float(joint.normal_stiffness), float(joint.shear_stiffness), float(joint.friction),
                    float(joint.tan_dilation), float(joint.length_ratio), str(joint.source))
     config_tuple = tuple(sorted((k, v) for k, v in config.items()))
@@ -502,6 +520,8 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     runs = []
     for p in range(len(items)):
         for s, step in enumerate(steps):
+            if (p, s) not in resampled:
+                continue
             xs, zs = resampled[(p, s)]
             for sigma in sigmas:
                 runs.append(RunSpec(profile=p, step=float(step), normal_stress=float(sigma),
@@ -526,6 +546,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         "lab_peak_shear_stress_pa": lab_peak_shear_stress, "tensile_strength_pa": tensile_strength,
         "units": units, "grid_step_m": float(grid_step),
         "config": config, "stop_rule": dict(stop_items) or None, "curve_points": int(curve_points),
+        "skipped_cells": skipped,
     }
     return StudyPlan(runs=runs, profile_ids=[item[0] for item in items],
                      profile_y=np.array([item[1] for item in items]),
