@@ -418,7 +418,7 @@ def _run_profiles(args) -> int:
         sampled.append(per_step)
         roughness.append(per_rough)
     if len(skipped) == len(rows):
-        raise ProfileInputError(f"no (profile, step) could be computed: {'; '.join(skipped)}")
+        raise ProfileInputError(f"--steps: no (profile, step) could be computed: {'; '.join(skipped)}")
     if skipped:
         _note("profiles", f"warning: {len(skipped)} of {len(rows)} (profile, step) cells not computed (NaN in "
                           f"every output): {'; '.join(skipped)}")

@@ -16,8 +16,20 @@ import importlib
 import importlib.util
 import sys
 
+#: Sub-commands in ``jointlab --help`` order: name -> (module whose ``register(subparsers)`` adds it,
+#: the one-line help it registers). Only the module of the command being run is imported, so that
+#: ``jointlab --help`` does not pay for the DEM and xarray imports.
+COMMANDS = {
+    "profiles": ("profiles.cli", "scan -> gridded surface -> profiles at several steps -> roughness, tables, plots"),
+    "roughness": ("profiles.cli", "roughness parameters of one profile CSV"),
+    "test": ("dem.calibration.cli", "run one virtual laboratory test on a freshly generated specimen"),
+    "calibrate": ("dem.calibration.cli", "calibrate rock micro-parameters or the smooth joint"),
+    "shear": ("dem.shearbox.cli", "virtual direct shear test of a joint profile"),
+    "study": ("studies.study_cli", "resolution study: shear tests at many steps and normal stresses"),
+    "demo": ("studies.study_cli", "the bundled scan through the whole chain (a few minutes)"),
+}
 #: Modules that contribute sub-commands (each has ``register(subparsers)``).
-COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli", "studies.study_cli")
+COMMAND_MODULES = tuple(dict.fromkeys(module for module, _ in COMMANDS.values()))
 
 EXIT_BAD_INPUT = 2
 #: Exit status when a DEM run stopped on a numerical instability (the run failed; the message says what to change).
@@ -43,19 +55,48 @@ def _input_error_types() -> tuple[type[BaseException], ...]:
     return tuple(types)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _present(module: str) -> bool:
+    package = module.rpartition(".")[0]
+    return importlib.util.find_spec(package) is not None and importlib.util.find_spec(module) is not None
+
+
+def build_parser(command: str | None = None, *, lazy: bool = False) -> argparse.ArgumentParser:
+    """The ``jointlab`` parser.
+
+    With ``lazy=False`` (default) every sub-command module is imported and registers its parser.
+    With ``lazy=True`` only the module of ``command`` is imported; the other sub-commands are
+    listed (name and help, from :data:`COMMANDS`) but not built, which is all ``jointlab --help``
+    and an unknown command need.
+    """
     parser = argparse.ArgumentParser(prog="jointlab", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        package = name.rpartition(".")[0]
-        if importlib.util.find_spec(package) is None or importlib.util.find_spec(name) is None:
-            continue  # a capability not present in this tree
-        importlib.import_module(name).register(subparsers)
+    wanted = COMMANDS.get(command, (None,))[0]
+    registered: set[str] = set()
+    for name, (module, help_text) in COMMANDS.items():
+        if name in registered:
+            continue
+        if not lazy or module == wanted:
+            if not _present(module):
+                continue  # a capability not present in this tree
+            before = set(subparsers.choices)
+            importlib.import_module(module).register(subparsers)
+            registered |= set(subparsers.choices) - before
+        else:
+            subparsers.add_parser(name, help=help_text, add_help=False)
+            registered.add(name)
     return parser
 
 
+def _command_of(argv: list[str] | None) -> str | None:
+    """The sub-command named on the command line (the first argument that is not an option)."""
+    for token in sys.argv[1:] if argv is None else argv:
+        if not token.startswith("-"):
+            return token
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(_command_of(argv), lazy=True)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -616,7 +616,7 @@ def _raising_parser(error):
     parser = argparse.ArgumentParser(prog="jointlab")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("boom").set_defaults(func=lambda args: (_ for _ in ()).throw(error))
-    return lambda: parser
+    return lambda *args, **kwargs: parser
 
 
 @pytest.mark.parametrize("error, status, fragment", [
