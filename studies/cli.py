@@ -19,6 +19,9 @@ import sys
 #: Modules that contribute sub-commands (each has ``register(subparsers)``).
 COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli", "studies.study_cli")
 
+#: Sub-commands that run DEM kernels: Numba's threading layer is pinned before they start.
+DEM_COMMANDS = frozenset({"shear", "study", "demo", "test", "calibrate"})
+
 EXIT_BAD_INPUT = 2
 #: Exit status when a DEM run stopped on a numerical instability (the run failed; the message says what to change).
 EXIT_RUN_FAILED = 1
@@ -57,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in DEM_COMMANDS:
+        from dem.threading_setup import configure_threading
+
+        configure_threading()  # before any parallel kernel: a layer that exits cleanly
     try:
         return int(args.func(args) or 0)
     except _input_error_types() as error:

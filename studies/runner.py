@@ -259,8 +259,10 @@ def _worker_setup(threads=1) -> str:
     try:
         import numba
 
-        numba.set_num_threads(int(threads))
-        return f"numba threads {numba.get_num_threads()}"
+        from dem.threading_setup import configure_threading
+
+        layer = configure_threading(int(threads))
+        return f"numba threads {numba.get_num_threads()} ({layer})"
     except Exception as error:  # pragma: no cover - numba without threading layer / max threads lower
         return f"numba threads not set: {error}"
 
@@ -432,6 +434,12 @@ def _run_synchronous(todo, cache_dir, share_samples, finish, keep_sample) -> Non
             finish(spec, _shear(spec, built, cache_dir))
 
 
+def _pinned_layer() -> str:
+    from dem.threading_setup import configure_threading
+
+    return configure_threading()
+
+
 def _start_local_cluster(workers, threads):
     import dask
     from distributed import LocalCluster
@@ -451,6 +459,7 @@ def _start_local_cluster(workers, threads):
                               "distributed.scheduler.worker-saturation": 1.0}):
             return LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
                                 env={"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": "1",
+                                     "NUMBA_THREADING_LAYER": _pinned_layer(),
                                      "OPENBLAS_NUM_THREADS": "1"})
     finally:
         if previous is None:
