@@ -64,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
         from dem.threading_setup import configure_threading
 
         configure_threading()  # before any parallel kernel: a layer that exits cleanly
+        from dem.outputs import ignore_file_size_signal
+
+        ignore_file_size_signal()  # past `ulimit -f` a write fails with EFBIG (one line) instead of SIGXFSZ
     try:
         return int(args.func(args) or 0)
     except _input_error_types() as error:
@@ -74,9 +77,20 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except _output_failure_types() as error:  # a full disk: the message says what was kept
+        print(f"jointlab {args.command}: stopped: {_one_line(error)}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     except _instability_type() as error:  # the message names the cause, the fix and the saved state
         print(f"jointlab {args.command}: stopped: {_one_line(error)}", file=sys.stderr)
         return EXIT_RUN_FAILED
+
+
+def _output_failure_types() -> tuple[type[BaseException], ...]:
+    try:
+        from dem.outputs import OutputWriteFailed
+    except ImportError:  # pragma: no cover - a tree without the DEM package
+        return ()
+    return (OutputWriteFailed,)
 
 
 def _instability_type() -> type[BaseException]:

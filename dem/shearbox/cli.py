@@ -43,6 +43,10 @@ import numpy as np
 from profiles.atomic import check_writable_folder
 
 from ..errors import DEMInputError
+from ..outputs import (DISK_FULL_ERRNOS, SETTINGS_ATTR, OutputLock, OutputWriteFailed, check_existing_output,
+                       check_free_space, check_output_folder, load_pending_result, pending_result_path, settings_hash,
+                       write_or_keep)
+from ..preflight import check_box, estimate_particles, expected_output_bytes
 
 __all__ = ["register", "JSON_KEYS", "TIMING_ATTRS", "checkpoint_path"]
 
@@ -54,6 +58,13 @@ TIMING_ATTRS = ("wall_seconds", "cpu_seconds", "total_wall_seconds", "genesis_wa
 def checkpoint_path(out) -> Path:
     """Checkpoint file of an interrupted ``jointlab shear --out RUN.nc``: ``RUN.nc.checkpoint.npz``."""
     return Path(f"{out}.checkpoint.npz")
+
+#: --seed is stored in RUN.nc as a 64-bit integer attribute
+SEED_MAX = 2 ** 63 - 1
+#: --teeth over the 60 mm saw-tooth
+MAX_TEETH = 1000
+#: room asked for the --plot folder (four PNG figures)
+PLOT_BYTES = 8 * 2 ** 20
 
 JSON_KEYS = ("peak_shear_stress_grip_pa", "peak_shear_stress_joint_pa", "shear_displacement_at_peak_m",
              "peak_dilation_angle_deg", "grip_joint_mismatch_pct", "patton_pa", "particles", "wall_seconds")
@@ -82,6 +93,8 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
     parser.add_argument("--out", required=True, metavar="RUN.nc")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing RUN.nc that another run (other settings, another program) wrote")
     parser.add_argument("--plot", metavar="DIR", help="write PNG plots into DIR")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(func=run)
@@ -154,6 +167,32 @@ def _check_particle_size(x, z, material, height, source, bulk_radius_min=None):
         raise DEMInputError(f"{option}: R_max {r_max * 1e3:.4g} mm leaves blocks thinner than three particle diameters "
                             f"in a {height * 1e3:.4g} mm high sample; expected R_min <= {bound * 1e3:.4g} mm "
                             f"(or a larger --height)")
+
+
+def _check_box(x, material, height, bulk, band, source) -> float:
+    """Particles of the box estimated before the genesis (refused when too many or too few)."""
+    from .sample import default_fine_band
+
+    length = float(x[-1] - x[0])
+    if bulk is not None and band is None:
+        band = default_fine_band(bulk, material.radius_ratio)
+    particles = estimate_particles(length, height, material.radius_min, material.radius_ratio, material.porosity,
+                                   bulk, band)
+    check_box(particles, length, material.radius_min, material.radius_ratio, "--rmin",
+              f"a {length * 1e3:.4g} mm x {height * 1e3:.4g} mm box, {source}")
+    return particles
+
+
+def _read_checkpoint(read, checkpoint, **options):
+    """``read(checkpoint, **options)``; a damaged (truncated, corrupt) checkpoint is named in one line."""
+    import zipfile
+    import zlib
+
+    try:
+        return read(checkpoint, **options)
+    except (zipfile.BadZipFile, zlib.error, EOFError) as error:
+        raise DEMInputError(f"{checkpoint}: the checkpoint is damaged ({type(error).__name__}: {error}); delete it "
+                            f"to start afresh (the file is left for inspection)") from None
 
 
 def _fingerprint(args) -> dict:
@@ -233,13 +272,16 @@ def run(args) -> int:
     if band is not None and bulk is None:
         raise DEMInputError("--fine-band: only with --rmin-bulk (a graded sample); expected --rmin-bulk M as well")
     out = check_netcdf_output(args.out)
-    if args.seed < 0:
-        raise DEMInputError(f"--seed: expected an integer >= 0, found {args.seed!r}")
-    plot = Path(args.plot) if args.plot else None
-    if plot is not None and plot.exists() and not plot.is_dir():
-        raise NotADirectoryError(f"--plot: {plot} exists and is not a folder")
+    if not 0 <= args.seed <= SEED_MAX:
+        raise DEMInputError(f"--seed: expected an integer >= 0 and <= {SEED_MAX} (stored as a 64-bit integer), "
+                            f"found {args.seed!r}")
+    if not 1 <= args.teeth <= MAX_TEETH:
+        raise DEMInputError(f"--teeth: expected an integer from 1 to {MAX_TEETH}, found {args.teeth!r}")
+    plot = None if not args.plot else check_output_folder(args.plot, "--plot", PLOT_BYTES)
     x, z, source = _profile(args, material.radius_min)
     _check_particle_size(x, z, material, height, source, bulk)
+    particles = _check_box(x, material, height, bulk, band, source)
+    check_free_space(out.parent.resolve(), expected_output_bytes(particles), "--out")
     length = float(x[-1] - x[0])
     if shear >= 0.5 * length:
         raise DEMInputError(f"--shear-displacement: {shear!r} m is not shorter than half the joint length "
@@ -253,10 +295,28 @@ def run(args) -> int:
     patton = float(patton_shear_strength(sigma, joint.basic_friction_deg, stats["imax"]))
     patton_iavg = float(patton_shear_strength(sigma, joint.basic_friction_deg, stats["iavg"]))
     fingerprint = _fingerprint(args)
+    settings = settings_hash(fingerprint)
+    check_existing_output(out, "--out", settings, args.overwrite)
+    with OutputLock(out):
+        return _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sigma, joint, config,
+                           stats, patton, patton_iavg, fingerprint, settings, clock)
+
+
+def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sigma, joint, config, stats, patton,
+                patton_iavg, fingerprint, settings, clock) -> int:
+    """The run once its output is locked: resume, or build, seat and shear; write RUN.nc."""
+    from .sample import ShearBoxWarning, build_sample, place_profile
+    from .test import ShearInterrupted, checkpoint_info, resume_shear_test, run_shear_test, write_result
+
+    kept = load_pending_result(out, settings)
+    if kept is not None:
+        print(f"jointlab shear: writing the finished result kept in {pending_result_path(out).name}",
+              file=sys.stderr, flush=True)
+        return _finish(args, kept, out, plot, time.perf_counter() - clock)
     checkpoint = checkpoint_path(out)
     resume = checkpoint.exists()
     if resume:
-        info = checkpoint_info(checkpoint)
+        info = _read_checkpoint(checkpoint_info, checkpoint)
         if info.get("command") != fingerprint:
             raise DEMInputError(f"{checkpoint}: checkpoint of a different command (its settings "
                                 f"{json.dumps(info.get('command'), sort_keys=True)}); delete it to start afresh "
@@ -268,7 +328,7 @@ def run(args) -> int:
             if resume:
                 print(f"jointlab shear: resuming from {checkpoint} ({info['phase']} stage, "
                       f"{info['seating_steps'] + info['shear_steps']} steps done)", file=sys.stderr, flush=True)
-                ds = resume_shear_test(checkpoint, should_stop=stop)
+                ds = _read_checkpoint(resume_shear_test, checkpoint, should_stop=stop)
             else:
                 print(f"jointlab shear: building the {args.genesis} sample ({source})", file=sys.stderr, flush=True)
                 with warnings.catch_warnings(record=True) as caught:
@@ -296,14 +356,28 @@ def run(args) -> int:
                      "command": " ".join(["jointlab", "shear"] + _command_words(args))})
     ds["profile_x"] = ("profile_node", px, {"units": "m", "long_name": "joint profile x (placed)"})
     ds["profile_z"] = ("profile_node", pz, {"units": "m", "long_name": "joint profile z (placed)"})
+    ds.attrs[SETTINGS_ATTR] = settings
     wall_seconds = time.perf_counter() - clock
     ds.attrs["total_wall_seconds"] = float(wall_seconds)
-    if plot is not None:
-        plot.mkdir(parents=True, exist_ok=True)
-        _plots(ds, plot)
-    write_result(ds, out)
-    if checkpoint.exists():
+    return _finish(args, ds, out, plot, wall_seconds, checkpoint)
+
+
+def _finish(args, ds, out, plot, wall_seconds, checkpoint=None) -> int:
+    """Write RUN.nc (a full disk keeps the result, :func:`dem.outputs.write_or_keep`), the plots,
+    and print the summary."""
+    write_or_keep(ds, out)
+    if checkpoint is not None and checkpoint.exists():
         checkpoint.unlink()
+    if plot is not None:
+        try:
+            plot.mkdir(parents=True, exist_ok=True)
+            _plots(ds, plot)
+        except OSError as error:
+            if error.errno not in DISK_FULL_ERRNOS:
+                raise
+            raise OutputWriteFailed(f"--plot: {plot}: the plots could not be written ({os.strerror(error.errno)}); "
+                                    f"{out.name} is written") from None
+    patton, patton_iavg = float(ds.attrs["patton_pa"]), float(ds.attrs["patton_iavg_pa"])
     summary = {key: ds.attrs[key] for key in JSON_KEYS[:5]}
     summary.update({"patton_pa": patton, "particles": int(ds.attrs["particles"]), "wall_seconds": float(wall_seconds),
                     "patton_iavg_pa": patton_iavg, "steps": int(ds.attrs["steps"])})
