@@ -65,6 +65,9 @@ __all__ = ["SurfaceJoint", "resample_trace", "build_surface_joint", "surface_joi
 
 LOWER_WALL = 0
 UPPER_WALL = 1
+#: a node inside the other block next to one of its convex corners takes the face that its own wall
+#: runs along only when that face is better aligned by at least this (|cos| of the angle)
+ALIGNMENT_MARGIN = 0.01
 
 
 @dataclasses.dataclass
@@ -313,6 +316,15 @@ def _edge_normal(nodes, first, e, sign):
 
 
 @njit(cache=True, error_model="numpy")
+def _alignment(nodes, first, e, dx, dy):
+    """|cos| of the angle between master edge ``e`` and the direction (dx, dy)."""
+    ex = nodes[first + e + 1, 0] - nodes[first + e, 0]
+    ey = nodes[first + e + 1, 1] - nodes[first + e, 1]
+    norm = math.sqrt((ex * ex + ey * ey) * (dx * dx + dy * dy))
+    return abs(ex * dx + ey * dy) / norm if norm > 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
 def _wall_pass(slave_first, slave_count, master_first, master_count, sign, nodes, node_velocity, ball, area, fn, fs,
                gap, cursor, xi_out, cover, position, kn, ks, friction, dt, force, moment, slip_work):
     """Slave nodes ``slave_first ..`` against the master wall ``master_first ..``; returns the
@@ -371,6 +383,35 @@ def _wall_pass(slave_first, slave_count, master_first, master_count, sign, nodes
         nx /= norm
         ny /= norm
         g = (px - best_cx) * nx + (py - best_cy) * ny
+        if g < 0.0 and 0.0 < best_xi < 1.0:
+            # Inside the other block next to one of its convex corners (an asperity tip), the
+            # nearest face can be the one beyond the tip, whose normal points the wrong way for a
+            # wall sliding over the tip; take the face that the node's own wall runs along.
+            lo = q - 1 if q > 0 else q
+            hi = q + 1 if q < slave_count - 1 else q
+            sdx = nodes[slave_first + hi, 0] - nodes[slave_first + lo, 0]
+            sdy = nodes[slave_first + hi, 1] - nodes[slave_first + lo, 1]
+            align = _alignment(nodes, master_first, best_edge, sdx, sdy)
+            for alt in (best_edge - 1, best_edge + 1):
+                if alt < 0 or alt > last_edge:
+                    continue
+                before = min(alt, best_edge)
+                v = master_first + before + 1  # the vertex the two edges share
+                ax_ = nodes[v, 0] - nodes[v - 1, 0]
+                ay_ = nodes[v, 1] - nodes[v - 1, 1]
+                bx_ = nodes[v + 1, 0] - nodes[v, 0]
+                by_ = nodes[v + 1, 1] - nodes[v, 1]
+                if sign * (ax_ * by_ - ay_ * bx_) >= 0.0:
+                    continue  # not a convex corner of the other block
+                alt_align = _alignment(nodes, master_first, alt, sdx, sdy)
+                if alt_align <= align + ALIGNMENT_MARGIN:
+                    continue  # no clear preference (e.g. a node at a symmetric corner): keep the nearest
+                anx, any_ = _edge_normal(nodes, master_first, alt, sign)
+                alt_g = (px - nodes[v, 0]) * anx + (py - nodes[v, 1]) * any_
+                if alt_g < 0.0:
+                    best_edge, align, nx, ny, g = alt, alt_align, anx, any_, alt_g
+                    best_cx, best_cy = nodes[v, 0], nodes[v, 1]
+                    best_xi = 1.0 if alt < v - master_first else 0.0
         gap[k] = g
         xi_out[k] = best_xi
         old_share = cover[k]
