@@ -2,19 +2,16 @@
 
 Builds (untimed) a seeded self-affine surface 100 mm x 100 mm, samples it at
 N irregular (uniformly random) points and writes them as a text scan in mm
-to a temporary folder; then times each stage of ``jointlab profiles``'
-computation:
+to a temporary folder; then, side by side in one run:
 
-1. read the text scan (``profiles.io.read_scan``)
-2. orient (``orient_points``, with mean-plane removal)
-3. grid at 0.5 mm (``grid_surface``, linear: Delaunay of all points + interpolation)
-4. extract 5 profiles (``extract_profiles``)
-5. resample each at 0.5, 1, 1.5, 3 and 10 mm (``resample_profile``)
-6. all roughness parameters of the 25 sampled profiles (``profile_roughness``)
+* **parse**: the seconds :func:`numpy.loadtxt` needs just to parse the file;
+* **run**: the wall-clock seconds of the whole ``jointlab profiles SCAN --out
+  DIR --no-render`` (5 profiles x 5 steps, interpreter start, imports, every
+  output file and figure), in a subprocess;
 
-and prints the seconds of each stage and their total (target: <= 10 s on the
-project's 2-core machine). Writing the output files is not part of the
-figure. Usage::
+and prints both and their ratio (target: run <= 3 x parse). It then times
+each stage in-process (read, orient and level, grid the profile rows, bin
+the map, extract, resample, roughness), wall and CPU. Usage::
 
     python bench/profiles.py [--points 1000000] [--seed 2026] [--json]
 """
@@ -42,7 +39,7 @@ STEPS_M = (0.5e-3, 1e-3, 1.5e-3, 3e-3, 10e-3)
 SIDE_M = 0.1
 GRID_STEP_M = 0.5e-3
 N_PROFILES = 5
-TARGET_S = 10.0
+TARGET_RATIO = 3.0
 
 
 def make_scan(path: Path, n_points: int, seed: int) -> None:
@@ -66,18 +63,32 @@ def make_scan(path: Path, n_points: int, seed: int) -> None:
 
 
 def run(n_points: int, seed: int) -> dict:
-    from profiles.extract import extract_profiles, resample_profile
+    import subprocess
+
+    from profiles.extract import extract_profiles, profile_positions, resample_profile
     from profiles.io import read_scan
     from profiles.roughness import profile_roughness
-    from profiles.surface import grid_surface, orient_points
+    from profiles.surface import bin_surface, grid_axes, grid_surface, orient_points
 
     load_before = os.getloadavg()[0]
+    root = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory(prefix="jointlab-bench-") as folder:
         scan = Path(folder) / "scan.txt"
         start = time.perf_counter()
         make_scan(scan, n_points, seed)
         build_s = time.perf_counter() - start
         size_mb = scan.stat().st_size / 1e6
+
+        start = time.perf_counter()
+        np.loadtxt(scan)
+        parse_s = time.perf_counter() - start
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")])))
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "studies.cli", "profiles", str(scan), "--out",
+                               str(Path(folder) / "out"), "--no-render"], capture_output=True, text=True, env=env)
+        run_s = time.perf_counter() - start
+        if done.returncode != 0:
+            raise RuntimeError(f"jointlab profiles failed ({done.returncode}): {done.stderr.strip()}")
 
         times: dict[str, float] = {}
         cpu_times: dict[str, float] = {}
@@ -91,10 +102,13 @@ def run(n_points: int, seed: int) -> dict:
             cpu_times[name] = time.process_time() - start_cpu
             return result
 
-        points = timed("read_text", read_scan, scan, units="mm")
-    points = timed("orient", orient_points, points, remove_plane=True)
-    surface = timed("grid_0.5mm", grid_surface, points, step=GRID_STEP_M, method="linear")
-    fine = timed("extract_5_profiles", extract_profiles, surface, n_profiles=N_PROFILES)
+        points = timed("read_scan", read_scan, scan, units="mm")
+    points = timed("orient_level", orient_points, points, remove_plane=True)
+    _, y_nodes = grid_axes(points, GRID_STEP_M)
+    positions = profile_positions(y_nodes, N_PROFILES)
+    rows = timed("grid_profile_rows", grid_surface, points, step=GRID_STEP_M, method="linear", rows=positions)
+    surface = timed("bin_map", bin_surface, points, rows)
+    fine = timed("extract_5_profiles", extract_profiles, rows, y_positions=positions)
 
     def resample_all():
         return [[resample_profile(p["x"].values, p.values, step) for step in STEPS_M] for p in fine]
@@ -106,21 +120,24 @@ def run(n_points: int, seed: int) -> dict:
             warnings.simplefilter("ignore")  # regression-step warnings: expected at 3 and 10 mm
             return [[profile_roughness(x, z, step=step) for (x, z), step in zip(row, STEPS_M)] for row in sampled]
 
-    rows = timed("roughness_25", roughness_all)
+    rows_out = timed("roughness_25", roughness_all)
     total = sum(times.values())
     return {
         "points": int(points.shape[0]),
         "scan_file_mb": round(size_mb, 1),
         "grid_shape": list(surface.shape),
+        "parse_numpy_loadtxt_s": round(parse_s, 3),
+        "jointlab_profiles_run_s": round(run_s, 3),
+        "run_over_parse": round(run_s / parse_s, 2),
+        "target_ratio": TARGET_RATIO,
         "profile_points_fine": [int(p.size) for p in fine],
         "stages_s": {k: round(v, 3) for k, v in times.items()},
         "stages_cpu_s": {k: round(v, 3) for k, v in cpu_times.items()},
         "total_s": round(total, 3),
         "total_cpu_s": round(sum(cpu_times.values()), 3),
         "load_average_1min_before": round(load_before, 2),
-        "target_s": TARGET_S,
         "build_untimed_s": round(build_s, 2),
-        "z2_at_0.5mm_profile_1": rows[0][0]["z2"],
+        "z2_at_0.5mm_profile_1": rows_out[0][0]["z2"],
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
     }
 
@@ -137,12 +154,14 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"profiles pipeline, {result['points']:,} points ({result['scan_file_mb']} MB text), "
           f"grid {result['grid_shape'][0]} x {result['grid_shape'][1]} at 0.5 mm, {result['machine']}")
-    print(f"  {'stage':<20} {'wall':>8}   {'CPU':>8}")
+    print(f"  numpy.loadtxt parse of the file      {result['parse_numpy_loadtxt_s']:8.3f} s")
+    print(f"  jointlab profiles, whole run         {result['jointlab_profiles_run_s']:8.3f} s   "
+          f"= {result['run_over_parse']:.2f} x parse (target <= {TARGET_RATIO:g} x)")
+    print(f"  in-process stages:\n  {'stage':<20} {'wall':>8}   {'CPU':>8}")
     for name, seconds in result["stages_s"].items():
         print(f"  {name:<20} {seconds:8.3f} s {result['stages_cpu_s'][name]:8.3f} s")
-    print(f"  {'total':<20} {result['total_s']:8.3f} s {result['total_cpu_s']:8.3f} s   (target <= {TARGET_S:g} s wall; "
-          f"building the scan, untimed: {result['build_untimed_s']:.1f} s; "
-          f"load average before: {result['load_average_1min_before']})")
+    print(f"  {'total':<20} {result['total_s']:8.3f} s {result['total_cpu_s']:8.3f} s   (building the scan, untimed: "
+          f"{result['build_untimed_s']:.1f} s; load average before: {result['load_average_1min_before']})")
     return 0
 
 

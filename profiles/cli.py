@@ -95,6 +95,11 @@ def register(subparsers) -> None:
                                "--no-remove-plane keeps the heights as scanned")
     profiles.add_argument("--method", choices=("linear", "cubic", "nearest"), default="linear",
                           help="griddata interpolation method")
+    profiles.add_argument("--surface", choices=("auto", "interpolated", "binned"), default="auto",
+                          help="how the surface map (figure and profiles.nc) is gridded: interpolated on the whole "
+                               "grid, or binned (mean of the points in each cell; only the profile rows are "
+                               "interpolated, with the same heights); auto: binned for a scattered scan with at "
+                               f"least {BINNED_POINTS_PER_CELL} points per cell, interpolated otherwise")
     profiles.add_argument("--detrend", action="store_true",
                           help="subtract the least-squares line of each extracted profile")
     profiles.add_argument("--overwrite", action="store_true", help="replace an existing --out folder")
@@ -308,6 +313,81 @@ def _roughness_quietly(x, z, step_m, warned: list[str]):
     return result
 
 
+def _gridded(points: np.ndarray, step_m: float, args):
+    """(surface for the map and profiles.nc, surface the profiles are cut from, how the map was made).
+
+    A lattice scan, or ``--surface interpolated``, is interpolated on the whole grid and both are
+    that grid. Otherwise (a scattered scan with ``--surface binned``, or ``auto`` with at least
+    :data:`BINNED_POINTS_PER_CELL` points per grid cell) only the grid rows of the profiles are
+    interpolated (the same heights as the whole grid, without triangulating the whole scan) and
+    the map is the mean of the points in each cell.
+    """
+    from profiles.surface import (available_memory, bin_surface, estimate_memory, grid_axes, grid_surface,
+                                  lattice_axes)
+    from profiles.extract import profile_positions
+
+    x_nodes, y_nodes = grid_axes(points, step_m)
+    n_nodes = x_nodes.size * y_nodes.size
+    lattice = lattice_axes(points[:, :2]) is not None
+    mode = args.surface
+    if mode == "auto":
+        dense = points.shape[0] >= BINNED_POINTS_PER_CELL * n_nodes
+        mode = "binned" if dense and not lattice and args.method != "cubic" else "interpolated"
+    if lattice or mode == "interpolated":
+        triangulated = 0 if lattice else points.shape[0]
+    else:  # bands of about 1.3 mm around 2 rows per profile
+        band = min(1.0, args.n_profiles * 2.6e-3 / max(float(np.ptp(points[:, 1])), 1e-300))
+        triangulated = int(band * points.shape[0])
+    _check_memory(estimate_memory(points.shape[0], n_nodes, triangulated_points=triangulated),
+                  f"a {y_nodes.size} x {x_nodes.size} grid of {points.shape[0]:,} points")
+    if lattice or mode == "interpolated":
+        surface = grid_surface(points, step=step_m, method=args.method)
+        return surface, surface, f"interpolated ({args.method}, {surface.attrs['interpolation']})"
+    rows = grid_surface(points, step=step_m, method=args.method, rows=profile_positions(y_nodes, args.n_profiles))
+    return bin_surface(points, rows), rows, "binned (mean of the points in each grid cell)"
+
+
+#: ``--surface auto`` maps a scattered scan by binning when it has at least this many points per grid cell.
+BINNED_POINTS_PER_CELL = 4
+
+
+def _check_memory(needed: int, what: str) -> None:
+    """Refuse a run whose estimated memory exceeds what the machine has available."""
+    from profiles.surface import available_memory
+
+    available = available_memory()
+    if available is not None and needed > available:
+        raise ProfileInputError(
+            f"--grid-step: {what} needs about {needed / 1e9:.2f} GB of memory, {available / 1e9:.2f} GB are "
+            "available; expected a coarser --grid-step, fewer points, or --surface binned")
+    shown = f", {available / 1e9:.1f} GB available" if available is not None else ""
+    if needed > 200e6:
+        _note("profiles", f"memory: {what} needs about {needed / 1e9:.2f} GB{shown}")
+
+
+def _warn_fine_steps(points: np.ndarray, surface, steps_mm) -> None:
+    """Warn when a sampling step is finer than the scan's mean point spacing."""
+    from profiles.surface import lattice_axes
+
+    lattice = lattice_axes(points[:, :2])
+    if lattice is not None:
+        spacing = float(max(np.diff(lattice[0]).max(), np.diff(lattice[1]).max()))
+        how = "lattice spacing"
+    else:
+        inside = np.isfinite(np.asarray(surface.values))
+        area = float(np.count_nonzero(inside)) * float(surface.attrs.get("grid_step_m", 0.0)) ** 2
+        if not area > 0:
+            extent = np.ptp(points[:, :2], axis=0)
+            area = float(extent[0] * extent[1])
+        spacing = math.sqrt(area / points.shape[0])
+        how = "mean point spacing"
+    fine = [step for step in steps_mm if step * 1e-3 < spacing * (1.0 - 1e-9)]
+    if fine:
+        _note("profiles", f"warning: step(s) {', '.join(f'{s:g}' for s in fine)} mm are finer than the scan's "
+                          f"{how} ({spacing * 1e3:.3g} mm): those profiles follow the interpolation between scan "
+                          "points, not the surface (their Hurst exponent is biased towards 1)")
+
+
 def _levelled(points: np.ndarray) -> tuple[np.ndarray, str]:
     """Points with their least-squares plane subtracted, and a line saying which tilt was removed."""
     from profiles.surface import fit_plane
@@ -346,12 +426,12 @@ def _detrended(x: np.ndarray, z: np.ndarray) -> np.ndarray:
 
 
 def _run_profiles(args) -> int:
-    from profiles.extract import extract_profiles, resample_profile
+    from profiles.extract import extract_profiles, profile_positions, resample_profile
     from profiles.io import read_scan
     from profiles.plots import plot_profiles, plot_surface_map
     from profiles.render import render_surface
     from profiles.roughness import ROUGHNESS_ATTRS, ROUGHNESS_KEYS
-    from profiles.surface import grid_surface, orient_points
+    from profiles.surface import orient_points
     from profiles.tables import profiles_dataset, write_netcdf, write_pfc_tables, write_profile_csv
 
     steps_mm = _validated_steps(args.steps)
@@ -378,13 +458,15 @@ def _run_profiles(args) -> int:
         points, tilt_note = _levelled(points)
         _note("profiles", tilt_note)
     try:
-        surface = grid_surface(points, step=grid_step_mm * 1e-3, method=args.method)
+        surface, profile_surface, surface_note = _gridded(points, grid_step_mm * 1e-3, args)
     except ProfileInputError as error:
         if not str(error).startswith("step:"):
             raise
         raise ProfileInputError(f"--grid-step {grid_step_mm:g} mm: {str(error)[len('step:'):].strip()}") from None
-    fine_profiles = extract_profiles(surface, n_profiles=args.n_profiles, crop=True, to_origin=True,
-                                     detrend=args.detrend)
+    fine_profiles = extract_profiles(profile_surface, y_positions=profile_positions(surface["y"].values,
+                                                                                     args.n_profiles),
+                                     crop=True, to_origin=True, detrend=args.detrend)
+    _warn_fine_steps(points, surface, steps_mm)
 
     y_positions = [float(p.attrs.get("y_position_m", math.nan)) for p in fine_profiles]
     sampled: list[list[tuple[np.ndarray, np.ndarray]]] = []
@@ -429,6 +511,7 @@ def _run_profiles(args) -> int:
         "units_of_source": args.units,
         "grid_step_m": grid_step_mm * 1e-3,
         "grid_method": args.method,
+        "surface_map": surface_note,
         "orientation": "appendix" if args.appendix_orientation else f"shear_angle_deg={args.shear_angle:g}",
         "remove_plane": bool(args.remove_plane),
         "detrend": bool(args.detrend),

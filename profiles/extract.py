@@ -15,7 +15,7 @@ import xarray as xr
 
 from profiles.errors import ProfileInputError
 
-__all__ = ["extract_profiles", "resample_profile", "profiles_from_scan", "DEFAULT_N_PROFILES", "MAX_PROFILE_POINTS"]
+__all__ = ["extract_profiles", "profile_positions", "resample_profile", "profiles_from_scan", "DEFAULT_N_PROFILES", "MAX_PROFILE_POINTS"]
 
 #: Most points :func:`resample_profile` makes (a step in the wrong unit would otherwise ask for
 #: more memory than the machine has; 10^7 points is a 10 m profile at 1 µm).
@@ -62,6 +62,21 @@ def _rows_at(surface: xr.DataArray, y_positions: np.ndarray) -> np.ndarray:
         weight = (y - y_nodes[lower]) / (y_nodes[upper] - y_nodes[lower])
         rows[k] = (1.0 - weight) * z[lower] + weight * z[upper]
     return rows
+
+
+def profile_positions(y_nodes, n_profiles: int) -> np.ndarray:
+    """y of ``n_profiles`` equally spaced profiles over a grid's rows: ``y_min + i W / (n + 1)``.
+
+    ``i = 1..n``, ``W = y_max − y_min`` of the grid's y nodes (m), the spacing of
+    :func:`extract_profiles` (the thesis' Appendix A).
+
+    References
+    ----------
+    .. [1] The thesis of this project, Appendix A (five equally spaced profiles).
+    """
+    y_nodes = np.asarray(y_nodes, dtype=np.float64)
+    y_min, y_max = float(y_nodes[0]), float(y_nodes[-1])
+    return y_min + np.arange(1, int(n_profiles) + 1) * (y_max - y_min) / (int(n_profiles) + 1)
 
 
 def _line_fit(x: np.ndarray, z: np.ndarray) -> tuple[float, float]:
@@ -130,8 +145,7 @@ def extract_profiles(surface, *, n_profiles: int | None = None, y_positions=None
         count = DEFAULT_N_PROFILES if n_profiles is None else n_profiles
         if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
             raise ProfileInputError(f"n_profiles: found {n_profiles!r}; expected an integer >= 1")
-        width = y_max - y_min
-        positions = y_min + np.arange(1, count + 1) * width / (count + 1)
+        positions = profile_positions(y_nodes, count)
     else:
         try:
             positions = np.atleast_1d(np.asarray(y_positions, dtype=np.float64))

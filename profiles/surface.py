@@ -9,20 +9,36 @@ points, in normalised coordinates), NaN outside their convex hull.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
-from scipy.interpolate import CloughTocher2DInterpolator, RegularGridInterpolator, griddata
+from scipy.interpolate import CloughTocher2DInterpolator, LinearNDInterpolator, RegularGridInterpolator, griddata
 from scipy.spatial import ConvexHull, QhullError
 from threadpoolctl import threadpool_limits
 
 from profiles.errors import ProfileInputError
 
-__all__ = ["fit_plane", "orient_points", "grid_surface", "lattice_axes", "GRID_METHODS", "MAX_GRID_NODES"]
+__all__ = ["fit_plane", "orient_points", "grid_surface", "grid_axes", "bin_surface", "lattice_axes", "rows_for_positions",
+           "estimate_memory", "available_memory", "GRID_METHODS", "MAX_GRID_NODES"]
 
 #: Interpolation methods of :func:`grid_surface` (as in ``scipy.interpolate.griddata``).
 GRID_METHODS = ("linear", "cubic", "nearest")
 #: Largest grid (nodes) :func:`grid_surface` builds: 4e7 float64 = 320 MB.
 MAX_GRID_NODES = 40_000_000
+
+
+def _column_min(array: np.ndarray) -> np.ndarray:
+    """Minimum of each column (column by column: much faster than ``min(axis=0)`` on (N, k) rows)."""
+    return np.array([array[:, k].min() for k in range(array.shape[1])])
+
+
+def _column_max(array: np.ndarray) -> np.ndarray:
+    return np.array([array[:, k].max() for k in range(array.shape[1])])
+
+
+def _column_ptp(array: np.ndarray) -> np.ndarray:
+    return _column_max(array) - _column_min(array)
 
 
 def _as_points(points, name: str = "points") -> np.ndarray:
@@ -171,31 +187,56 @@ def _spread_bits(values: np.ndarray) -> np.ndarray:
     return v
 
 
-def _spatial_order(xy: np.ndarray) -> np.ndarray:
+def _spatial_order(xy: np.ndarray, lower: np.ndarray | None = None, extent: np.ndarray | None = None) -> np.ndarray:
     """Permutation putting points in Z (Morton) order on a 65536 x 65536 raster.
 
     Qhull inserts points in input order; neighbours in memory make that about
     twice as fast for a randomly ordered 1 M-point scan (measured 19 s -> 11 s
     CPU on the project machine). The triangulation is the same up to ties
-    between co-circular points.
+    between co-circular points. ``lower`` and ``extent`` fix the raster
+    (default: the bounding box of ``xy``), so that a subset of a scan keeps
+    the relative order it has in the whole scan.
     """
-    lower = xy.min(axis=0)
-    extent = np.ptp(xy, axis=0)
+    lower = _column_min(xy) if lower is None else lower
+    extent = _column_ptp(xy) if extent is None else np.array(extent, dtype=np.float64)
     extent[extent == 0.0] = 1.0
     cells = np.minimum(((xy - lower) / extent * 65535.0).astype(np.int64), 65535)
     keys = _spread_bits(cells[:, 0]) | (_spread_bits(cells[:, 1]) << np.uint64(1))
     return np.argsort(keys, kind="stable")
 
 
+def _hull_candidates(xy: np.ndarray) -> np.ndarray:
+    """The points that can be convex-hull vertices: those not strictly inside the polygon of the
+    extreme points in eight directions (Akl & Toussaint 1978), which holds every other point."""
+    if xy.shape[0] < 64:
+        return xy
+    x, y = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+    projections = (x, x + y, y, y - x)
+    extremes = np.unique([int(f(v)) for v in projections for f in (np.argmax, np.argmin)])
+    polygon = xy[extremes]
+    centre = polygon.mean(axis=0)
+    polygon = polygon[np.argsort(np.arctan2(polygon[:, 1] - centre[1], polygon[:, 0] - centre[0]))]
+    if polygon.shape[0] < 3:
+        return xy
+    scale = float(_column_ptp(xy).max())
+    # strictly inside every edge (counter-clockwise order), with a margin far above rounding
+    strictly_inside = np.ones(xy.shape[0], dtype=bool)
+    for start, end in zip(polygon, np.roll(polygon, -1, axis=0)):
+        ex, ey = end - start
+        margin = 1e-9 * scale * float(np.hypot(ex, ey))
+        strictly_inside &= ex * (y - start[1]) - ey * (x - start[0]) > margin
+    return xy[~strictly_inside]
+
+
 def _inside_hull(xy: np.ndarray, query: np.ndarray) -> np.ndarray:
     """Mask of the query points inside (or on, to rounding) the convex hull of ``xy``."""
     try:
-        hull = ConvexHull(xy)
+        hull = ConvexHull(_hull_candidates(xy))
     except QhullError as exc:
         raise ProfileInputError(
             f"points: triangulation failed ({exc}); expected a 2-D spread of (x, y)"
         ) from None
-    scale = float(np.ptp(xy, axis=0).max())
+    scale = float(_column_ptp(xy).max())
     return np.all(query @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-12 * scale, axis=1)
 
 
@@ -243,7 +284,7 @@ def lattice_axes(xy) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | 
     n = xy.shape[0]
     if n < 4:
         return None
-    extent = np.ptp(xy, axis=0)
+    extent = _column_ptp(xy)
     if not np.all(extent > 0):
         return None
     tolerance = LATTICE_RTOL * extent
@@ -271,7 +312,200 @@ def _interpolate_lattice(lattice, z: np.ndarray, query: np.ndarray, method: str)
     return interpolator(query[:, ::-1])
 
 
-def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.DataArray:
+def rows_for_positions(y_nodes, y_positions) -> np.ndarray:
+    """Indices of the grid rows that linear interpolation between rows at ``y_positions`` uses.
+
+    A position on a row (within 1e-12 m) needs that row, any other position the two rows around
+    it (as :func:`profiles.extract.extract_profiles` interpolates).
+    """
+    y_nodes = np.asarray(y_nodes, dtype=np.float64)
+    needed: set[int] = set()
+    for y in np.atleast_1d(np.asarray(y_positions, dtype=np.float64)):
+        upper = int(np.searchsorted(y_nodes, y, side="left"))
+        if upper < y_nodes.size and abs(y_nodes[upper] - y) <= 1e-12:
+            needed.add(upper)
+        elif upper > 0 and abs(y_nodes[upper - 1] - y) <= 1e-12:
+            needed.add(upper - 1)
+        else:
+            needed.update(k for k in (upper - 1, upper) if 0 <= k < y_nodes.size)
+    return np.array(sorted(needed), dtype=np.int64)
+
+
+def _circumcircles(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (T, 2) and radii (T,) of triangles given as (T, 3, 2) vertex coordinates."""
+    a = vertices[:, 0]
+    b = vertices[:, 1] - a
+    c = vertices[:, 2] - a
+    d = 2.0 * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0])
+    b2 = np.einsum("ij,ij->i", b, b)
+    c2 = np.einsum("ij,ij->i", c, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux = (c[:, 1] * b2 - b[:, 1] * c2) / d
+        uy = (b[:, 0] * c2 - c[:, 0] * b2) / d
+    return a + np.column_stack((ux, uy)), np.hypot(ux, uy)
+
+
+#: Half-width of the first band of points triangulated around a grid row, in mean point spacings.
+BAND_SPACINGS = 4.0
+
+
+def _locate(triangulation, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangle holding each query point (-1 if none) and its barycentric weights (Q, 3).
+
+    The triangles around each query's four nearest vertices are tried first (vectorised, no
+    per-triangle set-up); the queries none of them holds go through
+    :meth:`scipy.spatial.Delaunay.find_simplex`.
+    """
+    from scipy.spatial import cKDTree
+
+    points, simplices = triangulation.points, triangulation.simplices
+    neighbours = min(4, points.shape[0])
+    _, nearest = cKDTree(points).query(query, k=neighbours)
+    nearest = np.asarray(nearest).reshape(query.shape[0], neighbours)
+    flat = simplices.ravel()
+    by_vertex = np.argsort(flat, kind="stable")
+    owner = (by_vertex // 3).astype(np.int64)
+    counts = np.bincount(flat, minlength=points.shape[0])
+    starts = np.concatenate(([0], np.cumsum(counts)))
+    degree = int(counts.max())
+    slot = np.arange(degree)[None, None, :]
+    valid = (slot < counts[nearest][:, :, None]).reshape(query.shape[0], -1)
+    candidates = owner[np.minimum(starts[nearest][:, :, None] + slot, flat.size - 1)].reshape(query.shape[0], -1)
+    simplex = np.full(query.shape[0], -1, dtype=np.int64)
+    weights = np.zeros((query.shape[0], 3))
+
+    def barycentric(tri_index, q):
+        v = points[simplices[tri_index]]  # (..., 3, 2)
+        e1, e2 = v[..., 1, :] - v[..., 0, :], v[..., 2, :] - v[..., 0, :]
+        d = q - v[..., 0, :]
+        det = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            l1 = (d[..., 0] * e2[..., 1] - d[..., 1] * e2[..., 0]) / det
+            l2 = (e1[..., 0] * d[..., 1] - e1[..., 1] * d[..., 0]) / det
+        return np.stack((1.0 - l1 - l2, l1, l2), axis=-1)
+
+    lam = barycentric(candidates, query[:, None, :])
+    holds = valid & np.all(lam >= -1e-12, axis=-1)
+    hit = holds.any(axis=1)
+    first = np.argmax(holds, axis=1)
+    rows = np.flatnonzero(hit)
+    simplex[rows] = candidates[rows, first[rows]]
+    weights[rows] = lam[rows, first[rows]]
+    missed = np.flatnonzero(~hit)
+    if missed.size:
+        found = triangulation.find_simplex(query[missed])
+        good = found >= 0
+        simplex[missed[good]] = found[good]
+        weights[missed[good]] = barycentric(found[good], query[missed[good]])
+    return simplex, weights
+
+
+def _interpolate_rows_delaunay(unit_xy: np.ndarray, z: np.ndarray, unit_query: np.ndarray, query_row: np.ndarray,
+                               row_y: np.ndarray, method: str) -> tuple[np.ndarray, np.ndarray]:
+    """Linear (or nearest) heights at query nodes on a few grid rows, as on the full Delaunay triangulation.
+
+    Each group of nearby rows is triangulated from the points in a band around it only. A node's
+    height is kept when the circumcircle of its triangle lies inside the band: that circle then
+    holds no point of the whole scan, so the triangle is one of the full triangulation's
+    (Delaunay's empty-circle property). The band is widened for the other nodes; what is still
+    unverified after that is returned as not done (``done`` False).
+    """
+    from scipy.spatial import Delaunay, cKDTree
+
+    heights = np.full(unit_query.shape[0], np.nan)
+    done = np.zeros(unit_query.shape[0], dtype=bool)
+    y_all = unit_xy[:, 1]
+    y_min, y_max = float(y_all.min()), float(y_all.max())
+    area = float(np.ptp(unit_xy[:, 0]) * (y_max - y_min))
+    width = BAND_SPACINGS * math.sqrt(area / unit_xy.shape[0])
+    frame_lower, frame_extent = np.zeros(2), np.array([float(unit_xy[:, 0].max()), y_max])
+    rows = np.unique(query_row)
+    for _ in range(3):
+        todo_rows = np.array([r for r in rows if not done[query_row == r].all()])
+        if todo_rows.size == 0:
+            break
+        # bands around the rows still to do, merged where they overlap
+        bands: list[list] = []
+        for r in todo_rows:
+            low, high = row_y[r] - width, row_y[r] + width
+            if bands and low <= bands[-1][1]:
+                bands[-1][1] = high
+                bands[-1][2].append(r)
+            else:
+                bands.append([low, high, [r]])
+        for low, high, band_rows in bands:
+            low_open = low <= y_min  # nothing lies beyond the scan: that side needs no check
+            high_open = high >= y_max
+            selected = np.flatnonzero((y_all >= low) & (y_all <= high))
+            nodes = np.flatnonzero(np.isin(query_row, band_rows) & ~done)
+            if selected.size < 3 or nodes.size == 0:
+                continue
+            band_xy = unit_xy[selected]
+            slack = 1e-12
+            if method == "nearest":
+                distance, nearest = cKDTree(band_xy).query(unit_query[nodes])
+                ok = np.ones(nodes.size, dtype=bool)
+                if not low_open:
+                    ok &= unit_query[nodes, 1] - distance > low + slack
+                if not high_open:
+                    ok &= unit_query[nodes, 1] + distance < high - slack
+                heights[nodes[ok]] = z[selected][nearest[ok]]
+                done[nodes[ok]] = True
+                continue
+            order = _spatial_order(band_xy, frame_lower, frame_extent)
+            try:
+                triangulation = Delaunay(band_xy[order])
+            except QhullError:
+                continue
+            simplex, weights = _locate(triangulation, unit_query[nodes])
+            found = simplex >= 0
+            vertices = triangulation.simplices[simplex[found]]
+            centre, radius = _circumcircles(triangulation.points[vertices])
+            ok_found = np.isfinite(radius)
+            if not low_open:
+                ok_found &= centre[:, 1] - radius > low + slack
+            if not high_open:
+                ok_found &= centre[:, 1] + radius < high - slack
+            band_z = z[selected][order]
+            kept = np.flatnonzero(found)[ok_found]
+            heights[nodes[kept]] = np.einsum("ij,ij->i", weights[found][ok_found], band_z[vertices[ok_found]])
+            done[nodes[kept]] = True
+        width *= 4.0
+    return heights, done
+
+
+def _grid_nodes(array: np.ndarray, step) -> tuple[float, np.ndarray, np.ndarray]:
+    """Validated step (m) and the x, y nodes of the grid over the points (refusing huge grids)."""
+    try:
+        step = float(step)
+    except (TypeError, ValueError):
+        raise ProfileInputError(f"step: found {step!r}; expected a grid spacing in m") from None
+    if not np.isfinite(step) or step <= 0.0:
+        raise ProfileInputError(f"step: found {step!r} m; expected a finite spacing > 0 m")
+    xy = array[:, :2]
+    _check_not_collinear(xy, "points")
+    lower = _column_min(xy)
+    upper = _column_max(xy)
+    extent = upper - lower
+    if step > extent.min():
+        raise ProfileInputError(
+            f"step: found {step:.6g} m, larger than the scan extent "
+            f"({float(extent[0]):.6g} m in x, {float(extent[1]):.6g} m in y); expected a spacing below both"
+        )
+    # count the nodes before allocating them: a scan in the wrong unit can ask for 10^13 nodes
+    n_x, n_y = _grid_count(lower[0], upper[0], step), _grid_count(lower[1], upper[1], step)
+    if n_x * n_y > MAX_GRID_NODES:
+        raise ProfileInputError(
+            f"step: found {step:.6g} m, giving a {n_y} x {n_x} grid over a scan of {float(extent[0]):.6g} m x "
+            f"{float(extent[1]):.6g} m; expected at most {MAX_GRID_NODES} nodes (use a larger step, or check the "
+            "scan's length unit)"
+        )
+    x_nodes = _grid_axis(lower[0], upper[0], step)
+    y_nodes = _grid_axis(lower[1], upper[1], step)
+    return step, x_nodes, y_nodes
+
+
+def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear", rows=None) -> xr.DataArray:
     """Interpolate scan heights on a regular grid ``z(y, x)``.
 
     Parameters
@@ -287,6 +521,12 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
         Delaunay triangulation (default), Clough–Tocher C1 cubic, or the
         nearest point. All three give NaN outside the convex hull of the
         points (for ``"nearest"`` the hull mask is applied explicitly).
+    rows : array_like, optional
+        y positions in m (e.g. of the profiles to extract). Only the grid
+        rows that linear interpolation between rows at these positions needs
+        (:func:`rows_for_positions`) are computed, the others are NaN; their
+        heights are those of the whole-grid computation (see Notes). Default:
+        every row.
 
     Returns
     -------
@@ -319,9 +559,22 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
       about 1.5x faster and changes nothing but ties between co-circular
       points.
 
+    With ``rows``, a scattered scan is not triangulated as a whole for
+    "linear" and "nearest": each group of rows is triangulated from the points
+    in a band around it (4 mean point spacings first), and a node keeps its
+    height only when the circumcircle of its triangle lies inside the band, so
+    that no point of the scan lies in it and the triangle is one of the whole
+    scan's Delaunay triangulation; the other nodes are redone in a 4x wider
+    band (three times), then on the whole triangulation. "nearest" keeps a
+    node when its nearest point is closer than the band's edge. The heights
+    are therefore those of the whole-grid computation (ties between
+    co-circular points aside). "cubic" (whose nodal gradients couple the
+    whole triangulation) always uses every point.
+
     A plane is reproduced exactly (to rounding) by "linear" and to the
     gradient-solve tolerance by "cubic". ``attrs["interpolation"]`` says
-    which case applied ("lattice" or "delaunay").
+    which case applied ("lattice" or "delaunay"), ``attrs["rows"]`` whether
+    every row was computed ("all") or only those of ``rows``.
 
     References
     ----------
@@ -333,42 +586,28 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
     array = _as_points(points)
     if method not in GRID_METHODS:
         raise ProfileInputError(f"method: found {method!r}; expected one of {GRID_METHODS}")
-    try:
-        step = float(step)
-    except (TypeError, ValueError):
-        raise ProfileInputError(f"step: found {step!r}; expected a grid spacing in m") from None
-    if not np.isfinite(step) or step <= 0.0:
-        raise ProfileInputError(f"step: found {step!r} m; expected a finite spacing > 0 m")
+    step, x_nodes, y_nodes = _grid_nodes(array, step)
     xy = array[:, :2]
-    _check_not_collinear(xy, "points")
-    lower = xy.min(axis=0)
-    upper = xy.max(axis=0)
-    extent = upper - lower
-    if step > extent.min():
-        raise ProfileInputError(
-            f"step: found {step:.6g} m, larger than the scan extent "
-            f"({float(extent[0]):.6g} m in x, {float(extent[1]):.6g} m in y); expected a spacing below both"
-        )
-    # count the nodes before allocating them: a scan in the wrong unit can ask for 10^13 nodes
-    n_x, n_y = _grid_count(lower[0], upper[0], step), _grid_count(lower[1], upper[1], step)
-    if n_x * n_y > MAX_GRID_NODES:
-        raise ProfileInputError(
-            f"step: found {step:.6g} m, giving a {n_y} x {n_x} grid over a scan of {float(extent[0]):.6g} m x "
-            f"{float(extent[1]):.6g} m; expected at most {MAX_GRID_NODES} nodes (use a larger step, or check the "
-            "scan's length unit)"
-        )
-    x_nodes = _grid_axis(lower[0], upper[0], step)
-    y_nodes = _grid_axis(lower[1], upper[1], step)
-    grid_x, grid_y = np.meshgrid(x_nodes, y_nodes)
+    lower = _column_min(xy)
+    extent = _column_ptp(xy)
+    if rows is None:
+        row_index = np.arange(y_nodes.size)
+    else:
+        try:
+            positions = np.atleast_1d(np.asarray(rows, dtype=np.float64))
+        except (TypeError, ValueError):
+            raise ProfileInputError(f"rows: found {rows!r}; expected y positions in m") from None
+        if positions.ndim != 1 or positions.size == 0 or not np.all(np.isfinite(positions)):
+            raise ProfileInputError(f"rows: found {rows!r}; expected a 1-D list of finite y positions in m")
+        row_index = rows_for_positions(y_nodes, np.clip(positions, y_nodes[0], y_nodes[-1]))
+    grid_x, grid_y = np.meshgrid(x_nodes, y_nodes[row_index])
     query = np.column_stack((grid_x.ravel(), grid_y.ravel()))
-    # griddata itself falls back to a brute-force simplex search for every node
-    # outside the hull, so mask the hull first and interpolate only inside it.
+    query_row = np.repeat(row_index, x_nodes.size)
     lattice = lattice_axes(xy)
-    lattice_method = {"linear": "linear", "nearest": "nearest", "cubic": "cubic"}[method]
     if lattice is not None and method == "cubic" and min(lattice[0].size, lattice[1].size) < 4:
         lattice = None  # a cubic spline needs 4 nodes per axis
     if lattice is not None:
-        heights = _interpolate_lattice(lattice, array[:, 2], query, lattice_method)
+        values = _interpolate_lattice(lattice, array[:, 2], query, method)
     else:
         # Delaunay triangulation of coordinates normalised to the unit square: the triangles, and
         # so the heights, do not depend on the length unit or the origin of the file.
@@ -377,20 +616,29 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
         unit_query = (query - lower) / scale
         # griddata itself falls back to a brute-force simplex search for every node
         # outside the hull, so mask the hull first and interpolate only inside it.
-        inside = _inside_hull(unit_xy, unit_query)
-        order = _spatial_order(unit_xy)
-        heights = np.full(query.shape[0], np.nan)
+        inside = np.flatnonzero(_inside_hull(unit_xy, unit_query))
+        values = np.full(query.shape[0], np.nan)
+        todo = inside
         # scipy sets up one small LAPACK solve per triangle; a multi-threaded BLAS
         # only adds overhead there (measured 2-5x slower on the 2-core machine).
         with threadpool_limits(limits=1):
-            if method == "cubic":  # nodal gradients solved to 1e-12 (griddata: 1e-6), so that they do not
-                # depend on the coordinate scaling either
-                interpolator = CloughTocher2DInterpolator(unit_xy[order], array[order, 2], tol=1e-12,
-                                                          maxiter=10_000)
-                heights[inside] = interpolator(unit_query[inside])
-            else:
-                heights[inside] = griddata(unit_xy[order], array[order, 2], unit_query[inside], method=method)
-    heights = heights.reshape(grid_x.shape)
+            if rows is not None and method != "cubic":
+                unit_row_y = (y_nodes - lower[1]) / scale
+                local, done = _interpolate_rows_delaunay(unit_xy, array[:, 2], unit_query[inside],
+                                                         query_row[inside], unit_row_y, method)
+                values[inside[done]] = local[done]
+                todo = inside[~done]
+            if todo.size:
+                order = _spatial_order(unit_xy)
+                if method == "cubic":  # nodal gradients solved to 1e-12 (griddata: 1e-6), so that they do
+                    # not depend on the coordinate scaling either
+                    interpolator = CloughTocher2DInterpolator(unit_xy[order], array[order, 2], tol=1e-12,
+                                                              maxiter=10_000)
+                    values[todo] = interpolator(unit_query[todo])
+                else:
+                    values[todo] = griddata(unit_xy[order], array[order, 2], unit_query[todo], method=method)
+    heights = np.full((y_nodes.size, x_nodes.size), np.nan)
+    heights[row_index] = values.reshape(row_index.size, x_nodes.size)
     return xr.DataArray(
         heights,
         dims=("y", "x"),
@@ -406,5 +654,93 @@ def grid_surface(points, *, step: float = 0.5e-3, method: str = "linear") -> xr.
             "method": method,
             "n_points": int(array.shape[0]),
             "interpolation": "lattice" if lattice is not None else "delaunay",
+            "rows": "all" if rows is None else "profile rows only",
         },
     )
+
+
+def grid_axes(points, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """x and y nodes (m) of the grid :func:`grid_surface` builds at ``step`` over ``points``."""
+    _, x_nodes, y_nodes = _grid_nodes(_as_points(points), step)
+    return x_nodes, y_nodes
+
+
+def bin_surface(points, like: xr.DataArray) -> xr.DataArray:
+    """Mean height of the points in each cell of a grid (a map of a dense scan, no interpolation).
+
+    The cell of a node is the square of side ``step`` centred on it; a cell holding no point is
+    NaN. For scans with several points per cell this is a faithful map at O(N) cost, where an
+    interpolation would first triangulate every point.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        x, y, z in m (oriented as for :func:`grid_surface`).
+    like : xarray.DataArray
+        A grid ``z(y, x)`` of :func:`grid_surface` whose nodes are used.
+
+    Returns
+    -------
+    xarray.DataArray
+        Same nodes and attrs as ``like`` but ``method`` "binned", ``rows`` "all",
+        ``long_name`` "surface height (mean of the scan points in each grid cell)".
+
+    References
+    ----------
+    .. [1] Li, Z., Zhu, Q. & Gold, C. (2005). Digital Terrain Modeling: Principles and
+       Methodology. CRC Press (gridding by cell averaging).
+    """
+    array = _as_points(points)
+    x_nodes = np.asarray(like["x"].values, dtype=np.float64)
+    y_nodes = np.asarray(like["y"].values, dtype=np.float64)
+    step = float(like.attrs.get("grid_step_m", x_nodes[1] - x_nodes[0]))
+    ix = np.floor((array[:, 0] - x_nodes[0]) / step + 0.5).astype(np.int64)
+    iy = np.floor((array[:, 1] - y_nodes[0]) / step + 0.5).astype(np.int64)
+    keep = (ix >= 0) & (ix < x_nodes.size) & (iy >= 0) & (iy < y_nodes.size)
+    cell = iy[keep] * x_nodes.size + ix[keep]
+    size = x_nodes.size * y_nodes.size
+    counts = np.bincount(cell, minlength=size)
+    sums = np.bincount(cell, weights=array[keep, 2], minlength=size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan).reshape(y_nodes.size, x_nodes.size)
+    attrs = dict(like.attrs)
+    attrs.update(method="binned", rows="all",
+                 long_name="surface height (mean of the scan points in each grid cell)")
+    return xr.DataArray(mean, dims=("y", "x"), coords={"y": like["y"], "x": like["x"]}, name="z", attrs=attrs)
+
+
+#: Peak bytes of the gridding per point, per triangulated point and per grid node. Measured (peak
+#: RSS growth of grid_surface on 0.2 M and 0.4 M random points): 720 B per point when every point is
+#: triangulated, 58 B per point for profile rows only; the node figure counts the arrays held per
+#: node (coordinates, query, hull mask, heights, the DataArray).
+BYTES_PER_TRIANGULATED_POINT = 650
+BYTES_PER_POINT = 70
+BYTES_PER_NODE = 80
+
+
+def estimate_memory(n_points: int, n_nodes: int, *, triangulated_points: int | None = None) -> int:
+    """Bytes a gridding of ``n_points`` on ``n_nodes`` needs at its peak (an estimate).
+
+    ``triangulated_points`` is the number of points triangulated at once (all of them for a
+    whole-grid interpolation of a scattered scan, a band's worth for profile rows only, 0 for a
+    lattice scan); default ``n_points``.
+    """
+    triangulated = n_points if triangulated_points is None else triangulated_points
+    return int(BYTES_PER_POINT * n_points + BYTES_PER_TRIANGULATED_POINT * triangulated + BYTES_PER_NODE * n_nodes)
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (MemAvailable of /proc/meminfo), or None."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import os
+
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
