@@ -42,6 +42,8 @@ __all__ = [
     "JRC_REGRESSIONS",
     "RegressionStepWarning",
     "jrc_from_z2",
+    "jrc_from_theta",
+    "THETA_JRC_REGRESSIONS",
     "nearest_regression",
     "theta_max_c1",
     "fractal_dimension_divider",
@@ -400,8 +402,20 @@ JRC_REGRESSIONS: types.MappingProxyType = types.MappingProxyType(
             "linear", -2.31, 64.22, None, 1.0e-3, "Yu & Vayssade (1991)", "[VERIFY] coefficients",
         ),
         "tatone_grasselli": JRCRegression(
-            "power", -10.37, 51.85, 0.60, 0.5e-3, "Tatone & Grasselli (2010)",
-            "[VERIFY] coefficients and 0.5 mm step",
+            "power", -10.37, 51.85, 0.60, 0.5e-3, "attributed to Tatone & Grasselli (2010), unverified",
+            "[VERIFY] coefficients and 0.5 mm step: not traced to that paper (third-party code attributes "
+            "them to 'Barton'); docs/roughness.md",
+        ),
+    }
+)
+
+#: Published JRC regressions on the Grasselli-type parameter θ*max/(C+1) (degrees), fitted to
+#: the Barton & Choubey (1977) standard profiles; ``form`` as :class:`JRCRegression`.
+THETA_JRC_REGRESSIONS: types.MappingProxyType = types.MappingProxyType(
+    {
+        "tatone_grasselli_0.5mm": JRCRegression(
+            "power", -7.98, 3.95, 0.70, 0.5e-3, "Tatone & Grasselli (2010)",
+            "[VERIFY] coefficients (physics.md 9.5); the 1 mm relation of the paper could not be sourced",
         ),
     }
 )
@@ -509,6 +523,58 @@ def jrc_from_z2(z2_value, regression: str = "tse_cruden", step: float | None = N
             )
     elif hurst is not None:
         raise ProfileInputError("step: rescaling with hurst needs the profile step")
+    result = entry.evaluate(value)
+    return float(result) if np.ndim(result) == 0 else result
+
+
+def jrc_from_theta(theta_c1_deg, regression: str = "tatone_grasselli_0.5mm", step: float | None = None):
+    """JRC from the 2-D roughness parameter θ*max/(C+1) by a published regression.
+
+    ``JRC = 3.95 (θ*max/(C+1))^0.70 − 7.98`` with θ*max/(C+1) in degrees, for profiles sampled at
+    0.5 mm (Tatone & Grasselli 2010, fitted on the ten Barton & Choubey profiles; the paper uses
+    the mean of the two shear directions). The raw value is returned (negative for
+    θ*max/(C+1) < 2.9°, never clipped).
+
+    Parameters
+    ----------
+    theta_c1_deg : float or array_like
+        θ*max/(C+1) in degrees, >= 0 (for a profile: the mean of the forward and reverse values).
+    regression : str
+        A key of :data:`THETA_JRC_REGRESSIONS`.
+    step : float, optional
+        Sampling step Δx in m; a :class:`RegressionStepWarning` is issued when it differs from the
+        regression's step by more than 10 %.
+
+    Returns
+    -------
+    float or ndarray
+
+    References
+    ----------
+    .. [1] Tatone, B.S.A. & Grasselli, G. (2010). A new 2D discontinuity roughness parameter and
+       its correlation with JRC. Int. J. Rock Mech. Min. Sci. 47:1391-1400.
+    .. [2] Barton, N. & Choubey, V. (1977). The shear strength of rock joints in theory and
+       practice. Rock Mech. 10:1-54.
+    """
+    if not isinstance(regression, str) or regression not in THETA_JRC_REGRESSIONS:
+        raise ProfileInputError(f"regression: unknown name {regression!r}; expected one of "
+                                f"{sorted(THETA_JRC_REGRESSIONS)}")
+    entry = THETA_JRC_REGRESSIONS[regression]
+    try:
+        value = np.asarray(theta_c1_deg, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ProfileInputError(f"theta_c1_deg: expected a number or array of numbers, got {theta_c1_deg!r}") from None
+    if not np.all(np.isfinite(value)) or np.any(value < 0):
+        raise ProfileInputError(f"theta_c1_deg: expected finite values >= 0 in degrees, got {theta_c1_deg!r}")
+    if step is not None:
+        dx = positive_number("step", step)
+        if abs(dx - entry.step_m) > 0.1 * entry.step_m:
+            warnings.warn(
+                f"JRC regression {regression!r} ({entry.source}) was fitted at Δx = {entry.step_m * 1e3:g} mm; "
+                f"applied at Δx = {dx * 1e3:g} mm (differs by more than 10 %)",
+                RegressionStepWarning,
+                stacklevel=2,
+            )
     result = entry.evaluate(value)
     return float(result) if np.ndim(result) == 0 else result
 
@@ -1012,6 +1078,7 @@ ROUGHNESS_KEYS: tuple[str, ...] = (
     "imax_deg", "iavg_deg", "imax_reverse_deg", "iavg_reverse_deg", "imax_both_deg", "iavg_both_deg",
     "sigma_i_deg", "z2", "rp", "jrc_tse_cruden", "jrc_yu_vayssade", "jrc_tatone_grasselli",
     "theta_max_deg", "c_param", "l0", "theta_max_c1_deg", "theta_max_c1_reverse_deg", "theta_fit_residual",
+    "jrc_tatone_grasselli_theta",
     "fractal_dimension", "fractal_fit_min_mm", "fractal_fit_max_mm",
     "hurst_exponent", "hurst_fit_min_mm", "hurst_fit_max_mm", "hurst_r2", "hurst_n_lags",
     "fractal_dimension_variogram", "hurst_exponent_rl",
@@ -1034,7 +1101,10 @@ ROUGHNESS_ATTRS: dict[str, tuple[str, str]] = {
     "rp": ("1", "roughness profile index Rp (true / projected length)"),
     "jrc_tse_cruden": ("1", "JRC from Z2, Tse & Cruden (1979), fitted at dx = 1.27 mm"),
     "jrc_yu_vayssade": ("1", "JRC from Z2, Yu & Vayssade (1991), relation nearest to dx"),
-    "jrc_tatone_grasselli": ("1", "JRC from Z2, Tatone & Grasselli (2010), fitted at dx = 0.5 mm"),
+    "jrc_tatone_grasselli": ("1", "JRC from Z2, 51.85 Z2^0.60 - 10.37 (attributed to Tatone & Grasselli 2010, "
+                                  "unverified), fitted at dx = 0.5 mm"),
+    "jrc_tatone_grasselli_theta": ("1", "JRC from the forward/reverse mean of theta*max/(C+1), Tatone & Grasselli "
+                                        "(2010), fitted at dx = 0.5 mm"),
     "theta_max_deg": ("degree", "maximum apparent inclination facing the shear direction, theta*max"),
     "c_param": ("1", "fitting parameter C of the Grasselli model, shear direction"),
     "l0": ("1", "fraction of true length facing the shear direction, L0"),
@@ -1148,6 +1218,8 @@ def profile_roughness(x, z, *, direction: int = +1, step: float | None = None) -
         "theta_max_c1_deg": theta_forward["theta_max_c1_deg"],
         "theta_max_c1_reverse_deg": theta_reverse["theta_max_c1_deg"],
         "theta_fit_residual": theta_forward["residual"],
+        "jrc_tatone_grasselli_theta": jrc_from_theta(
+            0.5 * (theta_forward["theta_max_c1_deg"] + theta_reverse["theta_max_c1_deg"]), step=dx),
         "fractal_dimension": divider["dimension"],
         "fractal_fit_min_mm": divider["fit_range_m"][0] * 1e3,
         "fractal_fit_max_mm": divider["fit_range_m"][1] * 1e3,
