@@ -533,7 +533,7 @@ def jrc_from_theta(theta_c1_deg, regression: str = "tatone_grasselli_0.5mm", ste
     ``JRC = 3.95 (θ*max/(C+1))^0.70 − 7.98`` with θ*max/(C+1) in degrees, for profiles sampled at
     0.5 mm (Tatone & Grasselli 2010, fitted on the ten Barton & Choubey profiles; the paper uses
     the mean of the two shear directions). The raw value is returned (negative for
-    θ*max/(C+1) < 2.9°, never clipped).
+    θ*max/(C+1) < 2.73°, never clipped).
 
     Parameters
     ----------
