@@ -781,8 +781,13 @@ def fractal_dimension_divider(x, z, *, divider_lengths=None) -> dict:
     Notes
     -----
     For self-affine profiles the divider dimension depends on the vertical
-    exaggeration and on the ruler range (Brown 1987); rock profiles
-    typically give 1.00-1.05.
+    exaggeration and on the ruler range (Brown 1987; Malinverno 1990): with
+    rulers above the crossover length it is about 1.00 whatever the Hurst
+    exponent, and rescaling the heights (another height unit, a vertical
+    exaggeration) changes it. Rock profiles typically give 1.00-1.05. For a
+    dimension that does not depend on the scaling of x or z use
+    ``2 - H`` of :func:`hurst_variogram` (``fractal_dimension_variogram`` of
+    :func:`profile_roughness`).
 
     References
     ----------
@@ -793,6 +798,8 @@ def fractal_dimension_divider(x, z, *, divider_lengths=None) -> dict:
     .. [3] Lee, Y.-H., Carr, J.R., Barr, D.J. & Haas, C.J. (1990). The fractal
        dimension as a measure of the roughness of rock discontinuity
        profiles. Int. J. Rock Mech. Min. Sci. 27:453-464.
+    .. [4] Malinverno, A. (1990). A simple method to estimate the fractal
+       dimension of a self-affine series. Geophys. Res. Lett. 17:1953-1956.
     """
     x, z = _validate_profile(x, z, increasing=False)
     # Walk a copy scaled to unit size (the method is scale-free), so that squared distances
@@ -1153,7 +1160,10 @@ def profile_roughness(x, z, *, direction: int = +1, step: float | None = None) -
     dict[str, float]
         ``n_segments`` is an int, every other value a float (nan where a
         quantity is undefined, e.g. log-form JRC or Hurst exponents of a flat
-        profile). JRC values are raw regression outputs; a
+        or short profile, see :func:`hurst_variogram`). ``hurst_r2`` and
+        ``hurst_n_lags`` describe the variogram fit,
+        ``fractal_dimension_variogram`` is ``2 - hurst_exponent``. JRC values
+        are raw regression outputs (negative values kept); a
         :class:`RegressionStepWarning` is issued for each regression applied
         more than 10 % away from its fitting step.
 
@@ -1167,6 +1177,7 @@ def profile_roughness(x, z, *, direction: int = +1, step: float | None = None) -
     .. [6] El-Soudani, S.M. (1978). Metallography 11:247-336.
     .. [7] Brown, S.R. (1987). Geophys. Res. Lett. 14:1095-1098.
     .. [8] Malinverno, A. (1990). Geophys. Res. Lett. 17:1953-1956.
+    .. [9] Tatone, B.S.A. & Grasselli, G. (2010) (JRC from θ*max/(C+1)), as [4].
     """
     x, z = _validate_profile(x, z)
     sign = _direction(direction)
