@@ -139,3 +139,19 @@ def test_step_finer_than_the_point_spacing_warns(tmp_path):
     assert status == 0, stderr
     warning = [line for line in stderr.splitlines() if "finer than the scan" in line]
     assert len(warning) == 1 and "step(s) 0.5 mm" in warning[0] and "lattice spacing (0.7 mm)" in warning[0]
+
+
+@pytest.mark.parametrize("method", ["linear", "cubic"])
+def test_profile_rows_of_a_lattice_and_of_cubic_equal_the_whole_grid(method):
+    x, y = np.meshgrid(np.arange(30) * 0.7e-3, np.arange(20) * 0.7e-3)
+    lattice = np.column_stack((x.ravel(), y.ravel(), _heights(np.column_stack((x.ravel(), y.ravel())))))
+    scattered = np.column_stack((_dense(3000)[:, :2] * 0.5, _heights(_dense(3000) * 0.5)))
+    for points in (lattice, scattered):
+        full = grid_surface(points, step=0.5e-3, method=method)
+        positions = profile_positions(full["y"].values, 3)
+        part = grid_surface(points, step=0.5e-3, method=method, rows=positions)
+        needed = rows_for_positions(full["y"].values, positions)
+        # the lattice and cubic paths interpolate the same way for rows as for the whole grid; the scattered
+        # linear path computes its own barycentric weights: rounding only (heights ~1e-3 m)
+        assert np.array_equal(np.isnan(part.values[needed]), np.isnan(full.values[needed]))
+        np.testing.assert_allclose(part.values[needed], full.values[needed], rtol=0, atol=1e-17)
