@@ -128,7 +128,10 @@ def plot_profiles(profiles: Sequence, path: str | os.PathLike | None = None, *, 
     if offset is None:
         ranges = [np.nanmax(z) - np.nanmin(z) for _, z in pairs if np.any(np.isfinite(z))]
         offset = 1.2 * max(ranges) if ranges and max(ranges) > 0 else 1e-3
-    figure = Figure(figsize=(8.0, 1.2 + 0.9 * len(pairs)), layout="constrained")
+    height = 1.2 + 0.9 * len(pairs)
+    # fixed margins (the constrained-layout solver doubles the drawing time): legend in the right 22 %
+    figure = Figure(figsize=(8.0, height))
+    figure.subplots_adjust(left=0.09, right=0.78, bottom=0.55 / height, top=1.0 - 0.4 / height)
     axes = figure.add_subplot()
     for k, ((x, z), label) in enumerate(zip(pairs, labels)):
         shift = -k * offset
@@ -136,7 +139,12 @@ def plot_profiles(profiles: Sequence, path: str | os.PathLike | None = None, *, 
         if step is not None and x.size <= 400:
             axes.plot(x * _MM_PER_M, (z + shift) * _MM_PER_M, ".", ms=3, color=line.get_color())
     axes.set_xlabel("x (shear direction) [mm]")
-    axes.set_ylabel(f"z [mm], profiles offset by {offset * _MM_PER_M:.3g} mm")
+    if len(pairs) == 1:
+        axes.set_ylabel("z [mm]")
+    elif len(pairs) == 2:  # a short figure: a short label
+        axes.set_ylabel(f"z [mm], offset {offset * _MM_PER_M:.3g} mm")
+    else:
+        axes.set_ylabel(f"z [mm], profiles offset by {offset * _MM_PER_M:.3g} mm")
     axes.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     default_title = "profiles" if step is None else f"profiles sampled at Δx = {step * _MM_PER_M:g} mm"
     axes.set_title(title or default_title)
