@@ -361,8 +361,7 @@ def _check_memory(needed: int, what: str) -> None:
             f"--grid-step: {what} needs about {needed / 1e9:.2f} GB of memory, {available / 1e9:.2f} GB are "
             "available; expected a coarser --grid-step, fewer points, or --surface binned")
     shown = f", {available / 1e9:.1f} GB available" if available is not None else ""
-    if needed > 200e6:
-        _note("profiles", f"memory: {what} needs about {needed / 1e9:.2f} GB{shown}")
+    _note("profiles", f"memory: {what} needs about {needed / 1e6:,.0f} MB{shown}")
 
 
 def _warn_fine_steps(points: np.ndarray, surface, steps_mm) -> None:
