@@ -9,7 +9,8 @@ to a temporary folder; then, side by side in one run:
   DIR --no-render`` (5 profiles x 5 steps, interpreter start, imports, every
   output file and figure), in a subprocess;
 
-and prints both and their ratio (target: run <= 3 x parse). It then times
+and prints both, wall clock and CPU (the CPU figures are the robust ones on a
+shared machine), and their ratios (target: run <= 3 x parse). It then times
 each stage in-process (read, orient and level, grid the profile rows, bin
 the map, extract, resample, roughness), wall and CPU. Usage::
 
@@ -22,6 +23,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import sys
 import tempfile
 import time
@@ -79,14 +81,17 @@ def run(n_points: int, seed: int) -> dict:
         build_s = time.perf_counter() - start
         size_mb = scan.stat().st_size / 1e6
 
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         np.loadtxt(scan)
-        parse_s = time.perf_counter() - start
+        parse_s, parse_cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")])))
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "studies.cli", "profiles", str(scan), "--out",
                                str(Path(folder) / "out"), "--no-render"], capture_output=True, text=True, env=env)
         run_s = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        run_cpu_s = (after.ru_utime - children.ru_utime) + (after.ru_stime - children.ru_stime)
         if done.returncode != 0:
             raise RuntimeError(f"jointlab profiles failed ({done.returncode}): {done.stderr.strip()}")
 
@@ -129,6 +134,9 @@ def run(n_points: int, seed: int) -> dict:
         "parse_numpy_loadtxt_s": round(parse_s, 3),
         "jointlab_profiles_run_s": round(run_s, 3),
         "run_over_parse": round(run_s / parse_s, 2),
+        "parse_cpu_s": round(parse_cpu_s, 3),
+        "jointlab_profiles_run_cpu_s": round(run_cpu_s, 3),
+        "run_over_parse_cpu": round(run_cpu_s / parse_cpu_s, 2),
         "target_ratio": TARGET_RATIO,
         "profile_points_fine": [int(p.size) for p in fine],
         "stages_s": {k: round(v, 3) for k, v in times.items()},
@@ -154,9 +162,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"profiles pipeline, {result['points']:,} points ({result['scan_file_mb']} MB text), "
           f"grid {result['grid_shape'][0]} x {result['grid_shape'][1]} at 0.5 mm, {result['machine']}")
-    print(f"  numpy.loadtxt parse of the file      {result['parse_numpy_loadtxt_s']:8.3f} s")
-    print(f"  jointlab profiles, whole run         {result['jointlab_profiles_run_s']:8.3f} s   "
-          f"= {result['run_over_parse']:.2f} x parse (target <= {TARGET_RATIO:g} x)")
+    print(f"  {'':<36} {'wall':>8}   {'CPU':>8}")
+    print(f"  numpy.loadtxt parse of the file      {result['parse_numpy_loadtxt_s']:8.3f} s {result['parse_cpu_s']:8.3f} s")
+    print(f"  jointlab profiles, whole run         {result['jointlab_profiles_run_s']:8.3f} s "
+          f"{result['jointlab_profiles_run_cpu_s']:8.3f} s   = {result['run_over_parse']:.2f} x parse wall, "
+          f"{result['run_over_parse_cpu']:.2f} x parse CPU (target <= {TARGET_RATIO:g} x)")
     print(f"  in-process stages:\n  {'stage':<20} {'wall':>8}   {'CPU':>8}")
     for name, seconds in result["stages_s"].items():
         print(f"  {name:<20} {seconds:8.3f} s {result['stages_cpu_s'][name]:8.3f} s")
