@@ -63,16 +63,23 @@ def _max_relative(rows_a, rows_b) -> float:
     return worst
 
 
-@pytest.mark.parametrize("kind", ["lattice", "tilted lattice", "scattered"])
+def _noisy(points: np.ndarray) -> np.ndarray:
+    noisy = points.copy()
+    noisy[:, 2] += np.random.default_rng(7).normal(0.0, 0.01e-3, len(points))  # scanner noise, sd 0.01 mm
+    return noisy
+
+
+@pytest.mark.parametrize("kind", ["lattice", "tilted lattice", "noisy lattice", "scattered", "noisy scattered"])
 def test_same_scan_in_m_and_mm_gives_the_same_roughness(kind, tmp_path):
     points = {"lattice": lambda: _lattice_points(), "tilted lattice": lambda: _lattice_points(np.tan(np.radians(1.0))),
-              "scattered": _scattered_points}[kind]()
+              "noisy lattice": lambda: _noisy(_lattice_points()), "scattered": _scattered_points,
+              "noisy scattered": lambda: _noisy(_scattered_points())}[kind]()
     in_mm, in_m = _write_both(points, tmp_path)
     # the two files hold the same digits; read, they differ by rounding of the unit conversion
-    assert not np.array_equal(in_mm, in_m) or kind == "scattered"
+    assert not np.array_equal(in_mm, in_m) or "scattered" in kind
     surface_mm, rows_mm = _roughness(in_mm)
     surface_m, rows_m = _roughness(in_m)
-    assert surface_mm.attrs["interpolation"] == ("delaunay" if kind == "scattered" else "lattice")
+    assert surface_mm.attrs["interpolation"] == ("delaunay" if "scattered" in kind else "lattice")
     inside = np.isfinite(surface_mm.values)
     assert np.array_equal(inside, np.isfinite(surface_m.values))
     scale = np.nanmax(np.abs(surface_mm.values))
