@@ -400,6 +400,23 @@ def _levelled(points: np.ndarray) -> tuple[np.ndarray, str]:
                       "--no-remove-plane keeps the heights as scanned")
 
 
+def _hurst_reasons(sampled, steps_mm, rows) -> str | None:
+    """One line saying why the variogram Hurst exponent is NaN where it is (None if nowhere)."""
+    from profiles.roughness import hurst_variogram
+
+    reasons: dict[str, list[str]] = {}
+    for per_step, row_group in zip(sampled, _group_rows(rows, len(steps_mm))):
+        for pair, row in zip(per_step, row_group):
+            if pair is None or math.isfinite(row["hurst_exponent"]):
+                continue
+            reason = hurst_variogram(*pair)["reason"] or "no fit"
+            reasons.setdefault(reason, []).append(f"{row['profile']}@{row['step_mm']:g}mm")
+    if not reasons:
+        return None
+    return "note: Hurst exponent (variogram) NaN for " + "; ".join(
+        f"{', '.join(cells)} ({reason})" for reason, cells in reasons.items())
+
+
 def _reason(error: ProfileInputError) -> str:
     """The message of an error without the leading ``--option:`` (the caller names the cell)."""
     text = " ".join(str(error).split())
@@ -503,6 +520,9 @@ def _run_profiles(args) -> int:
     if skipped:
         _note("profiles", f"warning: {len(skipped)} of {len(rows)} (profile, step) cells not computed (NaN in "
                           f"every output): {'; '.join(skipped)}")
+    hurst_note = _hurst_reasons(sampled, steps_mm, rows)
+    if hurst_note:
+        _note("profiles", hurst_note)
 
     provenance = {
         "source": str(args.scan),

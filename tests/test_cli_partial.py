@@ -71,3 +71,18 @@ def test_exit_2_only_when_nothing_can_be_computed(short_scan, tmp_path):
     error = [line for line in stderr.splitlines() if "error" in line]
     assert len(error) == 1 and "no (profile, step) could be computed" in error[0] and "at step 9 mm" in error[0]
     assert not out.exists()
+
+
+def test_nan_hurst_exponents_are_explained_once(short_scan, tmp_path):
+    # the 15 mm profiles have 31 points at 0.5 mm and 16 at 1 mm: fewer than the 32 a variogram fit needs
+    status, _, stderr = _run(["profiles", short_scan, "--steps", "0.5", "1", "--n-profiles", 2,
+                              "--out", tmp_path / "o", "--no-render"])
+    assert status == 0, stderr
+    notes = [line for line in stderr.splitlines() if "Hurst exponent (variogram) NaN" in line]
+    assert len(notes) == 1
+    for cell in ("1@0.5mm", "1@1mm", "2@0.5mm", "2@1mm"):
+        assert cell in notes[0]
+    assert "31 points; the variogram fit needs at least 32" in notes[0] and "16 points" in notes[0]
+    rows = _rows(tmp_path / "o")
+    assert all(math.isnan(float(row["hurst_exponent"])) for row in rows)
+    assert all(math.isfinite(float(row["z2"])) for row in rows)
