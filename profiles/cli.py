@@ -18,6 +18,11 @@ step → roughness) and writes, into DIR:
                                                  off-screen VTK back end works)
 ===============================================  ==============================================
 
+The scan is levelled (least-squares plane removed, the tilt printed) unless
+``--no-remove-plane``. A (profile, step) that cannot be computed is NaN in
+every output (no profile CSV or PFC tables) and named in one warning; the run
+fails only when no (profile, step) can be computed.
+
 Everything is computed first and written into a hidden temporary folder
 next to DIR, which is renamed to DIR at the end: on any error nothing is left
 behind. An existing DIR is refused unless ``--overwrite`` is given, which
