@@ -76,6 +76,12 @@ def register(subparsers) -> None:
                         help="uniform samples at R_min (no grading; slower at fine steps)")
     parser.add_argument("--height", type=float, default=0.030, metavar="M", help="sample height (m)")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
+    parser.add_argument("--joint-kn", type=float, default=None, metavar="PA_PER_M",
+                        help="macroscopic joint normal stiffness K_n (Pa/m); default: the joint calibration's "
+                             "(laboratory planar tests, 3e10)")
+    parser.add_argument("--joint-ks", type=float, default=None, metavar="PA_PER_M",
+                        help="macroscopic joint shear stiffness K_s (Pa/m); default: the joint calibration's "
+                             "(laboratory planar tests, 1.133e10)")
     parser.add_argument("--displacement-per-step", type=float, default=None, metavar="M",
                         help="grip advance per DEM step at full speed (m; default 2.5e-5 R_min)")
     parser.add_argument("--ramp-steps", type=int, default=None, metavar="N", help="steps of the grip velocity ramp")
@@ -218,6 +224,15 @@ def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vt
     return 0 if ds.attrs["runs_failed"] == 0 else 1
 
 
+def _joint_option(args):
+    """The joint properties of ``--joint-kn`` / ``--joint-ks`` (None: the study's default)."""
+    if args.joint_kn is None and args.joint_ks is None:
+        return None
+    from dem.shearbox.sample import calibrated_joint_properties, with_joint_stiffness
+
+    return with_joint_stiffness(calibrated_joint_properties(args.genesis), args.joint_kn, args.joint_ks)
+
+
 def run_study_command(args) -> int:
     from .study import plan_study
 
@@ -258,7 +273,7 @@ def run_study_command(args) -> int:
                       fine_band=args.fine_band, height=args.height, shear_displacement=args.shear_displacement,
                       seed=args.seed, strong_bonds=args.strong_bonds, jcs=args.jcs,
                       lab_peak_shear_stress=args.lab_peak, tensile_strength=args.tensile_strength, config=config,
-                      stop_rule=stop_rule)
+                      stop_rule=stop_rule, joint=_joint_option(args))
     cache = Path(args.cache) if args.cache else out.with_suffix(".cache")
     if cache.exists() and not cache.is_dir():
         raise NotADirectoryError(f"--cache: {cache} exists and is not a folder; expected a folder (or a new name)")

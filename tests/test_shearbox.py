@@ -65,6 +65,29 @@ def test_planar_joint_slides_at_the_smooth_joint_friction(planar_run):
     assert abs(ds["normal_displacement"].values[-1]) < 1e-2 * ds["shear_displacement"].values[-1]
 
 
+def test_planar_joint_is_mated_with_the_lab_stiffness(planar_run):
+    # the joint calibration's laboratory planar-joint stiffnesses are the joint's own: under
+    # sigma_n the joint closes sigma_n / K_n, before slip it deforms at K_s (both within 15 %,
+    # measured 0.1 % and 0.5 %), and it slides at mu (within 1 %), on the joint's own relative
+    # displacements (its walls), not the plate's or the grip's
+    sample, _, ds = planar_run
+    joint = sample.sim.state.surface_joint
+    assert joint.normal_stiffness == pytest.approx(30e9) and joint.shear_stiffness == pytest.approx(11.33e9, rel=1e-3)
+    closure = ds["joint_normal_closure"].values[0]
+    assert closure == pytest.approx(1e6 / joint.normal_stiffness, rel=0.15)
+    assert ds.attrs["joint_normal_closure_m"] == closure
+    tau = ds["joint_shear_stress"].values
+    slip = ds["joint_shear_displacement"].values
+    elastic = (tau > 0.05 * joint.friction * 1e6) & (tau < 0.5 * joint.friction * 1e6)
+    assert np.count_nonzero(elastic) >= 3
+    assert np.polyfit(slip[elastic], tau[elastic], 1)[0] == pytest.approx(joint.shear_stiffness, rel=0.15)
+    sliding = ds["shear_displacement"].values > 0.8 * ds["shear_displacement"].values[-1]
+    np.testing.assert_allclose(tau[sliding] / ds["joint_normal_stress"].values[sliding], joint.friction, rtol=0.01)
+    # the whole trace that still faces the other wall carries load
+    u_end = ds["shear_displacement"].values[-1]
+    assert joint.contact_fraction() == pytest.approx(1.0 - u_end / sample.length, abs=0.01)
+
+
 def test_two_block_ids_never_change_and_no_ball_crosses_the_joint(planar_run):
     sample, before, ds = planar_run
     b = sample.sim.state.balls

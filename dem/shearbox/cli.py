@@ -89,6 +89,12 @@ def register(subparsers) -> None:
     parser.add_argument("--cns", type=float, default=0.0, metavar="PA_PER_M",
                         help="CNS boundary normal stiffness (Pa/m); 0 = CNL")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
+    parser.add_argument("--joint-kn", type=float, default=None, metavar="PA_PER_M",
+                        help="macroscopic joint normal stiffness K_n (Pa/m); default: the joint calibration's "
+                             "(laboratory planar tests, 3e10)")
+    parser.add_argument("--joint-ks", type=float, default=None, metavar="PA_PER_M",
+                        help="macroscopic joint shear stiffness K_s (Pa/m); default: the joint calibration's "
+                             "(laboratory planar tests, 1.133e10)")
     parser.add_argument("--height", type=float, default=0.030, metavar="M", help="sample height (m)")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
@@ -252,7 +258,8 @@ def run(args) -> int:
     from profiles.criteria import patton_shear_strength
     from profiles.roughness import inclination_stats
 
-    from .sample import ShearBoxWarning, build_sample, calibrated_joint_properties, default_material, place_profile
+    from .sample import (ShearBoxWarning, build_sample, calibrated_joint_properties, default_material, place_profile,
+                         with_joint_stiffness)
     from .test import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test, run_shear_test,
                        write_result)
 
@@ -287,7 +294,7 @@ def run(args) -> int:
         raise DEMInputError(f"--shear-displacement: {shear!r} m is not shorter than half the joint length "
                             f"({length * 1e3:.4g} mm, {source}); expected < {0.5 * length!r} m (the blocks would "
                             f"overlap on less than half the joint)")
-    joint = calibrated_joint_properties(args.genesis)
+    joint = with_joint_stiffness(calibrated_joint_properties(args.genesis), args.joint_kn, args.joint_ks)
     config = ShearTestConfig(normal_stress=sigma, shear_displacement=shear, cns_stiffness=float(args.cns),
                              progress=True)
     config.validate()

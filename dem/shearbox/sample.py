@@ -97,7 +97,8 @@ from ..simulation import Simulation
 from ..state import Parameters
 
 __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
-           "thesis_joint_properties", "calibrated_joint_properties", "stress_scaled_joint_properties", "JOINT_LENGTH_RATIO", "place_profile", "sawtooth_profile", "particles_per_segment",
+           "thesis_joint_properties", "calibrated_joint_properties", "stress_scaled_joint_properties",
+           "with_joint_stiffness", "JOINT_LENGTH_RATIO", "place_profile", "sawtooth_profile", "particles_per_segment",
            "check_profile_resolution", "default_fine_band", "FINE_BAND_BULK_DIAMETERS",
            "ShearSample", "build_sample", "load_sample", "set_joint_properties", "default_material", "DATA_FOLDER"]
 
@@ -255,6 +256,29 @@ def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ra
                                   f"K_n = {lab['normal_stiffness']:.4g} Pa/m, K_s = {lab['shear_stiffness']:.4g} Pa/m "
                                   f"divided by L_rat = {ratio:.4g} (planar joint, eq. 4.1; {genesis} sample); "
                                   f"phi_b = {lab['friction_angle_deg']:.4g} deg")
+
+
+def with_joint_stiffness(joint: JointProperties, normal_stiffness=None, shear_stiffness=None) -> JointProperties:
+    """``joint`` with the macroscopic joint stiffnesses K_n, K_s [Pa/m] given (None keeps the
+    calibration's): the micro-parameters are ``K / L_rat`` (L_rat = 1 for the two-block joint
+    walls, which cover the whole trace).
+
+    Raises
+    ------
+    DEMInputError
+        A stiffness that is not finite and > 0.
+    """
+    changes = {}
+    for name, key, value in (("--joint-kn", "normal_stiffness", normal_stiffness),
+                             ("--joint-ks", "shear_stiffness", shear_stiffness)):
+        if value is None:
+            continue
+        value = positive_number(name, value, error=DEMInputError)
+        changes[key] = float(value) / joint.length_ratio
+    if not changes:
+        return joint
+    words = ", ".join(f"{key.split('_')[0]} K = {value * joint.length_ratio:.4g} Pa/m" for key, value in changes.items())
+    return joint.replace(source=f"{joint.source}; macroscopic {words} given", **changes)
 
 
 def stress_scaled_joint_properties(normal_stress, genesis="two-block", *, lab_path=None) -> JointProperties:

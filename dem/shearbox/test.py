@@ -1070,6 +1070,8 @@ class _ShearRun:
             "thickness_m": float(sample.thickness),
             "gap_m": float(s["gap"]),
             "particles": int(len(sim.state.balls)),
+            "joint_model": "surface joint" if getattr(sim.state, "surface_joint", None) is not None else "smooth joints",
+            "joint_normal_closure_m": float(s.get("joint_normal_closure_seated", float("nan"))),
             "radius_min_m": s["r_min"],
             "radius_max_m": s["r_max"],
             "material_radius_min_m": float(sample.material.radius_min),
