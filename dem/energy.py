@@ -8,7 +8,8 @@ Balance (checked by the tests)::
 * kinetic: ½ m* v² + ½ I* ω² with the leapfrog velocities v(t - dt/2) and the
   inertial masses.
 * strain: elastic energy in linear contacts, wall contacts, parallel bonds and
-  smooth joints (``F²/(2K)`` per spring), from the forces of the last force
+  smooth joints (``F²/(2K)`` per spring; each law's term, ``strain_<law>``, comes
+  from its ``strain_energy`` hook, :mod:`dem.laws.registry`), from the forces of the last force
   evaluation, i.e. at x(t). The balance uses it moved to the half step,
   ``strain - dt/2 (Σ_balls F·v + M ω + Σ_walls F_wall·v_wall)`` (first-order
   Taylor shift, reported as ``strain_half_step_shift``), so that every term is
@@ -39,29 +40,8 @@ import numpy as np
 from numba import njit
 
 from .laws.linear import linear_strain_energy
-from .laws.registry import BONDED, SMOOTH_JOINT, bond_strain_energy
+from .laws.registry import strain_energies
 from .state import State
-
-
-@njit(cache=True)
-def _contact_strain(C, thickness):
-    linear = 0.0
-    bond = 0.0
-    joint = 0.0
-    for k in range(C.kind.shape[0]):
-        kind = C.kind[k]
-        if kind == SMOOTH_JOINT:
-            area = C.sj_area[k]
-            if C.sj_kn[k] > 0.0 and area > 0.0:
-                joint += 0.5 * C.sj_fn[k] ** 2 / (C.sj_kn[k] * area)
-            if C.sj_ks[k] > 0.0 and area > 0.0:
-                joint += 0.5 * C.sj_fs[k] ** 2 / (C.sj_ks[k] * area)
-            continue
-        linear += linear_strain_energy(C.kn[k], C.ks[k], C.fn[k], C.fs[k])
-        if kind == BONDED:
-            bond += bond_strain_energy(C.pb_kn[k], C.pb_ks[k], C.pb_radius[k], thickness,
-                                       C.pb_fn[k], C.pb_fs[k], C.pb_moment[k])
-    return linear, bond, joint
 
 
 @njit(cache=True)
@@ -89,14 +69,14 @@ def energy_ledger(state: State, include_balance: bool = True) -> dict:
     left side minus right side of the balance in the module docstring."""
     b = state.balls
     g = np.asarray(state.params.gravity, dtype=float)
-    linear, bond, joint = _contact_strain(state.contacts.kernel_view(), state.params.thickness)
+    # per law, in registry order; the wall springs are linear springs, listed and summed after the linear term
+    (linear_name, linear), *law_terms = strain_energies(state.contacts, state.params.thickness).items()
     wall = _wall_strain(state.wall_contacts.kernel_view())
     out = {
         "kinetic": kinetic_energy(state),
-        "strain_linear": float(linear),
+        linear_name: linear,
         "strain_wall": float(wall),
-        "strain_bond": float(bond),
-        "strain_smooth_joint": float(joint),
+        **dict(law_terms),
         "gravity_potential": float(-np.sum(b.mass * ((b.position - 0.5 * state.params.dt * b.velocity) @ g))),
         "friction": float(np.sum(state.contacts.slip_work) + np.sum(state.wall_contacts.slip_work)
                           + state.ledger[0]),
@@ -104,7 +84,9 @@ def energy_ledger(state: State, include_balance: bool = True) -> dict:
         "breakage": float(np.sum(state.contacts.breakage_energy) + state.ledger[1]),
         "boundary_work": float(np.sum(state.walls.work) + np.sum(b.boundary_work)),
     }
-    out["strain"] = out["strain_linear"] + out["strain_wall"] + out["strain_bond"] + out["strain_smooth_joint"]
+    out["strain"] = linear + out["strain_wall"]
+    for _name, term in law_terms:
+        out["strain"] += term
     w = state.walls
     power = (np.sum(b.force * b.velocity) + np.sum(b.moment * b.spin) + np.sum(w.force * w.velocity))
     out["strain_half_step_shift"] = float(-0.5 * state.params.dt * power)

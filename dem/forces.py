@@ -2,7 +2,7 @@
 
 :func:`ball_contact_rows` and :func:`ball_wall_rows` handle ball ``a``: for every contact row with ``i == a``
 (rows are sorted by i, so they are contiguous) it computes the pair geometry,
-calls :func:`dem.laws.registry.update_contact`, writes the contact's total
+calls :func:`dem.laws.dispatch.update_contact`, writes the contact's total
 force and moments to the per-contact arrays and sums the A-side reactions in
 row order; then the ball's wall contacts. It writes only its own rows and
 wall rows, so the result does not depend on which thread runs it. The step
@@ -22,10 +22,19 @@ import math
 import numpy as np
 from numba import njit
 
-from .laws.registry import LINEAR, SMOOTH_JOINT, update_contact
-from .laws.smooth_joint import segment_under_point
+from .laws.dispatch import update_contact
+from .laws.registry import (CF_FN, CF_FS, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN,
+                            CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE,
+                            CF_SJ_UN, CF_SJ_US, CI_ACTIVE, CI_KIND, CI_SJ_STATE, CI_SJ_UPPER_IS_B, LINEAR, SMOOTH_JOINT)
+from .laws.smooth_joint import (SJ_BONDED, SJ_UNBONDED, segment_under_point, smooth_joint_area,
+                                smooth_joint_frame_from_segment)
 from .laws.wall import closest_point_on_segment, wall_update
-from .state import (CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_MOMENT_A, CF_MOMENT_B, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CI_ACTIVE, CI_KIND, CI_SJ_STATE, CI_SJ_UPPER_IS_B)
+
+
+#: contact fields :func:`form_joint_contact` writes when the joint rule turns a row into a smooth joint
+JOINT_RULE_FIELDS = ("kind", "active", "sj_nx", "sj_ny", "sj_upper_is_b", "sj_kn", "sj_ks", "sj_area", "sj_friction",
+                     "sj_tan_dilation", "sj_tensile", "sj_cohesion", "sj_tan_bond_friction", "sj_state", "sj_fn",
+                     "sj_fs", "sj_un", "sj_us", "fn", "fs")
 
 
 @njit(cache=True, error_model="numpy")
@@ -41,11 +50,8 @@ def form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, radius_a, radius_b, block
     """
     cx = ax + arm_a * nx
     seg = segment_under_point(P.profile_x, P.profile_y, cx)
-    dx = P.profile_x[seg + 1] - P.profile_x[seg]
-    dy = P.profile_y[seg + 1] - P.profile_y[seg]
-    length = math.hypot(dx, dy)
-    jnx = -dy / length
-    jny = dx / length
+    jnx, jny = smooth_joint_frame_from_segment(P.profile_x[seg], P.profile_y[seg], P.profile_x[seg + 1],
+                                               P.profile_y[seg + 1])
     I[CI_KIND][k] = SMOOTH_JOINT
     I[CI_ACTIVE][k] = 1
     F[CF_SJ_NX][k] = jnx
@@ -53,13 +59,13 @@ def form_joint_contact(k, F, I, ax, ay, nx, ny, arm_a, radius_a, radius_b, block
     I[CI_SJ_UPPER_IS_B][k] = 1 if block_b == P.upper_block else 0
     F[CF_SJ_KN][k] = P.sj_kn
     F[CF_SJ_KS][k] = P.sj_ks
-    F[CF_SJ_AREA][k] = 2.0 * P.sj_radius_multiplier * min(radius_a, radius_b) * P.thickness
+    F[CF_SJ_AREA][k] = smooth_joint_area(P.sj_radius_multiplier, radius_a, radius_b, P.thickness)
     F[CF_SJ_FRICTION][k] = P.sj_friction
     F[CF_SJ_TAN_DILATION][k] = P.sj_tan_dilation
     F[CF_SJ_TENSILE][k] = P.sj_tensile
     F[CF_SJ_COHESION][k] = P.sj_cohesion
     F[CF_SJ_TAN_BOND_FRICTION][k] = P.sj_tan_bond_friction
-    I[CI_SJ_STATE][k] = 1 if P.sj_bonded else 0
+    I[CI_SJ_STATE][k] = SJ_BONDED if P.sj_bonded else SJ_UNBONDED
     F[CF_SJ_FN][k] = 0.0
     F[CF_SJ_FS][k] = 0.0
     F[CF_SJ_UN][k] = 0.0

@@ -26,9 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .laws.registry import BONDED, SMOOTH_JOINT
 from .forces import ball_contact_rows, ball_wall_rows, wall_pass
-from .state import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_B, CI_ACTIVE, CI_KIND
+from .laws.registry import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_B, CI_ACTIVE, CI_KIND, CRACK_KIND
 
 STATUS_DONE = 0
 STATUS_REBUILD = 1
@@ -267,17 +266,6 @@ def first_unstable_ball(B, P):
     return -1
 
 
-@njit(cache=True, boundscheck=False)
-def count_breakable(kind, pb_state, sj_state):
-    """Rows whose bond can still break: intact parallel bonds and bonded smooth joints (one
-    pass instead of five numpy temporaries per :meth:`dem.simulation.Simulation.run` call)."""
-    count = 0
-    for k in range(kind.shape[0]):
-        if (kind[k] == BONDED and pb_state[k] == 0) or (kind[k] == SMOOTH_JOINT and sj_state[k] == 1):
-            count += 1
-    return count
-
-
 @njit(cache=True, error_model="numpy")
 def collect_breaks(step, time, contact_i, contact_j, kind, break_mode, break_x, break_y, log_int, log_float, count):
     """Append the rows flagged in ``break_mode`` (increasing row index, so the order does
@@ -298,8 +286,8 @@ def collect_breaks(step, time, contact_i, contact_j, kind, break_mode, break_x, 
             log_int[r, 1] = contact_i[k]
             log_int[r, 2] = contact_j[k]
             log_int[r, 3] = mode
-            # a broken parallel bond is LINEAR by now; a smooth joint stays SMOOTH_JOINT
-            log_int[r, 4] = SMOOTH_JOINT if kind[k] == SMOOTH_JOINT else BONDED
+            # the kind of the bond, from the row's kind after the update (a broken parallel bond is LINEAR)
+            log_int[r, 4] = CRACK_KIND[kind[k]]
             log_float[r, 0] = time
             log_float[r, 1] = break_x[k]
             log_float[r, 2] = break_y[k]

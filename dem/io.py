@@ -3,7 +3,7 @@
 Everything that determines the future of a run is stored: balls, walls,
 contacts and wall contacts with their history, the Verlet reference positions
 (so the next neighbour rebuild happens at the same step), step, time,
-parameters, the energy ledger and the crack log (``cracks/integers``,
+parameters and joint-rule settings, the energy ledger and the crack log (``cracks/integers``,
 ``cracks/floats``: the records of :class:`dem.state.CrackLog`; files without
 them load with an empty log). A loaded run continues bit-identically.
 The CSR adjacency is derived data and is recomputed on load.
@@ -19,6 +19,7 @@ import numpy as np
 from profiles.atomic import atomic_path
 
 from .errors import DEMInputError
+from .joint_rule import JointRule
 from .state import (CRACK_FLOAT_COLUMNS, CRACK_INT_COLUMNS, STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Neighbours,
                     Parameters, State, WallContacts, Walls)
 
@@ -44,6 +45,7 @@ def save_state(state: State, path: str | os.PathLike) -> None:
         "time": float(state.time).hex(),
         "energy_reference": float(state.energy_reference).hex(),
         "params": state.params.to_json_dict(),
+        "joint_rule": state.joint_rule.to_json_dict(),
         "stiffness_convention": STIFFNESS_CONVENTION,
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
@@ -95,11 +97,15 @@ def load_state(path: str | os.PathLike) -> State:
                 cracks = CrackLog(integers, floats, np.array([integers.shape[0], 0], np.int64))
         except KeyError as error:
             raise DEMInputError(f"{path}: missing array {error}") from None
+    # files written before the joint rule had its own settings keep them among the parameters
+    joint_rule, params = JointRule.split_parameters(header["params"])
+    if "joint_rule" in header:
+        joint_rule = JointRule.from_json_dict(header["joint_rule"])
     n = len(balls)
     neighbours = Neighbours(np.zeros(n + 1, np.int64), np.zeros(n + 1, np.int64), np.zeros(0, np.int64),
                             np.zeros(n + 1, np.int64), reference)
     state = State(balls=balls, walls=walls, contacts=contacts, wall_contacts=wall_contacts, neighbours=neighbours,
-                  params=Parameters.from_json_dict(header["params"]), step=int(header["step"]),
+                  params=Parameters.from_json_dict(params), joint_rule=joint_rule, step=int(header["step"]),
                   time=float.fromhex(header["time"]), ledger=ledger,
                   energy_reference=float.fromhex(header["energy_reference"]), cracks=cracks)
     for block in (balls, walls, contacts, wall_contacts):

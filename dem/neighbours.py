@@ -206,7 +206,7 @@ def rebuild(state: State, extra_pairs: np.ndarray | None = None) -> None:
     old = state.contacts
     old_keys = old.keys(n)
     keys = cand_i.astype(np.int64) * n + cand_j
-    keep = is_persistent(old.kind, old.pb_state)
+    keep = is_persistent(old)
     pieces = [keys, old_keys[keep]]
     if extra_pairs is not None and len(extra_pairs):
         pairs = np.sort(np.asarray(extra_pairs, dtype=np.int64), axis=1)

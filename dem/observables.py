@@ -31,6 +31,7 @@ import numpy as np
 import xarray as xr
 
 from dem.errors import DEMInputError
+from dem.laws.registry import LAWS, law_rows
 
 __all__ = [
     "WALL_CONTACT_KIND",
@@ -45,8 +46,6 @@ __all__ = [
 #: ``kind`` given to ball–wall contacts in :func:`contact_forces` (ball–ball
 #: kinds are those of :mod:`dem.laws.registry`: 0 linear, 1 bonded, 2 smooth joint).
 WALL_CONTACT_KIND = -1
-
-_SMOOTH_JOINT = 2
 
 
 def _state_of(obj):
@@ -111,11 +110,9 @@ def contact_forces(state, include_walls=True):
     j = contacts.j[rows].astype(np.int64)
     kind = contacts.kind[rows].astype(np.int64)
     normal, point, _ = _ball_contact_geometry(balls.position, balls.radius, i, j)
-    joint = kind == _SMOOTH_JOINT
-    if np.any(joint):
-        sign = np.where(contacts.sj_upper_is_b[rows][joint] == 1, 1.0, -1.0)
-        normal[joint, 0] = sign * contacts.sj_nx[rows][joint]
-        normal[joint, 1] = sign * contacts.sj_ny[rows][joint]
+    for law, own in zip(LAWS, law_rows(kind)):
+        if law.normal is not None and np.any(own):  # a law whose frame is not the centre line
+            normal[own] = law.normal(contacts, rows[own])
     force = np.column_stack([contacts.force_x[rows], contacts.force_y[rows]])
     ball_a, ball_b, is_wall = i, j, np.zeros(rows.size, dtype=bool)
 
@@ -411,21 +408,22 @@ def crack_list(state):
     """
     s = _state_of(state)
     balls, contacts = s.balls, s.contacts
-    pb_rows = np.flatnonzero(contacts.pb_state > 0)
-    sj_rows = np.flatnonzero((contacts.kind == _SMOOTH_JOINT) & (contacts.sj_state >= 2))
-    rows = np.concatenate([pb_rows, sj_rows])
+    thickness = s.params.thickness
+    pieces = [law.cracks(contacts, own, thickness) for law, own in zip(LAWS, law_rows(contacts.kind))
+              if law.cracks is not None]
+    rows = np.concatenate([piece[0] for piece in pieces]).astype(np.int64)
     i = contacts.i[rows].astype(np.int64)
     j = contacts.j[rows].astype(np.int64)
     normal, point, _ = _ball_contact_geometry(balls.position, balls.radius, i, j)
-    direction = np.column_stack([-normal[:, 1], normal[:, 0]])
-    n_pb = pb_rows.size
-    direction[n_pb:, 0] = contacts.sj_ny[sj_rows]
-    direction[n_pb:, 1] = -contacts.sj_nx[sj_rows]
-    length = np.concatenate([2.0 * contacts.pb_radius[pb_rows],
-                             contacts.sj_area[sj_rows] / s.params.thickness])
-    mode = np.concatenate([contacts.pb_state[pb_rows].astype(np.int64),
-                           contacts.sj_state[sj_rows].astype(np.int64) - 1])
-    source = np.array(["parallel_bond"] * n_pb + ["smooth_joint"] * sj_rows.size, dtype=object)
+    direction = np.column_stack([-normal[:, 1], normal[:, 0]])  # along the contact plane unless the law says
+    start = 0
+    for piece_rows, piece_direction, _length, _mode, _source in pieces:
+        if piece_direction is not None:
+            direction[start:start + piece_rows.size] = piece_direction
+        start += piece_rows.size
+    length = np.concatenate([piece[2] for piece in pieces])
+    mode = np.concatenate([piece[3] for piece in pieces])
+    source = np.array([piece[4] for piece in pieces for _ in range(piece[0].size)], dtype=object)
 
     def var(values, units, long_name):
         return ("crack", values, {"units": units, "long_name": long_name})

@@ -34,14 +34,17 @@ import numpy as np  # noqa: E402
 
 from . import energy as _energy
 from .errors import DEMInputError, InstabilityError
-from .integrate import STATUS_REBUILD, STATUS_UNSTABLE, advance, count_breakable
+from .forces import JOINT_RULE_FIELDS
+from .integrate import STATUS_REBUILD, STATUS_UNSTABLE, advance
 from .io import load_state, save_state
+from .joint_rule import JointRule
+from .laws import parallel_bond, smooth_joint
 from .laws.parallel_bond import BOND_BROKEN_SHEAR, BOND_BROKEN_TENSION
-from .laws.registry import (BONDED, JOINT_RULE_FIELDS, KERNEL_OUTPUT_FIELDS, KIND_NAMES, LINEAR, SMOOTH_JOINT,
-                            WRITTEN_FIELDS)
+from .laws.registry import (BONDED, CONTACT_FLOAT_FIELDS, CONTACT_INT8_FIELDS, KERNEL_OUTPUT_FIELDS, KIND_NAMES, LINEAR,
+                            SMOOTH_JOINT, WRITTEN_FIELDS, count_breakable, is_persistent)
 from .laws.smooth_joint import segment_under_point
 from .neighbours import build_csr, chunk_plan, empty_neighbours, rebuild
-from .state import CONTACT_FLOAT_FIELDS, CONTACT_INT8_FIELDS, STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Parameters, State, WallContacts, Walls
+from .state import STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Parameters, State, WallContacts, Walls
 from .timestep import critical_timestep, density_scaling
 from .wavefront import DEFAULT_LANES, advance_wavefront, balanced_cuts, split_ranges
 
@@ -54,8 +57,8 @@ KernelParams = collections.namedtuple(
 )
 
 
-_PARAMETER_FIELDS = tuple(field.name for field in dataclasses.fields(Parameters)
-                          if field.name not in ("joint_profile", "gravity"))
+_PARAMETER_FIELDS = tuple(field.name for field in dataclasses.fields(Parameters) if field.name != "gravity")
+_JOINT_RULE_FIELDS = tuple(field.name for field in dataclasses.fields(JointRule) if field.name != "profile")
 _SCALAR_TYPES = frozenset((bool, int, float, np.float64, np.float32, np.int64, np.int32, np.bool_))
 
 
@@ -67,19 +70,21 @@ def _flat_view(array: np.ndarray) -> np.ndarray:
     return flat
 
 
-def _params_key(p: Parameters):
-    """Values of every field of ``p`` but the joint profile (gravity as a tuple), or None when one
-    is not a plain scalar (then nothing is cached)."""
+def _params_key(p: Parameters, rule: JointRule):
+    """Values of every field of ``p`` (gravity as a tuple) and of ``rule`` but its profile, or None
+    when one is not a plain scalar (then nothing is cached)."""
     fields = p.__dict__
+    rule_fields = rule.__dict__
     try:
         values = tuple([fields[name] for name in _PARAMETER_FIELDS])
         gravity = tuple(fields["gravity"])
+        rule_values = tuple([rule_fields[name] for name in _JOINT_RULE_FIELDS])
     except (KeyError, TypeError):
         return None
-    for value in values + gravity:
+    for value in values + gravity + rule_values:
         if type(value) not in _SCALAR_TYPES:
             return None
-    return values + gravity
+    return values + gravity + rule_values
 
 
 def _profile_bytes(profile):
@@ -149,7 +154,7 @@ class Simulation:
     @classmethod
     def from_arrays(cls, position, radius, *, kn, ks=None, friction=0.0, density=2650.0, mass=None,
                     inertia=None, velocity=None, spin=None, block=None, params: Parameters | None = None,
-                    **parameter_values) -> "Simulation":
+                    joint_rule: JointRule | None = None, **parameter_values) -> "Simulation":
         """Create a run from ball arrays.
 
         Parameters
@@ -176,6 +181,8 @@ class Simulation:
         params : Parameters, optional
             Run parameters; keyword arguments override its fields
             (``dt``, ``gravity``, ``damping``, ``skin`` ...).
+        joint_rule : JointRule, optional
+            Joint-rule settings (default: off).
         """
         params = dataclasses.replace(params or Parameters(), **parameter_values)
         position = np.asarray(position, dtype=float)
@@ -213,9 +220,12 @@ class Simulation:
             balls.block[:] = _as_array("block", block, (n,), dtype=np.int32)
         if params.skin <= 0:
             params = dataclasses.replace(params, skin=0.1 * float(radius.mean()))
+        joint_rule = JointRule() if joint_rule is None else joint_rule
         cls._check_params(params)
+        cls._check_joint_rule(joint_rule)
         state = State(balls=balls, walls=Walls.empty(0), contacts=Contacts.empty(0),
-                      wall_contacts=WallContacts.empty(0), neighbours=empty_neighbours(n), params=params)
+                      wall_contacts=WallContacts.empty(0), neighbours=empty_neighbours(n), params=params,
+                      joint_rule=joint_rule)
         sim = cls(state)
         sim.reset_energy()
         return sim
@@ -235,11 +245,11 @@ class Simulation:
             raise DEMInputError(f"normal_mode: expected 0 (absolute) or 1 (incremental), found {p.normal_mode!r}")
         if len(p.gravity) != 2:
             raise DEMInputError(f"gravity: expected (gx, gy), found {p.gravity!r}")
-        if p.joint_rule:
-            prof = np.asarray(p.joint_profile, dtype=float)
-            if prof.ndim != 2 or prof.shape[0] < 2 or prof.shape[1] != 2 or np.any(np.diff(prof[:, 0]) <= 0):
-                raise DEMInputError("joint_profile: expected (m >= 2, 2) polyline with strictly increasing x, "
-                                    f"found shape {prof.shape}")
+
+    @staticmethod
+    def _check_joint_rule(rule: JointRule) -> None:
+        if rule.enabled:
+            rule.check()
 
     @classmethod
     def load(cls, path) -> "Simulation":
@@ -372,7 +382,10 @@ class Simulation:
         build_csr(s)
 
     # ------------------------------------------------------------------ contact models
-    def _rows_for_pairs(self, pairs) -> np.ndarray:
+    def contact_rows(self, pairs) -> np.ndarray:
+        """Rows of the ball pairs ``pairs`` ((m, 2) ball indices) in ``state.contacts``, rebuilding
+        the neighbour lists with them so that each has a row whatever its distance (what a contact
+        law's install function writes to)."""
         n = len(self.state.balls)
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         if np.any(pairs < 0) or np.any(pairs >= n) or np.any(pairs[:, 0] == pairs[:, 1]):
@@ -404,35 +417,21 @@ class Simulation:
         ``kn_bar, ks_bar`` per-area stiffness (Pa/m); bond radius ``radius_bar`` (m) or
         ``radius_multiplier * min(R_A, R_B)``; strengths (Pa), scalars or per pair.
         """
-        rows = self._rows_for_pairs(pairs)
+        rows = self.contact_rows(pairs)
         m = len(rows)
         c = self.state.contacts
         b = self.state.balls
         if radius_bar is None:
             radius_bar = radius_multiplier * np.minimum(b.radius[c.i[rows]], b.radius[c.j[rows]])
-        c.kind[rows] = BONDED
-        c.pb_kn[rows] = _as_array("kn_bar", kn_bar, (m,))
-        c.pb_ks[rows] = _as_array("ks_bar", ks_bar, (m,))
-        c.pb_radius[rows] = _as_array("radius_bar", radius_bar, (m,))
-        c.pb_tensile[rows] = np.broadcast_to(np.asarray(tensile_strength, float), (m,))
-        c.pb_shear[rows] = np.broadcast_to(np.asarray(shear_strength, float), (m,))
-        c.pb_fn[rows] = c.pb_fs[rows] = c.pb_moment[rows] = 0.0
-        c.pb_state[rows] = 0
-        c.normal_mode[rows] = 1
         gap = np.hypot(*(b.position[c.j[rows]] - b.position[c.i[rows]]).T) - b.radius[c.i[rows]] - b.radius[c.j[rows]]
-        touching = gap < 0
-        if keep_linear_force:
-            # incremental mode continues from the present force; untouched pairs carry none
-            c.fn[rows] = np.where(touching, c.fn[rows], 0.0)
-            c.fs[rows] = np.where(touching, c.fs[rows], 0.0)
-        else:
-            c.fn[rows] = 0.0
-            c.fs[rows] = 0.0
-        c.active[rows] = touching.astype(np.int8)
+        parallel_bond.install(c, rows, kn_bar=_as_array("kn_bar", kn_bar, (m,)), ks_bar=_as_array("ks_bar", ks_bar, (m,)),
+                              radius_bar=_as_array("radius_bar", radius_bar, (m,)), tensile_strength=tensile_strength,
+                              shear_strength=shear_strength, touching=gap < 0, keep_linear_force=keep_linear_force,
+                              bonded_kind=BONDED)
 
     def set_linear_properties(self, pairs, *, kn=None, ks=None, friction=None) -> None:
         """Override contact stiffness (N/m) / friction of given pairs."""
-        rows = self._rows_for_pairs(pairs)
+        rows = self.contact_rows(pairs)
         c = self.state.contacts
         if kn is not None:
             c.kn[rows] = kn
@@ -447,48 +446,36 @@ class Simulation:
         """Make ``pairs`` SMOOTH_JOINT contacts with joint normal ``normals`` (m, 2) pointing into
         surface 2, whose ball is ``upper_ball`` (one of the pair). Forces start at zero."""
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-        rows = self._rows_for_pairs(pairs)
+        rows = self.contact_rows(pairs)
         m = len(rows)
         c = self.state.contacts
         b = self.state.balls
         normals = _as_array("normals", normals, (m, 2))
-        length = np.hypot(normals[:, 0], normals[:, 1])
-        if np.any(length == 0):
+        if np.any(np.hypot(normals[:, 0], normals[:, 1]) == 0):
             raise DEMInputError("normals: expected non-zero joint normals")
         upper_ball = _as_array("upper_ball", upper_ball, (m,), dtype=np.int64)
         if np.any((upper_ball != pairs[:, 0]) & (upper_ball != pairs[:, 1])):
             raise DEMInputError("upper_ball: expected one ball of each pair")
-        c.kind[rows] = SMOOTH_JOINT
-        c.active[rows] = 1
-        c.sj_nx[rows] = normals[:, 0] / length
-        c.sj_ny[rows] = normals[:, 1] / length
-        c.sj_upper_is_b[rows] = (upper_ball == c.j[rows]).astype(np.int8)
-        c.sj_kn[rows] = kn
-        c.sj_ks[rows] = ks
-        c.sj_area[rows] = 2.0 * radius_multiplier * np.minimum(b.radius[c.i[rows]], b.radius[c.j[rows]]) \
-            * self.state.params.thickness
-        c.sj_friction[rows] = friction
-        c.sj_tan_dilation[rows] = tan_dilation
-        c.sj_tensile[rows] = tensile_strength
-        c.sj_cohesion[rows] = cohesion
-        c.sj_tan_bond_friction[rows] = tan_bond_friction
-        c.sj_state[rows] = 1 if bonded else 0
-        c.sj_fn[rows] = c.sj_fs[rows] = c.sj_un[rows] = c.sj_us[rows] = 0.0
-        c.fn[rows] = c.fs[rows] = 0.0
+        area = smooth_joint.smooth_joint_area.py_func(radius_multiplier, b.radius[c.i[rows]], b.radius[c.j[rows]],
+                                                      self.state.params.thickness)
+        smooth_joint.install(c, rows, normals, upper_ball == c.j[rows], area, kn=kn, ks=ks, friction=friction,
+                             tan_dilation=tan_dilation, tensile_strength=tensile_strength, cohesion=cohesion,
+                             tan_bond_friction=tan_bond_friction, bonded=bonded, joint_kind=SMOOTH_JOINT)
 
     def apply_joint_rule(self) -> int:
         """Turn every touching contact between balls of different blocks into a smooth joint,
-        frame from the joint-profile segment under its contact point (the rule that
-        :attr:`Parameters.joint_rule` applies to new contacts). Returns the count."""
-        p = self.state.params
-        self._check_params(dataclasses.replace(p, joint_rule=True))
+        frame from the joint-profile segment under its contact point (the rule that an enabled
+        :class:`~dem.joint_rule.JointRule` applies to new contacts), with the properties of
+        ``state.joint_rule``. Returns the count."""
+        p = self._joint_rule()
+        p.check()
         self._ensure_built()
         b = self.state.balls
         pairs = self.touching_pairs(max_gap=0.0)
         sel = pairs[b.block[pairs[:, 0]] != b.block[pairs[:, 1]]]
         if not len(sel):
             return 0
-        profile = np.asarray(p.joint_profile, dtype=float)
+        profile = np.asarray(p.profile, dtype=float)
         xa = b.position[sel[:, 0]]
         xb = b.position[sel[:, 1]]
         d = np.hypot(*(xb - xa).T)
@@ -498,27 +485,26 @@ class Simulation:
         delta = profile[segment + 1] - profile[segment]
         normals = np.stack([-delta[:, 1], delta[:, 0]], axis=1)
         upper = np.where(b.block[sel[:, 1]] == p.upper_block, sel[:, 1], sel[:, 0])
-        self.install_smooth_joints(sel, normals, upper, kn=p.sj_kn, ks=p.sj_ks,
-                                   radius_multiplier=p.sj_radius_multiplier, friction=p.sj_friction,
-                                   tan_dilation=p.sj_tan_dilation, tensile_strength=p.sj_tensile,
-                                   cohesion=p.sj_cohesion, tan_bond_friction=p.sj_tan_bond_friction,
-                                   bonded=p.sj_bonded)
+        self.install_smooth_joints(sel, normals, upper, kn=p.kn, ks=p.ks, radius_multiplier=p.radius_multiplier,
+                                   friction=p.friction, tan_dilation=p.tan_dilation, tensile_strength=p.tensile,
+                                   cohesion=p.cohesion, tan_bond_friction=p.tan_bond_friction, bonded=p.bonded)
         return len(sel)
 
     # ------------------------------------------------------------------ running
     def _kernel_params(self) -> KernelParams:
         p = self.state.params
-        profile = np.asarray(p.joint_profile, dtype=float).reshape(-1, 2)
+        rule = self._joint_rule()
+        profile = np.asarray(rule.profile, dtype=float).reshape(-1, 2)
         if profile.shape[0] < 2:
             profile = np.array([[0.0, 0.0], [1.0, 0.0]])
         return KernelParams(
             float(p.dt), float(p.thickness), float(p.gravity[0]), float(p.gravity[1]), float(p.damping),
-            float(p.max_step_fraction), float((0.5 * p.skin) ** 2), int(p.normal_mode), bool(p.joint_rule),
-            bool(p.track_energy), int(p.upper_block), np.ascontiguousarray(profile[:, 0]),
+            float(p.max_step_fraction), float((0.5 * p.skin) ** 2), int(p.normal_mode), bool(rule.enabled),
+            bool(p.track_energy), int(rule.upper_block), np.ascontiguousarray(profile[:, 0]),
             np.ascontiguousarray(profile[:, 1]),
-            float(p.sj_kn), float(p.sj_ks), float(p.sj_radius_multiplier), float(p.sj_friction),
-            float(p.sj_tan_dilation), float(p.sj_tensile), float(p.sj_cohesion), float(p.sj_tan_bond_friction),
-            bool(p.sj_bonded))
+            float(rule.kn), float(rule.ks), float(rule.radius_multiplier), float(rule.friction),
+            float(rule.tan_dilation), float(rule.tensile), float(rule.cohesion), float(rule.tan_bond_friction),
+            bool(rule.bonded))
 
     def _ensure_built(self) -> None:
         if self._needs_rebuild:
@@ -575,15 +561,25 @@ class Simulation:
         array in place, is validated and used. Values that are not plain scalars are never
         cached."""
         p = self.state.params
-        key = _params_key(p)
+        rule = self._joint_rule()
+        key = _params_key(p, rule)
         cached = getattr(self, "_prepared", None)  # absent on objects pickled by older versions
         if key is not None and cached is not None and cached[0] == key and \
-                (not p.joint_rule or _profile_bytes(p.joint_profile) == cached[1]):
+                (not rule.enabled or _profile_bytes(rule.profile) == cached[1]):
             return cached[2]
         self._check_params(p)
+        self._check_joint_rule(rule)
         P = self._kernel_params()
-        self._prepared = None if key is None else (key, _profile_bytes(p.joint_profile), P)
+        self._prepared = None if key is None else (key, _profile_bytes(rule.profile), P)
         return P
+
+    def _joint_rule(self) -> JointRule:
+        """``state.joint_rule``; a State pickled when these settings were fields of its
+        Parameters gets them from there."""
+        s = self.state
+        if not hasattr(s, "joint_rule"):
+            s.joint_rule = JointRule.split_parameters(vars(s.params))[0]
+        return s.joint_rule
 
     def _advance_steps(self, steps: int, threads: int | None = None) -> None:
         P = self._prepared_params()
@@ -598,7 +594,7 @@ class Simulation:
             c = s.contacts
             chunk_start, deferred, deferred_list, break_mode, break_x, break_y, csr = self._step_plan(threads)
             i_start, j_start, j_list, wc_start = csr
-            breakable = count_breakable(c.kind, c.pb_state, c.sj_state)
+            breakable = count_breakable(c)
             if P.joint_rule and P.sj_bonded:  # the joint rule can bond a row in the kernel (once per row)
                 breakable += len(c)
             s.cracks.reserve(breakable)  # every bond that can break before the kernel returns has room
@@ -815,7 +811,7 @@ class Simulation:
     def contact_count(self, kind: int | None = None) -> int:
         """Number of contacts carrying force (touching linear parts, intact bonds, smooth joints)."""
         c = self.state.contacts
-        live = (c.active == 1) | ((c.kind == BONDED) & (c.pb_state == 0)) | (c.kind == SMOOTH_JOINT)
+        live = (c.active == 1) | is_persistent(c)
         if kind is not None:
             live &= c.kind == kind
         return int(np.count_nonzero(live))

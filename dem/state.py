@@ -39,6 +39,9 @@ import dataclasses
 
 import numpy as np
 
+from .joint_rule import JointRule
+from .laws.registry import CONTACT_FLOAT_FIELDS, CONTACT_INT8_FIELDS, CONTACT_SPEC
+
 #: recorded in saved files and model metadata
 STIFFNESS_CONVENTION = "PFC2D-3.x series ball stiffnesses (physics.md 1.1a): K = kA kB / (kA + kB); friction = min"
 
@@ -235,111 +238,19 @@ class Contacts(_ArrayBlock):
     (``active == 0``). ``active`` = the linear part is in contact (overlap > 0)
     or, for a smooth joint, the joint has formed.
 
-    Linear part: ``kn, ks`` (N/m), ``friction``, ``normal_mode`` (0 absolute,
-    1 incremental), ``fn, fs`` (N).
-
-    Parallel bond (physics.md 2): ``pb_kn, pb_ks`` per-area stiffnesses (Pa/m),
-    ``pb_radius`` (m), ``pb_tensile, pb_shear`` strengths (Pa), ``pb_fn, pb_fs,
-    pb_moment`` bond force (N) / moment (N·m), ``pb_state`` 0 intact,
-    1 broken in tension, 2 broken in shear.
-
-    Smooth joint (physics.md 3): frame ``sj_nx, sj_ny`` (unit normal into
-    surface 2), per-area ``sj_kn, sj_ks`` (Pa/m), ``sj_area`` (m²),
-    ``sj_friction``, ``sj_tan_dilation``, ``sj_tensile``, ``sj_cohesion`` (Pa),
-    ``sj_tan_bond_friction``, forces ``sj_fn, sj_fs``, displacements ``sj_un,
-    sj_us``, ``sj_state`` 0 unbonded, 1 bonded, 2 broken tension, 3 broken
-    shear, and ``sj_upper_is_b``.
+    The columns are :data:`dem.laws.registry.CONTACT_SPEC`: the pair ``i, j``,
+    ``kind`` and ``active``, then the fields each contact law declares (see
+    its module: linear ``kn, ks, friction, normal_mode, fn, fs``; parallel
+    bond ``pb_*``; smooth joint ``sj_*``), then the kernel outputs.
 
     Outputs of the force kernel: ``force_x, force_y`` (total force on B),
     ``moment_a, moment_b``; cumulative ``slip_work`` (friction dissipation, J)
     and ``breakage_energy`` (strain energy released by bond breakage, J).
     """
 
-    i: np.ndarray
-    j: np.ndarray
-    kind: np.ndarray
-    active: np.ndarray
-    normal_mode: np.ndarray
-    kn: np.ndarray
-    ks: np.ndarray
-    friction: np.ndarray
-    fn: np.ndarray
-    fs: np.ndarray
-    pb_kn: np.ndarray
-    pb_ks: np.ndarray
-    pb_radius: np.ndarray
-    pb_tensile: np.ndarray
-    pb_shear: np.ndarray
-    pb_fn: np.ndarray
-    pb_fs: np.ndarray
-    pb_moment: np.ndarray
-    pb_state: np.ndarray
-    sj_nx: np.ndarray
-    sj_ny: np.ndarray
-    sj_kn: np.ndarray
-    sj_ks: np.ndarray
-    sj_area: np.ndarray
-    sj_friction: np.ndarray
-    sj_tan_dilation: np.ndarray
-    sj_tensile: np.ndarray
-    sj_cohesion: np.ndarray
-    sj_tan_bond_friction: np.ndarray
-    sj_fn: np.ndarray
-    sj_fs: np.ndarray
-    sj_un: np.ndarray
-    sj_us: np.ndarray
-    sj_state: np.ndarray
-    sj_upper_is_b: np.ndarray
-    force_x: np.ndarray
-    force_y: np.ndarray
-    moment_a: np.ndarray
-    moment_b: np.ndarray
-    slip_work: np.ndarray
-    breakage_energy: np.ndarray
-
-    SPEC = {
-        "i": (I4, (), 0),
-        "j": (I4, (), 0),
-        "kind": (I1, (), 0),
-        "active": (I1, (), 0),
-        "normal_mode": (I1, (), 0),
-        "kn": (F8, (), 0.0),
-        "ks": (F8, (), 0.0),
-        "friction": (F8, (), 0.0),
-        "fn": (F8, (), 0.0),
-        "fs": (F8, (), 0.0),
-        "pb_kn": (F8, (), 0.0),
-        "pb_ks": (F8, (), 0.0),
-        "pb_radius": (F8, (), 0.0),
-        "pb_tensile": (F8, (), 0.0),
-        "pb_shear": (F8, (), 0.0),
-        "pb_fn": (F8, (), 0.0),
-        "pb_fs": (F8, (), 0.0),
-        "pb_moment": (F8, (), 0.0),
-        "pb_state": (I1, (), 0),
-        "sj_nx": (F8, (), 0.0),
-        "sj_ny": (F8, (), 1.0),
-        "sj_kn": (F8, (), 0.0),
-        "sj_ks": (F8, (), 0.0),
-        "sj_area": (F8, (), 0.0),
-        "sj_friction": (F8, (), 0.0),
-        "sj_tan_dilation": (F8, (), 0.0),
-        "sj_tensile": (F8, (), 0.0),
-        "sj_cohesion": (F8, (), 0.0),
-        "sj_tan_bond_friction": (F8, (), 0.0),
-        "sj_fn": (F8, (), 0.0),
-        "sj_fs": (F8, (), 0.0),
-        "sj_un": (F8, (), 0.0),
-        "sj_us": (F8, (), 0.0),
-        "sj_state": (I1, (), 0),
-        "sj_upper_is_b": (I1, (), 1),
-        "force_x": (F8, (), 0.0),
-        "force_y": (F8, (), 0.0),
-        "moment_a": (F8, (), 0.0),
-        "moment_b": (F8, (), 0.0),
-        "slip_work": (F8, (), 0.0),
-        "breakage_energy": (F8, (), 0.0),
-    }
+    # one dataclass field per column of the registry's layout (head, each law's fields, tail)
+    __annotations__ = {name: np.ndarray for name in CONTACT_SPEC}
+    SPEC = {name: (dtype, (), default) for name, (dtype, default) in CONTACT_SPEC.items()}
 
     def float_arrays(self) -> tuple:
         """The float64 per-contact arrays as a plain tuple, order ``CONTACT_FLOAT_FIELDS``
@@ -394,55 +305,6 @@ class WallContacts(_ArrayBlock):
         "slip_work": (F8, (), 0.0),
     }
 
-
-# index of each per-contact array in the tuples of Contacts.float_arrays() / int8_arrays()
-CONTACT_FLOAT_FIELDS = ('kn', 'ks', 'friction', 'fn', 'fs', 'pb_kn', 'pb_ks', 'pb_radius', 'pb_tensile', 'pb_shear', 'pb_fn', 'pb_fs', 'pb_moment', 'sj_nx', 'sj_ny', 'sj_kn', 'sj_ks', 'sj_area', 'sj_friction', 'sj_tan_dilation', 'sj_tensile', 'sj_cohesion', 'sj_tan_bond_friction', 'sj_fn', 'sj_fs', 'sj_un', 'sj_us', 'force_x', 'force_y', 'moment_a', 'moment_b', 'slip_work', 'breakage_energy')
-CONTACT_INT8_FIELDS = ('kind', 'active', 'normal_mode', 'pb_state', 'sj_state', 'sj_upper_is_b')
-CF_KN = 0
-CF_KS = 1
-CF_FRICTION = 2
-CF_FN = 3
-CF_FS = 4
-CF_PB_KN = 5
-CF_PB_KS = 6
-CF_PB_RADIUS = 7
-CF_PB_TENSILE = 8
-CF_PB_SHEAR = 9
-CF_PB_FN = 10
-CF_PB_FS = 11
-CF_PB_MOMENT = 12
-CF_SJ_NX = 13
-CF_SJ_NY = 14
-CF_SJ_KN = 15
-CF_SJ_KS = 16
-CF_SJ_AREA = 17
-CF_SJ_FRICTION = 18
-CF_SJ_TAN_DILATION = 19
-CF_SJ_TENSILE = 20
-CF_SJ_COHESION = 21
-CF_SJ_TAN_BOND_FRICTION = 22
-CF_SJ_FN = 23
-CF_SJ_FS = 24
-CF_SJ_UN = 25
-CF_SJ_US = 26
-CF_FORCE_X = 27
-CF_FORCE_Y = 28
-CF_MOMENT_A = 29
-CF_MOMENT_B = 30
-CF_SLIP_WORK = 31
-CF_BREAKAGE_ENERGY = 32
-CI_KIND = 0
-CI_ACTIVE = 1
-CI_NORMAL_MODE = 2
-CI_PB_STATE = 3
-CI_SJ_STATE = 4
-CI_SJ_UPPER_IS_B = 5
-
-_float_fields = tuple(n for n, (d, _t, _v) in Contacts.SPEC.items() if np.dtype(d) == np.float64)
-_int8_fields = tuple(n for n, (d, _t, _v) in Contacts.SPEC.items() if np.dtype(d) == np.int8)
-if _float_fields != CONTACT_FLOAT_FIELDS or _int8_fields != CONTACT_INT8_FIELDS:  # pragma: no cover
-    raise ImportError("dem.state: CONTACT_FLOAT_FIELDS / CONTACT_INT8_FIELDS (and their CF_/CI_ constants) must list "
-                      "the float64 / int8 fields of Contacts.SPEC in order; update them with the new field")
 
 BallsView = collections.namedtuple("BallsView", list(Balls.SPEC))
 WallsView = collections.namedtuple("WallsView", list(Walls.SPEC))
@@ -541,11 +403,8 @@ class Parameters:
     a ball has moved more than skin/2. gap_tolerance : pairs with surface gap below it
     are kept as candidates / can be bonded (m). normal_mode : 0 absolute, 1 incremental
     for new linear contacts. max_step_fraction : instability guard, a ball moving more
-    than this fraction of its radius in one step stops the run.
-    Joint rule (Bahaaddini et al. 2013 genesis): when ``joint_rule`` is true, a new
-    contact between balls of different ``block`` ids becomes a smooth joint with the
-    frame of the ``joint_profile`` (x, y) polyline segment under its contact point and
-    the ``sj_*`` properties; ``upper_block`` names the block on surface 2.
+    than this fraction of its radius in one step stops the run. The joint rule of the
+    shear box has its own settings, :class:`dem.joint_rule.JointRule` (``State.joint_rule``).
     """
 
     dt: float = 1e-6
@@ -557,30 +416,16 @@ class Parameters:
     normal_mode: int = 0
     track_energy: bool = True
     max_step_fraction: float = 0.25
-    joint_rule: bool = False
-    joint_profile: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
-    upper_block: int = 1
-    sj_kn: float = 0.0
-    sj_ks: float = 0.0
-    sj_radius_multiplier: float = 1.0
-    sj_friction: float = 0.0
-    sj_tan_dilation: float = 0.0
-    sj_tensile: float = 0.0
-    sj_cohesion: float = 0.0
-    sj_tan_bond_friction: float = 0.0
-    sj_bonded: bool = False
 
     def to_json_dict(self) -> dict:
         out = dataclasses.asdict(self)
         out["gravity"] = [float(g) for g in self.gravity]
-        out["joint_profile"] = np.asarray(self.joint_profile, dtype=float).tolist()
         return out
 
     @classmethod
     def from_json_dict(cls, data: dict) -> "Parameters":
         data = dict(data)
         data["gravity"] = tuple(data["gravity"])
-        data["joint_profile"] = np.asarray(data["joint_profile"], dtype=float).reshape(-1, 2)
         return cls(**data)
 
 
@@ -588,7 +433,7 @@ class Parameters:
 class State:
     """Everything that defines a run; ``ledger`` holds cumulative energy terms of
     contacts that no longer exist: [slip work, bond breakage energy]; ``cracks`` the
-    log of broken bonds."""
+    log of broken bonds; ``joint_rule`` the settings of the joint rule."""
 
     balls: Balls
     walls: Walls
@@ -601,3 +446,4 @@ class State:
     ledger: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     energy_reference: float = 0.0
     cracks: CrackLog = dataclasses.field(default_factory=CrackLog.empty)
+    joint_rule: JointRule = dataclasses.field(default_factory=JointRule)

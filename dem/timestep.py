@@ -7,7 +7,8 @@ Per ball (PFC2D 3.x style, conservative: normal and shear stiffness added)::
     dt_i   = min(sqrt(m_i / k_tran), sqrt(I_i / k_rot));   dt = safety * min_i dt_i
 
 Only touching linear contacts count (plus bonds and joints, which act at any
-distance). A ball without any contact is bounded by its own springs
+distance); each law adds its terms through its ``stiffness`` hook
+(:mod:`dem.laws.registry`). A ball without any contact is bounded by its own springs
 ``kn + ks`` (a contact can never be stiffer than either ball spring in the
 series convention), so a loose assembly still gets a safe estimate.
 
@@ -21,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DEMInputError
-from .laws.registry import BONDED, LINEAR, SMOOTH_JOINT
+from .laws.registry import stiffness_sums
 from .state import State
 
 
@@ -38,20 +39,7 @@ def ball_stiffness(state: State) -> tuple[np.ndarray, np.ndarray]:
     arm_a = balls.radius[c.i] - 0.5 * overlap
     arm_b = balls.radius[c.j] - 0.5 * overlap
     touching = overlap > 0
-    linear = ((c.kind == LINEAR) | (c.kind == BONDED)) & touching
-    tran = np.where(linear, c.kn + c.ks, 0.0)
-    rot_a = np.where(linear, c.ks * arm_a ** 2, 0.0)
-    rot_b = np.where(linear, c.ks * arm_b ** 2, 0.0)
-    bonded = (c.kind == BONDED) & (c.pb_state == 0)
-    area = 2.0 * c.pb_radius * t
-    inertia = 2.0 * c.pb_radius ** 3 * t / 3.0
-    tran = tran + np.where(bonded, (c.pb_kn + c.pb_ks) * area, 0.0)
-    rot_a = rot_a + np.where(bonded, c.pb_kn * inertia + c.pb_ks * area * arm_a ** 2, 0.0)
-    rot_b = rot_b + np.where(bonded, c.pb_kn * inertia + c.pb_ks * area * arm_b ** 2, 0.0)
-    joint = c.kind == SMOOTH_JOINT
-    tran = tran + np.where(joint, (c.sj_kn + c.sj_ks) * c.sj_area, 0.0)
-    rot_a = rot_a + np.where(joint, c.sj_ks * c.sj_area * arm_a ** 2, 0.0)
-    rot_b = rot_b + np.where(joint, c.sj_ks * c.sj_area * arm_b ** 2, 0.0)
+    tran, rot_a, rot_b = stiffness_sums(c, touching, arm_a, arm_b, t)
     np.add.at(k_tran, c.i, tran)
     np.add.at(k_tran, c.j, tran)
     np.add.at(k_rot, c.i, rot_a)

@@ -48,7 +48,7 @@ from .cycles import cycle_counter
 from .forces import ball_contact_rows, ball_wall_rows
 from .integrate import STATUS_DONE, STATUS_REBUILD, advance, move_ball
 from .neighbours import step_work
-from .state import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_B, CI_ACTIVE, CI_KIND
+from .laws.registry import CF_FN, CF_FORCE_X, CF_FORCE_Y, CF_FS, CF_MOMENT_A, CF_MOMENT_B, CI_ACTIVE, CI_KIND
 
 #: Steps per sweep: 8 takes 7/8 of the L3 traffic away (measured 32,000 disks, one thread: 4 lanes
 #: 60 ns, 8 lanes 52-53 ns, 16 lanes 50 ns per particle-step against 64-90 ns single steps). More

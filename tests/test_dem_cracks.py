@@ -16,6 +16,7 @@ import pytest
 
 numba = pytest.importorskip("numba")
 
+from dem.joint_rule import JointRule
 from dem.laws.parallel_bond import BOND_BROKEN_SHEAR, BOND_BROKEN_TENSION  # noqa: E402
 from dem.observables import crack_list  # noqa: E402
 from dem.simulation import BONDED, LINEAR, SMOOTH_JOINT, Simulation  # noqa: E402
@@ -168,9 +169,9 @@ def test_joint_rule_bond_formed_and_broken_within_one_run_is_logged():
     r = 0.5e-3
     position = np.array([[0.0, -r], [0.0, r + 2e-7]])
     sim = Simulation.from_arrays(position, np.full(2, r), kn=1e8, density=2650.0, damping=0.0, dt=DT, block=[0, 1],
-                                 joint_rule=True, joint_profile=np.array([[-0.01, 0.0], [0.01, 0.0]]),
-                                 sj_kn=KN_BAR, sj_ks=KN_BAR, sj_cohesion=STRENGTH, sj_tensile=1e30,
-                                 sj_bonded=True, upper_block=1)
+                                 joint_rule=JointRule(enabled=True, profile=np.array([[-0.01, 0.0], [0.01, 0.0]]),
+                                                      kn=KN_BAR, ks=KN_BAR, cohesion=STRENGTH, tensile=1e30,
+                                                      bonded=True, upper_block=1))
     sim.fix([0], velocity=[[0.0, 0.0]], spin=[0.0])
     sim.fix([1], velocity=[[STEP / DT, -0.1 * STEP / DT]], spin=[0.0])   # closes, then slides along x
     assert sim.crack_count(kind=None)["total"] == 0 and len(sim.state.cracks.integers) == 0

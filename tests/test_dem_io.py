@@ -1,9 +1,13 @@
 """Save / load / continue is bit-identical to an uninterrupted run; bad files are rejected clearly."""
 
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 
 from dem.errors import DEMInputError
+from dem.joint_rule import JointRule
 from dem.simulation import Simulation
 
 
@@ -74,3 +78,26 @@ def test_load_errors_name_the_file(tmp_path):
     np.savez(other, x=np.zeros(3))
     with pytest.raises(DEMInputError, match="header"):
         Simulation.load(other)
+
+
+def test_file_with_the_joint_rule_among_the_parameters_loads_it(tmp_path):
+    # files written before the joint rule had its own settings hold them as Parameters fields
+    profile = np.array([[-0.1, 0.0], [0.2, 0.01]])
+    sim = scenario()
+    sim.state.joint_rule = JointRule(enabled=True, profile=profile, upper_block=3, kn=1e9, ks=4e8, friction=0.3,
+                                     bonded=True, tensile=2e5)
+    sim.save(tmp_path / "new.npz")
+    with np.load(tmp_path / "new.npz") as data:
+        arrays = {name: data[name] for name in data.files}
+    header = json.loads(bytes(arrays["header"]).decode("utf-8"))
+    rule = header.pop("joint_rule")
+    legacy = {"enabled": "joint_rule", "profile": "joint_profile", "upper_block": "upper_block"}
+    header["params"].update({legacy.get(name, "sj_" + name): value for name, value in rule.items()})
+    arrays["header"] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
+    np.savez(tmp_path / "old.npz", **arrays)
+    old, new = Simulation.load(tmp_path / "old.npz"), Simulation.load(tmp_path / "new.npz")
+    assert old.state.params == new.state.params
+    np.testing.assert_array_equal(old.state.joint_rule.profile, profile)
+    assert dataclasses.asdict(old.state.joint_rule).keys() == dataclasses.asdict(new.state.joint_rule).keys()
+    for name in ("enabled", "upper_block", "kn", "ks", "friction", "bonded", "tensile", "radius_multiplier"):
+        assert getattr(old.state.joint_rule, name) == getattr(new.state.joint_rule, name)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from dem.joint_rule import JointRule
 from dem.laws.registry import BONDED, LINEAR, SMOOTH_JOINT
 from dem.neighbours import brute_force_pairs, candidate_pairs
 from dem.simulation import Simulation
@@ -79,8 +80,9 @@ def joint_rule_sim(upper_first=False, slope_deg=20.0):
     falling = 0 if upper_first else 2
     velocity[falling] = (0.0, -0.5)
     sim = Simulation.from_arrays(position, [1e-3] * 3, kn=2e6, friction=0.5, density=2650.0, damping=0.0,
-                                 dt=1e-7, velocity=velocity, block=block, joint_rule=True, joint_profile=profile,
-                                 upper_block=1, sj_kn=1e12, sj_ks=5e11, sj_friction=0.0)
+                                 dt=1e-7, velocity=velocity, block=block,
+                                 joint_rule=JointRule(enabled=True, profile=profile, upper_block=1, kn=1e12, ks=5e11,
+                                                      friction=0.0))
     fixed = [i for i in range(3) if i != falling]
     sim.fix(fixed, velocity=np.zeros((2, 2)), spin=[0.0, 0.0])
     sim.fix([falling], x=True, y=True, rotation=True, velocity=[velocity[falling]], spin=[0.0])

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from dem.joint_rule import JointRule
 from dem.errors import DEMInputError
 from dem.simulation import Simulation
 
@@ -70,12 +71,12 @@ def test_invalid_parameter_set_after_a_run_is_refused(change, message):
 
 def test_joint_profile_edited_in_place_is_validated():
     profile = np.array([[-0.1, 0.0], [0.1, 0.0]])
-    sim = falling_ball(joint_rule=True, joint_profile=profile)
+    sim = falling_ball(joint_rule=JointRule(enabled=True, profile=profile))
     sim.run(5)
-    sim.state.params.joint_profile[1, 0] = -0.2  # x no longer increasing: the same array, edited
+    sim.state.joint_rule.profile[1, 0] = -0.2  # x no longer increasing: the same array, edited
     with pytest.raises(DEMInputError, match="joint_profile"):
         sim.run(5)
-    sim.state.params.joint_profile[1, 0] = 0.1
+    sim.state.joint_rule.profile[1, 0] = 0.1
     sim.run(5)
     assert sim.state.step == 10
 
@@ -87,15 +88,15 @@ def test_joint_profile_edited_in_place_is_used_by_the_joint_rule():
     def pair():
         position = [[0.0, 0.0], [0.0, 2 * RADIUS + 2e-5]]
         sim = Simulation.from_arrays(position, [RADIUS, RADIUS], kn=2e6, density=DENSITY, dt=1e-6, damping=0.0,
-                                     block=[0, 1], joint_rule=True, upper_block=1, sj_kn=1e9, sj_ks=1e9,
-                                     joint_profile=np.array([[-0.01, 0.0], [0.01, 0.0]]),
+                                     block=[0, 1], joint_rule=JointRule(enabled=True, upper_block=1, kn=1e9, ks=1e9,
+                                                                        profile=np.array([[-0.01, 0.0], [0.01, 0.0]])),
                                      velocity=[[0.0, 0.02], [0.0, -0.02]])
         return sim
     flat = pair()
     tilted = pair()
     flat.run(1)
     tilted.run(1)
-    tilted.state.params.joint_profile[:, 1] = [-0.01, 0.01]  # 45 degrees, edited in place
+    tilted.state.joint_rule.profile[:, 1] = [-0.01, 0.01]  # 45 degrees, edited in place
     flat.run(2000)
     tilted.run(2000)
     for sim, normal in ((flat, (0.0, 1.0)), (tilted, (-math.sqrt(0.5), math.sqrt(0.5)))):

@@ -4,6 +4,7 @@ import numba
 import numpy as np
 import pytest
 
+from dem.joint_rule import JointRule
 from dem.simulation import Simulation
 
 
@@ -15,9 +16,9 @@ def settling(threads_note=""):
     radius = rng.uniform(0.8e-3, 1.0e-3, n)
     sim = Simulation.from_arrays(position, radius, kn=2e6, ks=1e6, friction=0.5, density=2650.0, damping=0.7,
                                  gravity=(0.0, -9.81), dt=2e-6, velocity=rng.normal(0, 0.1, (n, 2)),
-                                 block=(position[:, 1] > 0.018).astype(int), joint_rule=True,
-                                 joint_profile=np.array([[0.0, 0.017], [0.06, 0.019]]), sj_kn=1e9, sj_ks=5e8,
-                                 sj_friction=0.3)
+                                 block=(position[:, 1] > 0.018).astype(int),
+                                 joint_rule=JointRule(enabled=True, profile=np.array([[0.0, 0.017], [0.06, 0.019]]),
+                                                      kn=1e9, ks=5e8, friction=0.3))
     sim.add_wall((0, 0), (0.06, 0), kn=2e6, friction=0.5)
     sim.add_wall((0, 0), (0, 0.05), kn=2e6, friction=0.5)
     sim.add_wall((0.055, 0), (0.055, 0.05), kn=2e6, friction=0.5)

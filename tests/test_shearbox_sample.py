@@ -128,8 +128,8 @@ def test_set_joint_properties_updates_the_rule_and_every_installed_joint(two_blo
     np.testing.assert_array_equal(c.sj_ks[rows], 1e10)
     np.testing.assert_array_equal(c.sj_friction[rows], 0.5)
     np.testing.assert_array_equal(c.sj_tan_dilation[rows], 0.1)
-    p = sample.sim.state.params
-    assert (p.sj_kn, p.sj_ks, p.sj_friction, p.sj_tan_dilation) == (3e10, 1e10, 0.5, 0.1)
+    p = sample.sim.state.joint_rule
+    assert (p.kn, p.ks, p.friction, p.tan_dilation) == (3e10, 1e10, 0.5, 0.1)
     assert sample.joint is joint
     # default of build_sample: the calibrated properties of its genesis
     assert two_block.joint == calibrated_joint_properties("two-block")
@@ -176,17 +176,17 @@ def test_two_block_bonds_only_inside_blocks_and_joints_only_between(two_block):
     assert bonded.sum() > len(b)  # a bonded assembly: more than one bond per ball
     assert not np.any(bonded & across)
     assert np.all(across[c.kind == SMOOTH_JOINT])
-    assert two_block.sim.state.params.joint_rule
+    assert two_block.sim.state.joint_rule.enabled
 
 
 def test_two_block_joint_rule_carries_profile_and_joint_properties(two_block):
     # the joint rule of the engine forms the smooth joints while seating and shearing
     # (tests/test_shearbox.py checks their frames); here: what it is given
-    p = two_block.sim.state.params
-    np.testing.assert_array_equal(p.joint_profile, np.column_stack([two_block.profile_x, two_block.profile_z]))
+    p = two_block.sim.state.joint_rule
+    np.testing.assert_array_equal(p.profile, np.column_stack([two_block.profile_x, two_block.profile_z]))
     assert p.upper_block == UPPER_BLOCK
-    assert p.sj_kn == two_block.joint.normal_stiffness and p.sj_ks == two_block.joint.shear_stiffness
-    assert p.sj_friction == two_block.joint.friction and not p.sj_bonded
+    assert p.kn == two_block.joint.normal_stiffness and p.ks == two_block.joint.shear_stiffness
+    assert p.friction == two_block.joint.friction and not p.bonded
 
 
 def test_inserted_joint_replaces_bonds_across_the_profile(inserted):
@@ -212,7 +212,7 @@ def test_inserted_joint_replaces_bonds_across_the_profile(inserted):
         near_vertex = np.min(np.abs(x - cross)) < 1e-5
         if not near_vertex:
             np.testing.assert_allclose(found[k], normals[seg], atol=1e-12)
-    assert not sim.state.params.joint_rule  # the standard approach: new contacts stay linear
+    assert not sim.state.joint_rule.enabled  # the standard approach: new contacts stay linear
     assert inserted.report["measured_length_ratio"] > 0.5
 
 

@@ -67,6 +67,7 @@ import numpy as np
 
 from ..errors import DEMInputError
 from ..genesis import rectangle_vessel
+from ..joint_rule import JointRule
 from ..laws.registry import BONDED
 from ..material import Material
 from .tests import _prepare, engine_threads, make_specimen, resolution_radius, scale_density
@@ -180,10 +181,9 @@ def install_planar_joint(sim, level, *, normal_stiffness, shear_stiffness, frict
     hi = (b.position + b.radius[:, None]).max(axis=0)
     length = float(hi[0] - lo[0])
     margin = length
-    sim.state.params = dataclasses.replace(
-        sim.state.params, joint_rule=True, joint_profile=np.array([[lo[0] - margin, level], [hi[0] + margin, level]]),
-        upper_block=1, sj_kn=normal_stiffness, sj_ks=shear_stiffness, sj_radius_multiplier=radius_multiplier,
-        sj_friction=friction, sj_tan_dilation=0.0, sj_tensile=0.0, sj_cohesion=0.0, sj_bonded=False)
+    sim.state.joint_rule = JointRule(
+        enabled=True, profile=np.array([[lo[0] - margin, level], [hi[0] + margin, level]]), upper_block=1,
+        kn=normal_stiffness, ks=shear_stiffness, radius_multiplier=radius_multiplier, friction=friction)
     normals = np.tile([0.0, 1.0], (len(pairs), 1))
     sim.install_smooth_joints(pairs, normals, upper, kn=normal_stiffness, ks=shear_stiffness,
                               radius_multiplier=radius_multiplier, friction=friction)

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
+
+from .base import F8, I1, ContactLaw
 
 ABSOLUTE = 0
 INCREMENTAL = 1
@@ -97,3 +100,31 @@ def linear_strain_energy(kn, ks, fn, fs):
     if ks > 0.0:
         energy += 0.5 * fs * fs / ks
     return energy
+
+
+@njit(cache=True)
+def strain_energy_sum(C, rows, thickness):
+    """Elastic energy of the linear springs of the contacts ``rows`` (J), summed in row order."""
+    total = 0.0
+    for k in range(C.kn.shape[0]):
+        if rows[k]:
+            total += linear_strain_energy(C.kn[k], C.ks[k], C.fn[k], C.fs[k])
+    return total
+
+
+def stiffness(c, rows, touching, arm_a, arm_b, thickness):
+    """Timestep stiffness of the touching linear springs: ``K_n + K_s`` and ``K_s r_c²``."""
+    live = rows & touching
+    return (np.where(live, c.kn + c.ks, 0.0), np.where(live, c.ks * arm_a ** 2, 0.0),
+            np.where(live, c.ks * arm_b ** 2, 0.0))
+
+
+LAW = ContactLaw(
+    name="linear",
+    fields={"normal_mode": (I1, 0), "kn": (F8, 0.0), "ks": (F8, 0.0), "friction": (F8, 0.0), "fn": (F8, 0.0),
+            "fs": (F8, 0.0)},
+    written=("fn", "fs", "active", "slip_work"),
+    strain_term="strain_linear",
+    strain_energy=strain_energy_sum,
+    stiffness=stiffness,
+)

@@ -61,6 +61,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..errors import DEMInputError
+from .base import F8, I1, ContactLaw
+
 __all__ = [
     "BOND_INTACT",
     "BOND_BROKEN_TENSION",
@@ -301,7 +304,7 @@ def parallel_bond_energy(kn_bar, ks_bar, radius_bar, thickness, fn, fs, moment):
     -------
     energy : float
         ``F̄_n²/(2k̄_nĀ) + F̄_s²/(2k̄_sĀ) + M̄²/(2k̄_nĪ)`` [J] (terms with zero
-        stiffness are skipped). Evaluated on the forces *before* a step in
+        stiffness or a zero-radius bond are skipped). Evaluated on the forces *before* a step in
         which the bond breaks, it estimates the energy released by the
         breakage (to within one load increment).
 
@@ -312,9 +315,9 @@ def parallel_bond_energy(kn_bar, ks_bar, radius_bar, thickness, fn, fs, moment):
     area = 2.0 * radius_bar * thickness
     inertia = 2.0 * radius_bar ** 3 * thickness / 3.0
     energy = 0.0
-    if kn_bar > 0.0:
+    if kn_bar > 0.0 and area > 0.0:
         energy += 0.5 * fn * fn / (kn_bar * area) + 0.5 * moment * moment / (kn_bar * inertia)
-    if ks_bar > 0.0:
+    if ks_bar > 0.0 and area > 0.0:
         energy += 0.5 * fs * fs / (ks_bar * area)
     return energy
 
@@ -363,8 +366,6 @@ def gaussian_strengths(mean, std, count, rng):
     .. [1] Potyondy & Cundall (2004), section 3 (bond strengths drawn from
        Gaussian distributions, mean and standard deviation given).
     """
-    from dem.errors import DEMInputError
-
     if not isinstance(rng, np.random.Generator):
         raise DEMInputError(
             f"gaussian_strengths: rng must be a numpy.random.Generator, got {type(rng).__name__}")
@@ -387,3 +388,99 @@ def gaussian_strengths(mean, std, count, rng):
         strengths[bad] = rng.normal(mean, std, size=bad.size)
         bad = bad[strengths[bad] <= 0.0]
     return strengths
+
+
+@njit(cache=True)
+def strain_energy_sum(C, rows, thickness):
+    """Elastic energy of the parallel bonds of the contacts ``rows`` (J), summed in row order."""
+    total = 0.0
+    for k in range(C.pb_kn.shape[0]):
+        if rows[k]:
+            total += parallel_bond_energy(C.pb_kn[k], C.pb_ks[k], C.pb_radius[k], thickness, C.pb_fn[k], C.pb_fs[k],
+                                          C.pb_moment[k])
+    return total
+
+
+def stiffness(c, rows, touching, arm_a, arm_b, thickness):
+    """Timestep stiffness of the intact bonds, at any distance: ``(k̄_n + k̄_s) Ā`` and
+    ``k̄_n Ī + k̄_s Ā r_c²``."""
+    intact = rows & (c.pb_state == BOND_INTACT)
+    area = 2.0 * c.pb_radius * thickness
+    inertia = 2.0 * c.pb_radius ** 3 * thickness / 3.0
+    return (np.where(intact, (c.pb_kn + c.pb_ks) * area, 0.0),
+            np.where(intact, c.pb_kn * inertia + c.pb_ks * area * arm_a ** 2, 0.0),
+            np.where(intact, c.pb_kn * inertia + c.pb_ks * area * arm_b ** 2, 0.0))
+
+
+def intact(c, rows):
+    """Rows with an intact bond: they survive neighbour rebuilds and can still break."""
+    return rows & (c.pb_state == BOND_INTACT)
+
+
+def cracks(c, rows, thickness):
+    """Broken bonds still in the contact list (their row is linear by now: any kind with
+    ``pb_state > 0``), as a crack along the contact plane of length ``2 R̄``."""
+    broken = np.flatnonzero(c.pb_state > BOND_INTACT)
+    return broken, None, 2.0 * c.pb_radius[broken], c.pb_state[broken].astype(np.int64), "parallel_bond"
+
+
+def install(contacts, rows, *, kn_bar, ks_bar, radius_bar, tensile_strength, shear_strength, touching,
+            keep_linear_force, bonded_kind):
+    """Make contact ``rows`` bonded: an intact parallel bond with zero force, its linear
+    part in incremental mode.
+
+    Parameters
+    ----------
+    contacts : dem.state.Contacts
+    rows : (m,) int array
+        Contact rows.
+    kn_bar, ks_bar : (m,) arrays
+        Bond stiffness per unit area (Pa/m).
+    radius_bar : (m,) array
+        Bond radius (m).
+    tensile_strength, shear_strength : float or (m,) array
+        Bond strengths (Pa).
+    touching : (m,) bool array
+        Whether the two balls overlap now.
+    keep_linear_force : bool
+        Keep the linear force of touching pairs (incremental mode continues from it)
+        instead of starting it from zero.
+    bonded_kind : int
+        The registry's kind number of this law.
+    """
+    m = len(rows)
+    c = contacts
+    c.kind[rows] = bonded_kind
+    c.pb_kn[rows] = kn_bar
+    c.pb_ks[rows] = ks_bar
+    c.pb_radius[rows] = radius_bar
+    c.pb_tensile[rows] = np.broadcast_to(np.asarray(tensile_strength, float), (m,))
+    c.pb_shear[rows] = np.broadcast_to(np.asarray(shear_strength, float), (m,))
+    c.pb_fn[rows] = c.pb_fs[rows] = c.pb_moment[rows] = 0.0
+    c.pb_state[rows] = BOND_INTACT
+    c.normal_mode[rows] = 1
+    if keep_linear_force:
+        # incremental mode continues from the present force; untouched pairs carry none
+        c.fn[rows] = np.where(touching, c.fn[rows], 0.0)
+        c.fs[rows] = np.where(touching, c.fs[rows], 0.0)
+    else:
+        c.fn[rows] = 0.0
+        c.fs[rows] = 0.0
+    c.active[rows] = touching.astype(np.int8)
+
+
+LAW = ContactLaw(
+    name="bonded",
+    fields={"pb_kn": (F8, 0.0), "pb_ks": (F8, 0.0), "pb_radius": (F8, 0.0), "pb_tensile": (F8, 0.0),
+            "pb_shear": (F8, 0.0), "pb_fn": (F8, 0.0), "pb_fs": (F8, 0.0), "pb_moment": (F8, 0.0),
+            "pb_state": (I1, BOND_INTACT)},
+    written=("pb_fn", "pb_fs", "pb_moment", "pb_state", "kind", "breakage_energy"),
+    parts=("linear",),
+    strain_term="strain_bond",
+    strain_energy=strain_energy_sum,
+    stiffness=stiffness,
+    persistent=intact,
+    breakable=intact,
+    kind_after_break="linear",
+    cracks=cracks,
+)

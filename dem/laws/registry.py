@@ -1,7 +1,10 @@
-"""Contact kinds and the one dispatcher that maps a kind to its law.
+"""The contact laws of the engine, and what follows from them: kinds, the contact
+state layout and the per-law questions the engine asks.
 
 Kinds
 -----
+A kind is the position of its law in :data:`LAWS`:
+
 LINEAR = 0
     Linear spring with Coulomb slip (:mod:`dem.laws.linear`).
 BONDED = 1
@@ -12,204 +15,152 @@ SMOOTH_JOINT = 2
     Smooth joint in a frame fixed in space (:mod:`dem.laws.smooth_joint`),
     small-strain: never deleted.
 
+State layout
+------------
+The columns of :class:`dem.state.Contacts` are :data:`CONTACT_HEAD`, then each
+law's ``fields`` in the order of :data:`LAWS`, then :data:`CONTACT_TAIL`
+(:data:`CONTACT_SPEC`). The float64 columns in that order are
+:data:`CONTACT_FLOAT_FIELDS`, the int8 ones :data:`CONTACT_INT8_FIELDS`; the
+kernels receive them as two plain tuples and index them with the constants
+``CF_<FIELD>`` / ``CI_<FIELD>`` made here at import (module-level ints, which
+Numba compiles in as constants).
+
 How to add a contact law
 ------------------------
-1. Write ``dem/laws/<law>.py`` with a pure scalar ``@njit(cache=True)``
-   update function (increments and old state in, new state and energy terms
-   out), tested on its own.
-2. Register it here: a new kind constant (next integer), its name in
-   :data:`KIND_NAMES`, and one ``elif kind == NEW:`` branch in
-   :func:`update_contact` that reads the contact's fields, calls the law and
-   writes the fields back. Per-contact fields the law needs are added to
-   :class:`dem.state.Contacts.SPEC` (name, dtype, default) and, with a
-   ``CF_<NAME>`` / ``CI_<NAME>`` index constant, to ``CONTACT_FLOAT_FIELDS`` /
-   ``CONTACT_INT8_FIELDS`` in :mod:`dem.state` (an import-time check insists
-   on it); saving, loading and neighbour-rebuild merging pick them up
-   automatically. If the law persists across separation (like bonds), add it
-   to :func:`is_persistent`, and list every field its branch can write (breakage
-   included) in :data:`WRITTEN_FIELDS`: the one-thread sweep of :mod:`dem.wavefront`
-   saves those before it runs and puts them back when it must redo its steps (the
-   wavefront tests check the laws here). Delete ``dem/**/__pycache__`` afterwards:
-   Numba's cache does not see edits to functions inlined from other files.
+1. Write ``dem/laws/<law>.py``: a pure scalar ``@njit(cache=True)`` update
+   function (increments and old state in, new state and energy terms out),
+   tested on its own, and at the end ``LAW = ContactLaw(...)``
+   (:class:`dem.laws.base.ContactLaw`) with its per-contact fields, the fields
+   its update writes and the hooks that apply (strain energy, timestep
+   stiffness, persistence, breakability, cracks, reported normal). An install
+   function that sets its fields on chosen rows belongs there too.
+2. Register it: import the module here and append ``<law>.LAW`` to
+   :data:`LAWS` (its kind is the next integer, ``KIND_OF["<law>"]``; its fields
+   become columns of the contacts with ``CF_<FIELD>`` / ``CI_<FIELD>``
+   constants), then in :mod:`dem.laws.dispatch` import those constants from
+   here by name, set ``<KIND> = KIND_OF["<law>"]`` and add one
+   ``elif kind == <KIND>:`` branch to :func:`dem.laws.dispatch.update_contact`,
+   before its final linear branch, that reads the row's fields, calls the law
+   and writes them back. ``tests/test_dem_new_law.py`` does exactly this with a
+   toy law.
+3. Delete ``dem/**/__pycache__``: Numba's cache does not see edits to
+   functions inlined from other files, nor changed constants.
 
-The dispatcher is called by :func:`dem.forces.ball_contact_rows` for every contact
-row with the pair geometry already computed; it returns the total force on B,
-the moments about both centres and the mode of a bond that broke in the update
-(0 if none; the kernel records it in the crack log), so the gather and
-integrator never see the kind. A new law whose bond can fail returns its
-failure mode there (1 tension, 2 shear).
+Saving, loading, neighbour-rebuild merging, the energy ledger, the timestep
+estimate, the crack log and the wavefront sweep's save set then pick the law
+up from its declaration.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from .linear import linear_strain_energy, linear_update
-from .parallel_bond import parallel_bond_update as _parallel_bond_update
-from .smooth_joint import smooth_joint_update as _smooth_joint_update
-from ..state import (CF_BREAKAGE_ENERGY, CF_FN, CF_FRICTION, CF_FS, CF_KN, CF_KS, CF_PB_FN, CF_PB_FS, CF_PB_KN, CF_PB_KS, CF_PB_MOMENT, CF_PB_RADIUS, CF_PB_SHEAR, CF_PB_TENSILE, CF_SJ_AREA, CF_SJ_COHESION, CF_SJ_FN, CF_SJ_FRICTION, CF_SJ_FS, CF_SJ_KN, CF_SJ_KS, CF_SJ_NX, CF_SJ_NY, CF_SJ_TAN_BOND_FRICTION, CF_SJ_TAN_DILATION, CF_SJ_TENSILE, CF_SJ_UN, CF_SJ_US, CF_SLIP_WORK, CI_ACTIVE, CI_KIND, CI_NORMAL_MODE, CI_PB_STATE, CI_SJ_STATE, CI_SJ_UPPER_IS_B)  # noqa: F401
+from . import linear, parallel_bond, smooth_joint
+from .base import F8, I1, I4
 
-# The laws are plain @njit functions in their own modules; the kernel inlines them at Numba-IR
-# level (measured 6 % faster on the bonded benchmark than an LLVM call), from the same Python code.
-parallel_bond_update = njit(inline="always")(_parallel_bond_update.py_func)
-smooth_joint_update = njit(inline="always")(_smooth_joint_update.py_func)
+#: every contact law, in kind order
+LAWS = (linear.LAW, parallel_bond.LAW, smooth_joint.LAW)
 
-LINEAR = 0
-BONDED = 1
-SMOOTH_JOINT = 2
-KIND_NAMES = {LINEAR: "linear", BONDED: "bonded", SMOOTH_JOINT: "smooth_joint"}
+KIND_NAMES = {kind: law.name for kind, law in enumerate(LAWS)}
+#: law name -> kind
+KIND_OF = {law.name: kind for kind, law in enumerate(LAWS)}
+LINEAR = KIND_OF["linear"]
+BONDED = KIND_OF["bonded"]
+SMOOTH_JOINT = KIND_OF["smooth_joint"]
 
-#: Contact fields a step can write: the kernel's outputs, then per kind what its branch of
-#: :func:`update_contact` writes, and what the joint rule writes when it turns a row into a
-#: smooth joint (:func:`dem.forces.form_joint_contact`).
+#: engine columns before and after the laws' own: the pair, its kind, whether the
+#: contact carries force (linear part touching, or a joint formed), and the kernel's outputs
+CONTACT_HEAD = {"i": (I4, 0), "j": (I4, 0), "kind": (I1, 0), "active": (I1, 0)}
+CONTACT_TAIL = {"force_x": (F8, 0.0), "force_y": (F8, 0.0), "moment_a": (F8, 0.0), "moment_b": (F8, 0.0),
+                "slip_work": (F8, 0.0), "breakage_energy": (F8, 0.0)}
+
+
+def _contact_spec() -> dict:
+    spec = dict(CONTACT_HEAD)
+    for law in LAWS:
+        for name, (dtype, default) in law.fields.items():
+            if name in spec:
+                raise ImportError(f"dem.laws.registry: contact field {name!r} of law {law.name!r} is declared twice")
+            if np.dtype(dtype) not in (np.dtype(F8), np.dtype(I1)):
+                raise ImportError(f"dem.laws.registry: field {name!r} of law {law.name!r}: expected float64 or int8")
+            spec[name] = (dtype, default)
+    for name in CONTACT_TAIL:
+        if name in spec:
+            raise ImportError(f"dem.laws.registry: contact field {name!r} is an engine column")
+    spec.update(CONTACT_TAIL)
+    return spec
+
+
+#: name -> (dtype, default) of every contact column, in storage order
+CONTACT_SPEC = _contact_spec()
+CONTACT_FLOAT_FIELDS = tuple(name for name, (dtype, _) in CONTACT_SPEC.items() if np.dtype(dtype) == np.float64)
+CONTACT_INT8_FIELDS = tuple(name for name, (dtype, _) in CONTACT_SPEC.items() if np.dtype(dtype) == np.int8)
+#: the generated index constants, ``CF_<FIELD>`` into the float tuple and ``CI_<FIELD>`` into the int8 tuple
+CONTACT_INDEX = {**{"CF_" + name.upper(): index for index, name in enumerate(CONTACT_FLOAT_FIELDS)},
+                 **{"CI_" + name.upper(): index for index, name in enumerate(CONTACT_INT8_FIELDS)}}
+globals().update(CONTACT_INDEX)
+
+#: ``ACTS_ON[law][kind]``: whether the law acts on rows of the kind (its own, and kinds listing it in ``parts``)
+ACTS_ON = np.array([[law is LAWS[kind] or law.name in LAWS[kind].parts for kind in range(len(LAWS))]
+                    for law in LAWS], dtype=bool)
+
+#: contact fields the kernel writes for every row
 KERNEL_OUTPUT_FIELDS = ("force_x", "force_y", "moment_a", "moment_b", "fn", "fs", "active")
-WRITTEN_FIELDS = {
-    LINEAR: ("fn", "fs", "active", "slip_work"),
-    BONDED: ("fn", "fs", "active", "slip_work", "pb_fn", "pb_fs", "pb_moment", "pb_state", "kind",
-             "breakage_energy"),
-    SMOOTH_JOINT: ("sj_fn", "sj_fs", "sj_un", "sj_us", "sj_state", "slip_work", "breakage_energy"),
-}
-JOINT_RULE_FIELDS = ("kind", "active", "sj_nx", "sj_ny", "sj_upper_is_b", "sj_kn", "sj_ks", "sj_area", "sj_friction",
-                     "sj_tan_dilation", "sj_tensile", "sj_cohesion", "sj_tan_bond_friction", "sj_state", "sj_fn",
-                     "sj_fs", "sj_un", "sj_us", "fn", "fs")
+#: per kind, the fields its branch of :func:`dem.laws.dispatch.update_contact` can write
+WRITTEN_FIELDS = {kind: tuple(dict.fromkeys(field for law_index, law in enumerate(LAWS) if ACTS_ON[law_index, kind]
+                                            for field in law.written))
+                  for kind in range(len(LAWS))}
+
+#: ``CRACK_KIND[kind]``: the kind logged for a bond that broke in a row of ``kind`` (after the
+#: update: a broken parallel bond is LINEAR by then and is logged as BONDED)
+CRACK_KIND = np.arange(len(LAWS), dtype=np.int8)
+for _kind, _law in enumerate(LAWS):
+    if _law.kind_after_break is not None:
+        CRACK_KIND[KIND_OF[_law.kind_after_break]] = _kind
+CRACK_KIND.setflags(write=False)
 
 
-def is_persistent(kind: np.ndarray, pb_state: np.ndarray) -> np.ndarray:
-    """Rows that survive a neighbour rebuild whatever the distance: intact bonds
-    and smooth joints (small-strain mode)."""
-    return ((kind == BONDED) & (pb_state == 0)) | (kind == SMOOTH_JOINT)
+def law_rows(kind: np.ndarray) -> list:
+    """Per law of :data:`LAWS`, the boolean mask of the rows of ``kind`` it acts on."""
+    return [ACTS_ON[index][kind] for index in range(len(LAWS))]
 
 
-@njit(cache=True)
-def bond_strain_energy(pb_kn, pb_ks, pb_radius, thickness, fn, fs, moment):
-    """Elastic energy of a parallel bond with forces fn, fs and moment (J)."""
-    area = 2.0 * pb_radius * thickness
-    inertia = 2.0 * pb_radius ** 3 * thickness / 3.0
-    energy = 0.0
-    if pb_kn > 0.0 and area > 0.0:
-        energy += 0.5 * fn * fn / (pb_kn * area) + 0.5 * moment * moment / (pb_kn * inertia)
-    if pb_ks > 0.0 and area > 0.0:
-        energy += 0.5 * fs * fs / (pb_ks * area)
-    return energy
+def is_persistent(contacts) -> np.ndarray:
+    """Rows that survive a neighbour rebuild whatever the distance (intact bonds, smooth joints)."""
+    keep = np.zeros(len(contacts), dtype=bool)
+    for law, rows in zip(LAWS, law_rows(contacts.kind)):
+        if law.persistent is not None:
+            keep |= law.persistent(contacts, rows)
+    return keep
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def update_contact(k, kind, touching, nx, ny, overlap, arm_a, arm_b, d_un, d_us, d_theta, thickness, F, I):
-    """Update contact row ``k`` of the contact arrays and return its action.
+def count_breakable(contacts) -> int:
+    """Number of rows whose bond can still break (intact parallel bonds, bonded smooth joints)."""
+    count = 0
+    for index, law in enumerate(LAWS):
+        if law.breakable is not None:
+            count += int(np.count_nonzero(law.breakable(contacts, ACTS_ON[index][contacts.kind])))
+    return count
 
-    Parameters
-    ----------
-    k : int
-        Row index.
-    kind : int
-        ``I[CI_KIND][k]``.
-    touching : bool
-        Overlap > 0.
-    nx, ny : float
-        Unit normal A -> B.
-    overlap : float
-        ``R_A + R_B - d`` (m), negative for a gap.
-    arm_a, arm_b : float
-        Distances from the centres of A and B to the contact point along the
-        centre line (``x_c = x_A + arm_a n = x_B - arm_b n``).
-    d_un, d_us, d_theta : float
-        Relative displacement increments of B wrt A at the contact point over
-        the last step (physics.md §0.2).
-    thickness : float
-        Disk thickness t (m).
-    F, I : tuples of arrays
-        :meth:`dem.state.Contacts.float_arrays` and :meth:`~dem.state.Contacts.int8_arrays`,
-        indexed with the ``CF_*`` / ``CI_*`` constants of :mod:`dem.state` (plain tuples,
-        not the named view: Numba loses writes through named-tuple attributes inside
-        ``prange`` loops; the function is inlined into the parallel kernel).
 
-    Returns
-    -------
-    fx, fy : float
-        Total force on B (A receives the negative).
-    moment_a, moment_b : float
-        Total moments about the centres of A and B.
-    broke : int
-        0, or the mode of a bond that broke in this update: 1 tension, 2 shear
-        (:data:`dem.laws.parallel_bond.BOND_BROKEN_TENSION` / ``BOND_BROKEN_SHEAR``; a
-        bonded smooth joint that fails, ``sj_state`` 2 or 3, reports 1 or 2 likewise).
+def strain_energies(contacts, thickness: float) -> dict:
+    """Elastic energy (J) per law with a strain term, ``{strain_term: value}`` in :data:`LAWS` order."""
+    view = contacts.kernel_view()
+    out = {}
+    for law, rows in zip(LAWS, law_rows(contacts.kind)):
+        if law.strain_energy is not None:
+            out[law.strain_term] = float(law.strain_energy(view, rows, thickness))
+    return out
 
-    References
-    ----------
-    Potyondy & Cundall (2004), section 2; Mas Ivars et al. (2011).
-    """
-    tx = -ny
-    ty = nx
-    fx = 0.0
-    fy = 0.0
-    contact_moment = 0.0
-    broke = 0
-    if kind == SMOOTH_JOINT:
-        upper_is_b = I[CI_SJ_UPPER_IS_B][k] == 1
-        # displacement increment of the surface-2 ball wrt the surface-1 ball
-        sign = 1.0 if upper_is_b else -1.0
-        ddx = sign * (d_un * nx + d_us * tx)
-        ddy = sign * (d_un * ny + d_us * ty)
-        jnx = F[CF_SJ_NX][k]
-        jny = F[CF_SJ_NY][k]
-        fn, fs, un, us, state, slip = smooth_joint_update(
-            jnx, jny, ddx, ddy, F[CF_SJ_FN][k], F[CF_SJ_FS][k], F[CF_SJ_UN][k], F[CF_SJ_US][k], F[CF_SJ_KN][k],
-            F[CF_SJ_KS][k], F[CF_SJ_AREA][k], F[CF_SJ_FRICTION][k], F[CF_SJ_TAN_DILATION][k], I[CI_SJ_STATE][k],
-            F[CF_SJ_TENSILE][k], F[CF_SJ_COHESION][k], F[CF_SJ_TAN_BOND_FRICTION][k])
-        if I[CI_SJ_STATE][k] == 1 and state != 1:
-            broke = state - 1
-            F[CF_BREAKAGE_ENERGY][k] += 0.5 * F[CF_SJ_FN][k] ** 2 / (F[CF_SJ_KN][k] * F[CF_SJ_AREA][k]) + \
-                0.5 * F[CF_SJ_FS][k] ** 2 / (F[CF_SJ_KS][k] * F[CF_SJ_AREA][k])
-        F[CF_SJ_FN][k] = fn
-        F[CF_SJ_FS][k] = fs
-        F[CF_SJ_UN][k] = un
-        F[CF_SJ_US][k] = us
-        I[CI_SJ_STATE][k] = state
-        F[CF_SLIP_WORK][k] += slip
-        # force on surface 2 = fn n_j + fs t_j with t_j = (n_y, -n_x)
-        gx = fn * jnx + fs * jny
-        gy = fn * jny - fs * jnx
-        fx = sign * gx
-        fy = sign * gy
-    else:
-        # linear part (LINEAR and BONDED)
-        if touching:
-            forming = I[CI_ACTIVE][k] == 0
-            fn, fs, slip = linear_update(F[CF_KN][k], F[CF_KS][k], F[CF_FRICTION][k], overlap, d_un, d_us,
-                                         F[CF_FN][k], F[CF_FS][k], I[CI_NORMAL_MODE][k], forming)
-            F[CF_FN][k] = fn
-            F[CF_FS][k] = fs
-            I[CI_ACTIVE][k] = 1
-            if slip != 0.0:
-                F[CF_SLIP_WORK][k] += slip
-            fx = fn * nx + fs * tx
-            fy = fn * ny + fs * ty
-        elif I[CI_ACTIVE][k] != 0:
-            F[CF_FN][k] = 0.0
-            F[CF_FS][k] = 0.0
-            I[CI_ACTIVE][k] = 0
-        if kind == BONDED:
-            old_fn = F[CF_PB_FN][k]
-            old_fs = F[CF_PB_FS][k]
-            old_m = F[CF_PB_MOMENT][k]
-            bfn, bfs, bm, state, _energy = parallel_bond_update(
-                F[CF_PB_KN][k], F[CF_PB_KS][k], F[CF_PB_RADIUS][k], thickness, d_un, d_us, d_theta,
-                old_fn, old_fs, old_m, F[CF_PB_TENSILE][k], F[CF_PB_SHEAR][k])
-            F[CF_PB_FN][k] = bfn
-            F[CF_PB_FS][k] = bfs
-            F[CF_PB_MOMENT][k] = bm
-            if state != 0:
-                broke = state
-                I[CI_PB_STATE][k] = state
-                I[CI_KIND][k] = LINEAR
-                F[CF_BREAKAGE_ENERGY][k] += bond_strain_energy(F[CF_PB_KN][k], F[CF_PB_KS][k], F[CF_PB_RADIUS][k],
-                                                           thickness, old_fn, old_fs, old_m)
-            fx += bfn * nx + bfs * tx
-            fy += bfn * ny + bfs * ty
-            contact_moment = bm
-    # lever arms: r_A = arm_a n, r_B = -arm_b n; r x F = (r n) x F = r (F . t_hat)
-    f_t = fx * tx + fy * ty
-    moment_b = -arm_b * f_t + contact_moment
-    moment_a = -arm_a * f_t - contact_moment
-    return fx, fy, moment_a, moment_b, broke
+
+def stiffness_sums(contacts, touching, arm_a, arm_b, thickness: float) -> tuple:
+    """Per contact row, the translational and the rotational stiffness (about A, about B) that
+    all its laws add for the timestep estimate, summed in :data:`LAWS` order."""
+    tran = rot_a = rot_b = 0.0
+    for law, rows in zip(LAWS, law_rows(contacts.kind)):
+        if law.stiffness is not None:
+            t, ra, rb = law.stiffness(contacts, rows, touching, arm_a, arm_b, thickness)
+            tran = tran + t
+            rot_a = rot_a + ra
+            rot_b = rot_b + rb
+    return tran, rot_a, rot_b

@@ -85,7 +85,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
+
+from .base import F8, I1, ContactLaw
 
 __all__ = [
     "SJ_UNBONDED",
@@ -96,6 +99,7 @@ __all__ = [
     "smooth_joint_frame_from_segment",
     "smooth_joint_update",
     "smooth_joint_force_on_surface2",
+    "smooth_joint_spring_energies",
     "segment_under_point",
     "profile_height_at",
 ]
@@ -124,13 +128,14 @@ def smooth_joint_area(radius_multiplier, radius_a, radius_b, thickness):
     -------
     area : float
         ``A_sj = 2 λ min(R_1, R_2) t`` [m²]. The represented length of joint
-        trace is ``A_sj / t``.
+        trace is ``A_sj / t``. ``smooth_joint_area.py_func`` takes arrays of radii
+        as well.
 
     References
     ----------
     .. [1] Itasca PFC documentation, "Smooth-Joint Model" (sj_rmul, area).
     """
-    return 2.0 * radius_multiplier * min(radius_a, radius_b) * thickness
+    return 2.0 * radius_multiplier * np.minimum(radius_a, radius_b) * thickness
 
 
 @njit(cache=True)
@@ -194,6 +199,34 @@ def smooth_joint_force_on_surface2(joint_nx, joint_ny, fn, fs):
     fx = fn * joint_nx + fs * joint_ny
     fy = fn * joint_ny - fs * joint_nx
     return fx, fy
+
+
+@njit(cache=True)
+def smooth_joint_spring_energies(kn, ks, area, fn, fs):
+    """Elastic energy in the normal and the shear spring of a smooth joint.
+
+    Parameters
+    ----------
+    kn, ks : float
+        Stiffness per unit area [Pa/m].
+    area : float
+        ``A_sj`` [m²].
+    fn, fs : float
+        Normal and shear force [N].
+
+    Returns
+    -------
+    normal, shear : float
+        ``F_n²/(2 k_n A)`` and ``F_s²/(2 k_s A)`` [J]; 0 for a spring with zero
+        stiffness or area.
+    """
+    normal = 0.0
+    shear = 0.0
+    if kn > 0.0 and area > 0.0:
+        normal = 0.5 * fn ** 2 / (kn * area)
+    if ks > 0.0 and area > 0.0:
+        shear = 0.5 * fs ** 2 / (ks * area)
+    return normal, shear
 
 
 @njit(cache=True)
@@ -377,3 +410,106 @@ def profile_height_at(profile_x, profile_z, x):
     z0 = profile_z[k]
     z1 = profile_z[k + 1]
     return z0 + (z1 - z0) * (x - x0) / (x1 - x0)
+
+
+@njit(cache=True)
+def strain_energy_sum(C, rows, thickness):
+    """Elastic energy of the smooth joints ``rows`` (J), summed spring by spring in row order."""
+    total = 0.0
+    for k in range(C.sj_kn.shape[0]):
+        if rows[k]:
+            normal, shear = smooth_joint_spring_energies(C.sj_kn[k], C.sj_ks[k], C.sj_area[k], C.sj_fn[k], C.sj_fs[k])
+            total += normal
+            total += shear
+    return total
+
+
+def stiffness(c, rows, touching, arm_a, arm_b, thickness):
+    """Timestep stiffness of the joints, at any distance: ``(k_n + k_s) A`` and ``k_s A r_c²``."""
+    return (np.where(rows, (c.sj_kn + c.sj_ks) * c.sj_area, 0.0),
+            np.where(rows, c.sj_ks * c.sj_area * arm_a ** 2, 0.0),
+            np.where(rows, c.sj_ks * c.sj_area * arm_b ** 2, 0.0))
+
+
+def persistent(c, rows):
+    """Every smooth joint survives neighbour rebuilds (small-strain joint: never deleted)."""
+    return rows
+
+
+def breakable(c, rows):
+    """Bonded joints can still break."""
+    return rows & (c.sj_state == SJ_BONDED)
+
+
+def cracks(c, rows, thickness):
+    """Broken bonded joints, as a crack along the joint of length ``A_sj / t``."""
+    broken = np.flatnonzero(rows & (c.sj_state >= SJ_BROKEN_TENSION))
+    direction = np.column_stack([c.sj_ny[broken], -c.sj_nx[broken]])
+    mode = c.sj_state[broken].astype(np.int64) - 1
+    return broken, direction, c.sj_area[broken] / thickness, mode, "smooth_joint"
+
+
+def reported_normal(c, rows):
+    """The A -> B normals of joint ``rows`` in the joint frame: ``±n_j`` (into surface 2
+    when B is the upper ball)."""
+    sign = np.where(c.sj_upper_is_b[rows] == 1, 1.0, -1.0)
+    return np.column_stack([sign * c.sj_nx[rows], sign * c.sj_ny[rows]])
+
+
+def install(contacts, rows, normals, upper_is_b, area, *, kn, ks, friction, tan_dilation, tensile_strength,
+            cohesion, tan_bond_friction, bonded, joint_kind):
+    """Make contact ``rows`` smooth joints with zero forces.
+
+    Parameters
+    ----------
+    contacts : dem.state.Contacts
+    rows : (m,) int array
+        Contact rows.
+    normals : (m, 2) array
+        Joint normals into surface 2 (any non-zero length; normalised here).
+    upper_is_b : (m,) bool array
+        Whether ball B (``j``) of the row is the surface-2 ball.
+    area : (m,) array
+        ``A_sj`` (:func:`smooth_joint_area`) [m²].
+    kn, ks, friction, tan_dilation, tensile_strength, cohesion, tan_bond_friction : float or (m,) array
+        Joint properties (:func:`smooth_joint_update`).
+    bonded : bool
+        Start bonded (state 1) or unbonded (0).
+    joint_kind : int
+        The registry's kind number of this law.
+    """
+    c = contacts
+    length = np.hypot(normals[:, 0], normals[:, 1])
+    c.kind[rows] = joint_kind
+    c.active[rows] = 1
+    c.sj_nx[rows] = normals[:, 0] / length
+    c.sj_ny[rows] = normals[:, 1] / length
+    c.sj_upper_is_b[rows] = upper_is_b.astype(np.int8)
+    c.sj_kn[rows] = kn
+    c.sj_ks[rows] = ks
+    c.sj_area[rows] = area
+    c.sj_friction[rows] = friction
+    c.sj_tan_dilation[rows] = tan_dilation
+    c.sj_tensile[rows] = tensile_strength
+    c.sj_cohesion[rows] = cohesion
+    c.sj_tan_bond_friction[rows] = tan_bond_friction
+    c.sj_state[rows] = SJ_BONDED if bonded else SJ_UNBONDED
+    c.sj_fn[rows] = c.sj_fs[rows] = c.sj_un[rows] = c.sj_us[rows] = 0.0
+    c.fn[rows] = c.fs[rows] = 0.0
+
+
+LAW = ContactLaw(
+    name="smooth_joint",
+    fields={"sj_nx": (F8, 0.0), "sj_ny": (F8, 1.0), "sj_kn": (F8, 0.0), "sj_ks": (F8, 0.0), "sj_area": (F8, 0.0),
+            "sj_friction": (F8, 0.0), "sj_tan_dilation": (F8, 0.0), "sj_tensile": (F8, 0.0),
+            "sj_cohesion": (F8, 0.0), "sj_tan_bond_friction": (F8, 0.0), "sj_fn": (F8, 0.0), "sj_fs": (F8, 0.0),
+            "sj_un": (F8, 0.0), "sj_us": (F8, 0.0), "sj_state": (I1, SJ_UNBONDED), "sj_upper_is_b": (I1, 1)},
+    written=("sj_fn", "sj_fs", "sj_un", "sj_us", "sj_state", "slip_work", "breakage_energy"),
+    strain_term="strain_smooth_joint",
+    strain_energy=strain_energy_sum,
+    stiffness=stiffness,
+    persistent=persistent,
+    breakable=breakable,
+    cracks=cracks,
+    normal=reported_normal,
+)

@@ -17,7 +17,7 @@ Two joint-genesis approaches (physics.md §3.5, §8.3):
     merged into one simulation keeping their bonds (and the locked-in force of
     the bonded contacts); every touching inter-block contact becomes a smooth
     joint oriented by the profile segment under its contact point, and the
-    engine's joint rule (``Parameters.joint_rule``) does the same for every
+    engine's joint rule (``State.joint_rule``, :class:`dem.joint_rule.JointRule`) does the same for every
     inter-block contact that forms later, during seating and shearing. Block
     membership is per ball, fixed: no ball can change side.
 ``"inserted"`` (the thesis / PFC standard)
@@ -89,6 +89,7 @@ from profiles.validation import positive_number
 
 from ..errors import DEMInputError
 from ..genesis import generate, profile_vessel, rectangle_vessel
+from ..joint_rule import JointRule
 from ..laws.registry import BONDED, SMOOTH_JOINT
 from ..laws.smooth_joint import profile_height_at, segment_under_point
 from ..material import Material, load_material
@@ -463,9 +464,9 @@ def set_joint_properties(sample: ShearSample, joint: JointProperties) -> ShearSa
     sim = sample.sim
     if len(sim.state.walls):
         raise DEMInputError("sample: expected a sample without walls (not yet sheared)")
-    sim.state.params = dataclasses.replace(sim.state.params, sj_kn=joint.normal_stiffness,
-                                           sj_ks=joint.shear_stiffness, sj_friction=joint.friction,
-                                           sj_tan_dilation=joint.tan_dilation)
+    sim.state.joint_rule = dataclasses.replace(sim.state.joint_rule, kn=joint.normal_stiffness,
+                                               ks=joint.shear_stiffness, friction=joint.friction,
+                                               tan_dilation=joint.tan_dilation)
     c = sim.state.contacts
     rows = c.kind == SMOOTH_JOINT
     c.sj_kn[rows] = joint.normal_stiffness
@@ -477,7 +478,7 @@ def set_joint_properties(sample: ShearSample, joint: JointProperties) -> ShearSa
     return sample
 
 
-def _merge(sources, blocks, material, *, strong_bonds, params):
+def _merge(sources, blocks, material, *, strong_bonds, params, joint_rule):
     """One Simulation holding the balls of ``sources`` (bonded genesis results), block id per
     source (scalar) or per ball (array), bonds and locked-in contact forces copied."""
     position = np.concatenate([s.state.balls.position for s in sources])
@@ -486,7 +487,8 @@ def _merge(sources, blocks, material, *, strong_bonds, params):
                             for s, b in zip(sources, blocks)])
     field = lambda name: np.concatenate([getattr(s.state.balls, name) for s in sources])  # noqa: E731
     sim = Simulation.from_arrays(position, radius, kn=field("kn"), ks=field("ks"), friction=field("friction"),
-                                 mass=field("mass"), inertia=field("inertia"), block=block, params=params)
+                                 mass=field("mass"), inertia=field("inertia"), block=block, params=params,
+                                 joint_rule=joint_rule)
     offset = 0
     copied = ("fn", "fs", "normal_mode", "pb_fn", "pb_fs", "pb_moment")
     for s in sources:
@@ -682,9 +684,9 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     profile = np.column_stack([x, z])
     if bulk_radius_min is not None:
         options.update(bulk_radius_min=bulk_radius_min, fine_line=profile, fine_band=fine_band)
-    params = dict(thickness=thickness, damping=0.7, normal_mode=0, skin=0.1 * material.radius_min,
-                  sj_kn=joint.normal_stiffness, sj_ks=joint.shear_stiffness, sj_friction=joint.friction,
-                  sj_tan_dilation=joint.tan_dilation, joint_profile=profile, upper_block=UPPER_BLOCK)
+    params = dict(thickness=thickness, damping=0.7, normal_mode=0, skin=0.1 * material.radius_min)
+    rule = JointRule(profile=profile, upper_block=UPPER_BLOCK, kn=joint.normal_stiffness, ks=joint.shear_stiffness,
+                     friction=joint.friction, tan_dilation=joint.tan_dilation)
     reports = {}
     if genesis == "two-block":
         child = np.random.SeedSequence(int(seed)).generate_state(2)
@@ -694,7 +696,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
                                            seed=int(child[1]), **options)
         params["dt"] = min(lower.state.params.dt, upper.state.params.dt)
         sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
-                     params=Parameters(joint_rule=True, **params))
+                     params=Parameters(**params), joint_rule=dataclasses.replace(rule, enabled=True))
         sim.apply_joint_rule()
         zones = [getattr(lower, "genesis_fine", None), getattr(upper, "genesis_fine", None)]
         fine_zone = None if any(zone is None for zone in zones) else np.concatenate(zones)
@@ -706,7 +708,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         block = np.where(side > 0, UPPER_BLOCK, LOWER_BLOCK).astype(np.int32)
         params["dt"] = whole.state.params.dt
         sim = _merge([whole], [block], material, strong_bonds=strong_bonds,
-                     params=Parameters(joint_rule=False, **params))
+                     params=Parameters(**params), joint_rule=rule)
         _insert_joint(sim, x, z, joint)
         fine_zone = getattr(whole, "genesis_fine", None)
     report = _joint_report(sim, float(x[-1]))
