@@ -58,9 +58,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import math
-import os
 import time
 
 import numpy as np
@@ -70,6 +68,9 @@ from ..genesis import rectangle_vessel
 from ..joint_rule import JointRule
 from ..laws.registry import BONDED
 from ..material import Material
+from ..shearbox.test import ShearTestConfig, run_shear_test
+from ..shearbox.sample import build_sample
+from .joint_properties import length_ratio, load_planar_lab, smooth_joint_properties
 from .tests import _prepare, engine_threads, make_specimen, resolution_radius, scale_density
 
 #: Safety factor of the density scaling in the planar-joint test.
@@ -96,73 +97,6 @@ def joint_pairs(sim, level, *, max_gap=None):
     pairs = pairs[cross]
     upper = np.where(above[pairs[:, 1]], pairs[:, 1], pairs[:, 0])
     return pairs, upper
-
-
-def length_ratio(radius_a, radius_b, joint_length, radius_multiplier=1.0):
-    """``LR = Σ 2 λ min(R_A, R_B) / L`` (thesis eq. 4.1).
-
-    Parameters
-    ----------
-    radius_a, radius_b : (m,) arrays
-        Radii of the two balls of each smooth-joint contact [m].
-    joint_length : float
-        Nominal joint length L [m].
-    radius_multiplier : float
-        λ of the smooth joints.
-
-    References
-    ----------
-    .. [1] Thesis (shared/seed), eq. 4.1; physics.md §3.3.
-    """
-    ra = np.asarray(radius_a, float)
-    rb = np.asarray(radius_b, float)
-    if ra.shape != rb.shape or not (joint_length > 0 and radius_multiplier > 0):
-        raise DEMInputError(f"length_ratio: expected radii of equal shape, joint_length > 0, radius_multiplier > 0; "
-                            f"found {ra.shape}, {rb.shape}, {joint_length!r}, {radius_multiplier!r}")
-    return float(np.sum(2.0 * radius_multiplier * np.minimum(ra, rb)) / joint_length)
-
-
-def smooth_joint_properties(normal_stiffness, shear_stiffness, friction_angle_deg, lr):
-    """``k_n = K_n/LR``, ``k_s = K_s/LR`` [Pa/m], ``μ = tan φ_b`` (thesis eqs. 4.2–4.3)."""
-    if not (normal_stiffness > 0 and shear_stiffness > 0 and lr > 0 and 0 <= friction_angle_deg < 90):
-        raise DEMInputError(f"smooth_joint_properties: expected K_n, K_s, LR > 0 and 0 <= phi_b < 90 deg, found "
-                            f"{normal_stiffness!r}, {shear_stiffness!r}, {lr!r}, {friction_angle_deg!r}")
-    return {"sj_normal_stiffness": normal_stiffness / lr, "sj_shear_stiffness": shear_stiffness / lr,
-            "sj_friction": math.tan(math.radians(friction_angle_deg))}
-
-
-def load_planar_lab(path, tests=("A", "B", "C")):
-    """Mean K_n, K_s [Pa/m], σ_n [Pa] of planar tests in a lab JSON (data/thesis_lab_data.json
-    layout, ``planar_joint_tests``) and the basic friction angle: the value the thesis used with
-    the planar averages (``rough_joint_test_1.table_6_2.basic_friction_angle_used_deg``, 31.4°)
-    when present, else the mean of the tests."""
-    where = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as handle:
-            data = json.load(handle)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{where}: no such lab data file") from None
-    except json.JSONDecodeError as error:
-        raise DEMInputError(f"{where}: line {error.lineno}, column {error.colno}: invalid JSON ({error.msg})") from None
-    except UnicodeDecodeError as error:
-        raise DEMInputError(f"{where}: byte offset {error.start}: not UTF-8 text; expected a lab data JSON "
-                            "file") from None
-    except RecursionError:
-        raise DEMInputError(f"{where}: JSON nested too deeply; expected the layout of data/thesis_lab_data.json") from None
-    try:
-        planar = data["planar_joint_tests"]
-        rows = [planar[name] for name in tests]
-        kn = float(np.mean([r["normal_stiffness_Pa_per_m"] for r in rows]))
-        ks = float(np.mean([r["shear_stiffness_Pa_per_m"] for r in rows]))
-        sigma = float(np.mean([r["normal_stress_Pa"] for r in rows]))
-        phi_mean = float(np.mean([r["basic_friction_angle_deg"] for r in rows]))
-    except (KeyError, TypeError, ValueError) as error:
-        raise DEMInputError(f"{where}: expected planar_joint_tests with tests {list(tests)} and keys "
-                            f"normal_stiffness_Pa_per_m, shear_stiffness_Pa_per_m, normal_stress_Pa, "
-                            f"basic_friction_angle_deg; missing or bad: {error}") from None
-    phi = data.get("rough_joint_test_1", {}).get("table_6_2", {}).get("basic_friction_angle_used_deg", phi_mean)
-    return {"normal_stiffness": kn, "shear_stiffness": ks, "normal_stress": sigma, "friction_angle_deg": float(phi),
-            "friction_angle_mean_of_tests_deg": phi_mean, "tests": list(tests), "file": where}
 
 
 def install_planar_joint(sim, level, *, normal_stiffness, shear_stiffness, friction, radius_multiplier=1.0):
@@ -521,9 +455,6 @@ def shear_box_length_ratio(genesis, material: Material, *, width=0.06, height=0.
                 "radius_min": float(material.radius_min), "wall_seconds": time.perf_counter() - clock}
     if genesis != "two-block":
         raise DEMInputError(f"genesis: expected 'two-block' or 'inserted', found {genesis!r}")
-    from ..shearbox.sample import build_sample
-    from ..shearbox.test import ShearTestConfig, run_shear_test
-
     sample = build_sample([0.0, width], [0.0, 0.0], genesis="two-block", height=height, material=material, seed=seed,
                           strong_bonds=True)
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=1e-9, ramp_steps=1))

@@ -80,13 +80,15 @@ import json
 import math
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from profiles.atomic import atomic_path
 from profiles.validation import positive_number
 
+from ..calibration.joint_properties import (DATA_FOLDER, GENESIS_APPROACHES, JOINT_LENGTH_RATIO, JointProperties,
+                                            calibrated_joint_properties, stress_scaled_joint_properties,
+                                            thesis_joint_properties)
 from ..errors import DEMInputError
 from ..genesis import generate, profile_vessel, rectangle_vessel
 from ..joint_rule import JointRule
@@ -103,9 +105,6 @@ __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning"
 
 LOWER_BLOCK = 0
 UPPER_BLOCK = 1
-GENESIS_APPROACHES = ("two-block", "inserted")
-#: data/ folder of the repository (materials, thesis laboratory data)
-DATA_FOLDER = Path(__file__).resolve().parents[2] / "data"
 #: fewer particles than this along a joint segment triggers :class:`ShearBoxWarning`
 MIN_PARTICLES_PER_SEGMENT = 3.0
 
@@ -113,171 +112,6 @@ MIN_PARTICLES_PER_SEGMENT = 3.0
 class ShearBoxWarning(UserWarning):
     """A sample that can be built but is likely to misrepresent the joint (e.g. too few
     particles per joint segment)."""
-
-
-# ---------------------------------------------------------------------------- joint properties
-@dataclasses.dataclass(frozen=True)
-class JointProperties:
-    """Smooth-joint micro-properties (physics.md §3.3), SI.
-
-    Parameters
-    ----------
-    normal_stiffness, shear_stiffness : float
-        ``sj_kn``, ``sj_ks`` per unit area [Pa/m].
-    friction : float
-        ``sj_fric`` μ = tan φ_b.
-    tan_dilation : float
-        tan ψ of the micro slip surfaces (0: no micro dilation).
-    length_ratio : float
-        L_rat used to derive the stiffnesses from the laboratory ones (1 if none).
-    source : str
-        Where the values come from.
-    """
-
-    normal_stiffness: float
-    shear_stiffness: float
-    friction: float
-    tan_dilation: float = 0.0
-    length_ratio: float = 1.0
-    source: str = ""
-
-    def __post_init__(self):
-        for name in ("normal_stiffness", "shear_stiffness", "length_ratio"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise DEMInputError(f"JointProperties: {name}: expected a finite value > 0, found {value!r}")
-        for name in ("friction", "tan_dilation"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise DEMInputError(f"JointProperties: {name}: expected a finite value >= 0, found {value!r}")
-
-    @property
-    def basic_friction_deg(self) -> float:
-        """φ_b = atan μ [deg]."""
-        return math.degrees(math.atan(self.friction))
-
-    def replace(self, **changes) -> "JointProperties":
-        return dataclasses.replace(self, **changes)
-
-
-def thesis_joint_properties(path=None, *, length_ratio=None, friction=None) -> JointProperties:
-    """Smooth-joint properties from the thesis' planar-joint laboratory tests.
-
-    ``sj_kn = K_n / L_rat`` and ``sj_ks = K_s / L_rat`` with the average laboratory
-    stiffnesses of table 4.3 (K_n = 30 GPa/m, K_s = 11 GPa/m) and the thesis'
-    length ratio L_rat = 1.59 (resolution 15) unless ``length_ratio`` is given;
-    μ = 0.61 (the thesis' sj_fric) unless ``friction`` is given.
-
-    Parameters
-    ----------
-    path : path-like, optional
-        The laboratory-data JSON (default data/thesis_lab_data.json).
-    length_ratio : float, optional
-        L_rat (> 0).
-    friction : float, optional
-        μ (>= 0).
-
-    References
-    ----------
-    .. [1] Thesis (shared/seed), chapter 4.4, eq. 4.1 and table 4.2; table 4.3.
-    """
-    path = DATA_FOLDER / "thesis_lab_data.json" if path is None else Path(path)
-    with open(path, encoding="utf-8") as handle:
-        data = json.load(handle)
-    try:
-        average = data["planar_joint_tests"]["average"]
-        calibration = data["smooth_joint_calibration"]
-        kn = float(average["normal_stiffness_Pa_per_m"])
-        ks = float(average["shear_stiffness_Pa_per_m"])
-        ratio = float(calibration["length_ratio"]) if length_ratio is None else float(length_ratio)
-        mu = float(calibration["sj_friction_coefficient"]) if friction is None else float(friction)
-        tan_psi = math.tan(math.radians(float(calibration.get("sj_dilation_angle_deg", 0.0))))
-    except (KeyError, TypeError, ValueError) as error:
-        raise DEMInputError(f"{path}: expected planar_joint_tests.average and smooth_joint_calibration "
-                            f"entries with numbers, found an error: {error}") from None
-    if not (np.isfinite(ratio) and ratio > 0):
-        raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
-    return JointProperties(normal_stiffness=kn / ratio, shear_stiffness=ks / ratio, friction=mu,
-                           tan_dilation=tan_psi, length_ratio=ratio,
-                           source=f"{path.name}: lab K_n = {kn:.4g} Pa/m, K_s = {ks:.4g} Pa/m divided by "
-                                  f"L_rat = {ratio:.4g}; friction {mu:.4g}")
-
-
-#: Length ratio L_rat = Σ 2 R_sj / L of a planar joint in the thesis box (60 × 30 mm, thesis
-#: granite, R_min 0.375 mm): thesis eq. 4.1 on the joint calibration's inserted planar joint,
-#: measured with :func:`dem.calibration.joint.shear_box_length_ratio` ("inserted"; ``python
-#: bench/shear.py --length-ratio``; 2026-12-13): seeds 0 / 1: 1.249 / 1.238 (82 / 85 joint
-#: contacts). L_rat is a packing statistic (dimensionless, nearly independent of R_min at a fixed
-#: radius ratio), so the value serves every R_min and both genesis approaches. The two-block
-#: interface has no installation length ratio (its blocks meet surface to surface: no contact
-#: touches before seating); its *active* length ratio after seating at 1 MPa depends on the
-#: joint stiffness itself (measured 0.574 with k_n = 19 GPa/m, 0.366 / 0.403 with 52 GPa/m,
-#: seeds 1 / 2), so scaling by it has no fixed point; the two-block joint is therefore softer in
-#: closure than the laboratory joint (K_n ≈ 0.4–0.6 × 30 GPa/m). Peak strengths — the acceptance
-#: quantity — depend on μ and the geometry, not on k (physics.md §10.3).
-JOINT_LENGTH_RATIO = 1.24
-
-
-def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ratio=None) -> JointProperties:
-    """Smooth-joint properties from the joint calibration (module docstring): laboratory planar-joint
-    stiffnesses and basic friction angle scaled by the length ratio of the genesis approach.
-
-    Parameters
-    ----------
-    genesis : {"two-block", "inserted"}
-        Genesis approach (named in ``source``; both use :data:`JOINT_LENGTH_RATIO`).
-    lab_path : path-like, optional
-        Laboratory data (default data/thesis_lab_data.json; :func:`dem.calibration.joint.load_planar_lab`).
-    length_ratio : float, optional
-        L_rat to use instead of :data:`JOINT_LENGTH_RATIO`.
-
-    References
-    ----------
-    .. [1] Thesis (shared/seed), chapter 4.4, eqs. 4.1–4.3; physics.md §3.3.
-    """
-    from ..calibration.joint import load_planar_lab, smooth_joint_properties
-
-    if genesis not in GENESIS_APPROACHES:
-        raise DEMInputError(f"genesis: expected one of {GENESIS_APPROACHES}, found {genesis!r}")
-    path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
-    lab = load_planar_lab(path)
-    ratio = JOINT_LENGTH_RATIO if length_ratio is None else float(length_ratio)
-    if not (np.isfinite(ratio) and ratio > 0):
-        raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
-    props = smooth_joint_properties(lab["normal_stiffness"], lab["shear_stiffness"], lab["friction_angle_deg"], ratio)
-    return JointProperties(normal_stiffness=props["sj_normal_stiffness"], shear_stiffness=props["sj_shear_stiffness"],
-                           friction=props["sj_friction"], tan_dilation=0.0, length_ratio=ratio,
-                           source=f"joint calibration: {path.name} planar tests {','.join(lab['tests'])}: "
-                                  f"K_n = {lab['normal_stiffness']:.4g} Pa/m, K_s = {lab['shear_stiffness']:.4g} Pa/m "
-                                  f"divided by L_rat = {ratio:.4g} (planar joint, eq. 4.1; {genesis} sample); "
-                                  f"phi_b = {lab['friction_angle_deg']:.4g} deg")
-
-
-def stress_scaled_joint_properties(normal_stress, genesis="two-block", *, lab_path=None) -> JointProperties:
-    """:func:`calibrated_joint_properties` with k_n and k_s scaled by σ_n / σ_lab (σ_lab = the normal
-    stress of the laboratory planar tests, 1 MPa), for tests far above the calibration stress.
-
-    A constant-stiffness joint calibrated at 1 MPa closes σ_n / K_n: 0.8 mm at 10 MPa, 2.5 mm at
-    30 MPa on the two-block interface (measured: the blocks interpenetrate by several particle
-    diameters and the elastic shear displacement to the peak exceeds 1 mm). Real joints stiffen
-    with σ_n (Bandis et al. 1983: the closure tends to a maximum V_m, K_n grows hyperbolically,
-    K_s grows with σ_n too); scaling both by σ_n / σ_lab keeps the closure and the elastic shear
-    displacement at their calibrated values. No scaling below σ_lab.
-
-    References
-    ----------
-    .. [1] Bandis, S.C., Lumsden, A.C. & Barton, N.R. (1983). Fundamentals of rock joint
-       deformation. Int. J. Rock Mech. Min. Sci. 20(6):249-268.
-    """
-    from ..calibration.joint import load_planar_lab
-
-    if not (np.isfinite(normal_stress) and normal_stress > 0):
-        raise DEMInputError(f"normal_stress: expected a finite stress > 0 Pa, found {normal_stress!r}")
-    path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
-    joint = calibrated_joint_properties(genesis, lab_path=path)
-    scale = max(1.0, float(normal_stress) / load_planar_lab(path)["normal_stress"])
-    return joint.replace(normal_stiffness=joint.normal_stiffness * scale, shear_stiffness=joint.shear_stiffness * scale,
-                         source=f"{joint.source}; k_n, k_s x {scale:.4g} (sigma_n / sigma_lab)")
 
 
 def default_material(radius_min=None) -> Material:
