@@ -18,7 +18,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from dem.calibration.joint import calibrate_joint, load_planar_lab  # noqa: E402
 from dem.calibration.rock import calibrate_rock  # noqa: E402
-from dem.calibration.tests import resolution_radius  # noqa: E402
+from dem.calibration.lab_tests import resolution_radius  # noqa: E402
 from dem.material import load_material  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

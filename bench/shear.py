@@ -187,7 +187,7 @@ def build_or_load(case, genesis, radius_min, seed, cache):
 
 
 def run_patton_case(case, genesis, radius_min, seed, cache, shear_displacement, speed_factor=1.0, out=None):
-    from dem.shearbox.test import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, write_result
+    from dem.shearbox.direct_shear import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
 
     sample, genesis_wall, genesis_cpu, cached = build_or_load(case, genesis, radius_min, seed, cache)
@@ -249,7 +249,7 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
     ``bulk_radius_min`` > R_min: a graded sample (fine band of half-width ``fine_band``, default
     :func:`dem.shearbox.sample.default_fine_band`)."""
     from dem.shearbox.sample import ShearBoxWarning, build_sample, default_material
-    from dem.shearbox.test import ShearTestConfig, run_shear_test, write_result
+    from dem.shearbox.direct_shear import ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
     from profiles.roughness import inclination_stats
     from studies.study import plan_study
@@ -343,7 +343,7 @@ def real_suite(args):
 def run_degradation(normal_stress, *, angle=20.0, seed=1, radius_min=0.375e-3, shear_displacement=1e-3, out=None):
     from dem.shearbox.damage import classify_cracks
     from dem.shearbox.sample import build_sample, sawtooth_profile, stress_scaled_joint_properties
-    from dem.shearbox.test import ShearTestConfig, run_shear_test, write_result
+    from dem.shearbox.direct_shear import ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
 
     x, z = sawtooth_profile("isosceles", angle, n_teeth=3, length=0.060)

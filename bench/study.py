@@ -40,7 +40,7 @@ step R_min   bulk/band particles     steps   test s genesis peak g  peak j  Patt
 
 (mm, MPa; curve = largest |grip − joint| from seating to the grip peak, ramp included, in % of the
 peak. Every peak is the value at 1 mm: the curves still rise, see
-:class:`dem.shearbox.test.ShearTestConfig` ``shear_displacement``.) What made the difference to
+:class:`dem.shearbox.direct_shear.ShearTestConfig` ``shear_displacement``.) What made the difference to
 session 2's estimate (~25 min on a quiet box, 0.5 mm at a uniform R_min 0.1 mm: ~29 k disks): the
 graded samples (7.5 k disks, 78 % of them in the 3 mm band) — the 0.5 and 1 mm runs now take
 ~8.5 min each with their genesis, side by side on the two workers, the three others follow.

@@ -204,7 +204,7 @@ def _shear(spec, built, cache_dir=None):
     if isinstance(built, dict):
         return {"status": "failed", "error": f"sample genesis: {built['error']}",
                 "traceback": built.get("traceback", "")}
-    from dem.shearbox.test import ShearInterrupted
+    from dem.shearbox.direct_shear import ShearInterrupted
 
     options = {}
     if cache_dir is not None:

@@ -193,7 +193,7 @@ class RunSpec:
     def estimated_cost(self) -> float:
         """Relative work of the run (for scheduling the largest first): particles × DEM steps,
         particles by :attr:`estimated_particles`, steps ∝ shear displacement / (grip advance ∝ R_min)."""
-        from dem.shearbox.test import DEFAULT_STEP_FRACTION
+        from dem.shearbox.direct_shear import DEFAULT_STEP_FRACTION
 
         per_step = dict(self.config).get("displacement_per_step") or DEFAULT_STEP_FRACTION * self.radius_min
         return self.estimated_particles * (self.shear_displacement / per_step + 3e4)
@@ -392,7 +392,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     units, grid_step
         Scan units and grid spacing [m] (:func:`profiles.extract.profiles_from_scan`).
     config : dict, optional
-        Other :class:`dem.shearbox.test.ShearTestConfig` fields (:data:`CONFIG_FIELDS`).
+        Other :class:`dem.shearbox.direct_shear.ShearTestConfig` fields (:data:`CONFIG_FIELDS`).
     stop_rule : StopAfterPeak or dict or True, optional
         End each shear test once the peak is passed and the residual reached
         (:class:`StopAfterPeak`; True = its defaults, a dict = its fields). Default: every
@@ -412,7 +412,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
     """
     from profiles.extract import resample_profile
     from dem.shearbox.sample import calibrated_joint_properties
-    from dem.shearbox.test import ShearTestConfig
+    from dem.shearbox.direct_shear import ShearTestConfig
 
     given_steps = steps
     steps = _sorted_unique("steps", steps, "m")
@@ -538,7 +538,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
 @dataclasses.dataclass(frozen=True)
 class StopAfterPeak:
     """Ends a shear test once the peak is passed and the residual is reached (a callback of
-    :func:`dem.shearbox.test.run_shear_test`: it returns True to stop).
+    :func:`dem.shearbox.direct_shear.run_shear_test`: it returns True to stop).
 
     With τ the grip shear stress of the records and u their shear displacement, the test stops
     at a record when, over the last ``window`` of displacement,
@@ -662,7 +662,7 @@ def _checkpoint_records(path):
 
 def shear_run(spec: RunSpec, built: BuiltSample, callback=None, *, should_stop=None, checkpoint=None) -> xr.Dataset:
     """Shear a copy of a built sample at the spec's normal stress
-    (:func:`dem.shearbox.test.run_shear_test`); ``built`` itself is left as it was.
+    (:func:`dem.shearbox.direct_shear.run_shear_test`); ``built`` itself is left as it was.
 
     ``should_stop`` / ``checkpoint``: as ``run_shear_test`` (an interrupted test writes its state
     to ``checkpoint`` and raises ``ShearInterrupted``). If ``checkpoint`` exists, the test
@@ -675,7 +675,7 @@ def shear_run(spec: RunSpec, built: BuiltSample, callback=None, *, should_stop=N
     """
     import copy
 
-    from dem.shearbox.test import ShearTestConfig, resume_shear_test, run_shear_test
+    from dem.shearbox.direct_shear import ShearTestConfig, resume_shear_test, run_shear_test
 
     if built.key != spec.sample_key:
         raise DEMInputError(f"built sample {built.key} is not the sample of run {spec.key} ({spec.sample_key})")

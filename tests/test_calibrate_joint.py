@@ -8,7 +8,7 @@ import pytest
 
 from dem.calibration.joint import (calibrate_joint, install_planar_joint, joint_pairs, length_ratio,
                                    load_planar_lab, smooth_joint_properties)
-from dem.calibration.tests import make_specimen
+from dem.calibration.lab_tests import make_specimen
 from dem.errors import DEMInputError
 from dem.genesis import rectangle_vessel
 from dem.laws.registry import SMOOTH_JOINT

@@ -1,4 +1,4 @@
-"""Virtual laboratory tests (dem.calibration.tests): scaling laws of a bonded-particle model,
+"""Virtual laboratory tests (dem.calibration.lab_tests): scaling laws of a bonded-particle model,
 elastic-constant extraction, Brazilian/UCS ratio, biaxial servo, rate independence."""
 import copy
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dem.calibration.rock import calibrated_material
-from dem.calibration.tests import (apply_micro_parameters, biaxial_test, brazilian_test, disk_vessel,
+from dem.calibration.lab_tests import (apply_micro_parameters, biaxial_test, brazilian_test, disk_vessel,
                                    elastic_constants, make_specimen, resolution_radius, ucs_test)
 from dem.errors import DEMInputError
 from dem.genesis import polygon_area, rectangle_vessel

@@ -14,7 +14,7 @@ import xarray as xr
 from dem.errors import DEMInputError
 from dem.laws.registry import SMOOTH_JOINT
 from dem.shearbox.sample import UPPER_BLOCK, build_sample, load_sample, sawtooth_profile
-from dem.shearbox.test import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, summary, write_result
+from dem.shearbox.direct_shear import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, summary, write_result
 from profiles.criteria import patton_shear_strength
 
 

@@ -21,7 +21,7 @@ import pytest
 from dem.shearbox.damage import classify_cracks
 from dem.shearbox.sample import (DATA_FOLDER, build_sample, default_material, sawtooth_profile,
                                  stress_scaled_joint_properties)
-from dem.shearbox.test import ShearTestConfig, run_shear_test
+from dem.shearbox.direct_shear import ShearTestConfig, run_shear_test
 from profiles.criteria import patton_shear_strength
 from profiles.roughness import inclination_stats
 

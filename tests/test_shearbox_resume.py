@@ -20,7 +20,7 @@ from dem.errors import DEMInputError
 from dem.shearbox.cli import TIMING_ATTRS, checkpoint_path
 from dem.shearbox.sample import build_sample, sawtooth_profile
 from profiles.tables import write_profile_csv
-from dem.shearbox.test import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test,
+from dem.shearbox.direct_shear import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test,
                                run_shear_test)
 from studies.cli import main
 

@@ -264,7 +264,7 @@ def test_uniform_samples_are_bit_identical_to_those_before_grading(two_block, in
 
 def test_graded_sample_fine_band_along_the_joint_and_round_trip(tmp_path):
     from dem.genesis import distance_to_polyline
-    from dem.shearbox.test import ShearTestConfig, run_shear_test
+    from dem.shearbox.direct_shear import ShearTestConfig, run_shear_test
 
     band = 1.0e-3
     sample = build_sample(SAW_X, SAW_Z, genesis="two-block", height=0.010, radius_min=0.15e-3,
@@ -288,7 +288,7 @@ def test_graded_sample_fine_band_along_the_joint_and_round_trip(tmp_path):
     ds = run_shear_test(again, ShearTestConfig(normal_stress=1e6, shear_displacement=5e-6, ramp_steps=500))
     assert ds.attrs["graded"] == 1 and ds.attrs["bulk_radius_min_m"] == 0.375e-3 and ds.attrs["fine_band_m"] == band
     assert ds.attrs["material_radius_min_m"] == 0.15e-3
-    from dem.shearbox.test import DEFAULT_STEP_FRACTION
+    from dem.shearbox.direct_shear import DEFAULT_STEP_FRACTION
     assert ds.attrs["displacement_per_step_m"] == pytest.approx(DEFAULT_STEP_FRACTION * 0.15e-3)
 
 

@@ -147,7 +147,7 @@ def test_ctrl_c_in_a_terminal_checkpoints_the_test_running_on_a_worker(saw_csv, 
     checkpoint where it got to (a worker killed by the signal would restart the test and
     checkpoint it at its first poll, after 10 steps); the same command then finishes to the
     Dataset of an uninterrupted in-process study (0.3 mm of shear here, so the 2nd test lasts)."""
-    from dem.shearbox.test import checkpoint_info
+    from dem.shearbox.direct_shear import checkpoint_info
 
     options = list(CLI_OPTIONS)
     options[options.index("--shear-displacement") + 1] = "0.3e-3"
@@ -222,7 +222,7 @@ def test_a_stopped_study_checkpoints_the_running_test_and_continues_it_bit_ident
     """A stop request in the middle of the first shear test: run_study raises StudyStopped, the
     test's checkpoint is in the cache (taken while shearing), nothing else is run; the next
     run_study continues it and runs the other, and both equal the reference bit for bit."""
-    from dem.shearbox.test import checkpoint_info
+    from dem.shearbox.direct_shear import checkpoint_info
 
     plan, results_ref, _ = reference
     first = max(plan.runs, key=lambda s: s.estimated_cost)  # the runner's order: equal costs keep plan order

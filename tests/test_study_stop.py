@@ -111,7 +111,7 @@ def test_a_stop_rule_run_continued_from_a_checkpoint_stops_at_the_same_record(fu
     """Interrupted while shearing before its stop, the stopped run continues from its
     checkpoint with the records before the interruption handed to the rule: the same records,
     the same stop."""
-    from dem.shearbox.test import checkpoint_info
+    from dem.shearbox.direct_shear import checkpoint_info
 
     _, stop_plan, both = full_and_stopped
     expected = both[stop_plan[0].key]

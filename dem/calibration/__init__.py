@@ -6,7 +6,7 @@ References
 .. [1] Potyondy, D.O. & Cundall, P.A. (2004). A bonded-particle model for rock. Int. J. Rock Mech.
    Min. Sci. 41:1329–1364, doi:10.1016/j.ijrmms.2004.09.011, sections 3–4.
 """
-from .tests import (apply_micro_parameters, biaxial_test, brazilian_test, disk_vessel, make_specimen,
+from .lab_tests import (apply_micro_parameters, biaxial_test, brazilian_test, disk_vessel, make_specimen,
                     ucs_test)
 
 __all__ = ["make_specimen", "apply_micro_parameters", "disk_vessel", "ucs_test", "biaxial_test",

@@ -51,7 +51,7 @@ def _seed(value):
 
 def _radius(args, material, length, area):
     """R_min from --rmin, --resolution or the material, checked against the specimen size."""
-    from .tests import resolution_radius
+    from .lab_tests import resolution_radius
 
     if args.rmin is not None:
         radius, option = _positive("--rmin", args.rmin), "--rmin"
@@ -113,7 +113,7 @@ def _check_output(output, material_path):
 
 def _run_test(args) -> int:
     from ..genesis import rectangle_vessel
-    from .tests import biaxial_test, brazilian_test, disk_vessel, make_specimen, ucs_test
+    from .lab_tests import biaxial_test, brazilian_test, disk_vessel, make_specimen, ucs_test
 
     if args.kind not in TESTS:
         raise DEMInputError(f"test: unknown test {args.kind!r}; expected one of {', '.join(TESTS)}")

@@ -68,10 +68,10 @@ from ..genesis import rectangle_vessel
 from ..joint_rule import JointRule
 from ..laws.registry import BONDED
 from ..material import Material
-from ..shearbox.test import ShearTestConfig, run_shear_test
+from ..shearbox.direct_shear import ShearTestConfig, run_shear_test
 from ..shearbox.sample import build_sample
 from .joint_properties import length_ratio, load_planar_lab, smooth_joint_properties
-from .tests import _prepare, engine_threads, make_specimen, resolution_radius, scale_density
+from .lab_tests import _prepare, engine_threads, make_specimen, resolution_radius, scale_density
 
 #: Safety factor of the density scaling in the planar-joint test.
 DENSITY_SAFETY = 0.5
@@ -433,7 +433,7 @@ def shear_box_length_ratio(genesis, material: Material, *, width=0.06, height=0.
     * ``"two-block"``: the two blocks of :func:`dem.shearbox.sample.build_sample` meet surface to
       surface, so few of their contacts touch at installation; L_rat is the active smooth-joint
       contact length ``Σ 2 R_sj / L`` after seating at ``normal_stress`` (the first history
-      record of :func:`dem.shearbox.test.run_shear_test`, with unbreakable bonds).
+      record of :func:`dem.shearbox.direct_shear.run_shear_test`, with unbreakable bonds).
 
     Returns
     -------

@@ -2,7 +2,7 @@
 σ̄_c = τ̄_c from virtual UCS tests.
 
 Method (each iteration is **one** virtual UCS test on the same generated specimen, with the
-micro-parameters re-assigned by :func:`dem.calibration.tests.apply_micro_parameters`):
+micro-parameters re-assigned by :func:`dem.calibration.lab_tests.apply_micro_parameters`):
 
 * In a linear BPM at a fixed packing, stresses at a given strain scale with the moduli, so
   ``e = E / E_c`` depends on κ only (E ∝ Ē at fixed ratio: one test gives the scale);
@@ -38,7 +38,7 @@ from profiles.atomic import atomic_path
 from ..errors import DEMInputError
 from ..genesis import rectangle_vessel
 from ..material import Material, save_material
-from .tests import apply_micro_parameters, make_specimen, resolution_radius, ucs_test
+from .lab_tests import apply_micro_parameters, make_specimen, resolution_radius, ucs_test
 
 __all__ = ["calibrate_rock", "calibrated_material", "write_report", "POISSON_LOG_SLOPE", "MODULUS_LOG_SLOPE"]
 

@@ -9,7 +9,7 @@
 diameters) along the profile, from ``--rmin-bulk`` (>= ``--rmin``) in the rest of each block.
 
 Builds the sample (:func:`dem.shearbox.sample.build_sample`), seats and shears it
-(:func:`dem.shearbox.test.run_shear_test`) and writes the histories to RUN.nc (atomically).
+(:func:`dem.shearbox.direct_shear.run_shear_test`) and writes the histories to RUN.nc (atomically).
 Progress on stderr. ``--json`` prints the summary (keys :data:`JSON_KEYS`) on stdout.
 All inputs are checked before the run; bad input leaves with status 2 and nothing written.
 Interruption: SIGINT (Ctrl-C) or SIGTERM during the run writes a checkpoint
@@ -214,7 +214,7 @@ def run(args) -> int:
     from profiles.roughness import inclination_stats
 
     from .sample import ShearBoxWarning, build_sample, calibrated_joint_properties, default_material, place_profile
-    from .test import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test, run_shear_test,
+    from .direct_shear import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test, run_shear_test,
                        write_result)
 
     clock = time.perf_counter()

@@ -202,7 +202,7 @@ def check_profile_resolution(profile_x, profile_z, radius_min, radius_ratio):
 # ---------------------------------------------------------------------------- sample
 @dataclasses.dataclass
 class ShearSample:
-    """A shear-box sample ready for :func:`dem.shearbox.test.run_shear_test`.
+    """A shear-box sample ready for :func:`dem.shearbox.direct_shear.run_shear_test`.
 
     Attributes
     ----------
