@@ -1,4 +1,5 @@
-"""Servo-controlled walls (PFC classic numerical servo mechanism, physics.md §6.1).
+"""Servo-controlled walls (PFC classic numerical servo mechanism, physics.md §6.1) and the
+loading plate of the shear box (:class:`LoadingPlate`, a plate with mass instead of a servo).
 
 A *platen* is one wall segment or several segments that move together (the
 top plate of a shear box, one side of a material vessel). Its velocity along
@@ -52,11 +53,13 @@ References
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import DEMInputError
 
-__all__ = ["servo_gain", "servo_velocity", "platen_stress", "WallServo", "ServoController"]
+__all__ = ["servo_gain", "servo_velocity", "platen_stress", "WallServo", "ServoController", "LoadingPlate"]
 
 
 def servo_gain(length, contact_stiffness, dt, *, thickness=1.0, relaxation=0.5, interval=1):
@@ -333,3 +336,135 @@ class ServoController:
         for servo in self.servos:
             servo.stop()
         return good >= checks
+
+
+class LoadingPlate:
+    """Normal loading of the upper box: the top plate as a rigid body of mass ``M`` driven by the
+    target normal force, plus the rigid motion of the upper box.
+
+    Why not the PFC velocity servo (:class:`WallServo`, physics.md §6.1): its gain
+    must be bounded by the stiffness of the plate's wall contacts (it acts on them at once),
+    but the plate loads a column — upper block, joint, lower block — whose stiffness is set by
+    the smooth joints, ~10^3-10^4 times softer. With the stable gain the servo needs tens of
+    thousands of steps per time constant and, under CNL, lags the dilation by several MPa;
+    with the column's gain it chatters (measured: 5 MPa spikes, plate losing contact). A plate
+    with mass has neither problem: ``M dv/dt = F_target − F_balls + F_damp`` makes the contact
+    force equal the target whenever the plate is not accelerating (steady sliding, dilation at
+    constant rate), whatever the stiffness.
+
+    Integration every ``every`` steps (``h = every dt``), velocity held in between:
+    ``v += (F_target − F_up + F_d) h / M`` with PFC-style local damping ``F_d = −α |F| sign v``.
+    ``M = K_max h²`` with ``K_max`` = every top ball touching the plate (``L / 2 R_min`` contacts
+    of the plate–ball series stiffness) keeps ``ω h ≤ 1`` for the fastest plate–contact mode,
+    so the explicit update is stable. The plate contacts are soft
+    (``plate_stiffness_factor`` of :class:`dem.shearbox.direct_shear.ShearTestConfig`, still ~100 × the joint), which makes the plate
+    light and its oscillation on the column short (~10³ steps on the thesis box) against the
+    rise of dilation (~10⁵ steps); with stiff plate contacts the plate lagged the onset of
+    dilation and σ_n overshot by 4 % (measured). A viscous damper ``c = ζ 2 √(K_col M)`` (``ζ`` =
+    ``damping_ratio`` 0.3 of critical, for the plate on the column ``K_col`` = series of the
+    joint — active smooth joints' ``k_n A`` and touching linear contacts across it — and the
+    two block columns, an upper estimate) removes the slow plate-on-column oscillation. While
+    seating it acts on the plate velocity; while shearing (``follow``) on the velocity relative
+    to its running mean over ``mean_periods`` oscillation periods, so a steady dilation meets
+    no viscous force. CNS: ``F_target = (σ_n + k_cns u_n) L t``, with ``u_n`` the
+    upward plate displacement since the plate was created (dilation positive).
+
+    The side walls of the upper box copy the plate velocity (horizontal: the grip velocity).
+    ``box`` names the walls: ``box.top`` the plate, ``box.upper`` the three walls of the upper
+    box (:class:`dem.shearbox.direct_shear.ShearBox`).
+
+    References
+    ----------
+    .. [1] Cundall, P.A. (1987); Itasca PFC2D manual (local damping, applied to the plate here).
+    """
+
+    def __init__(self, sim, box, length, normal_stress, *, mass, every, damping=0.7, cns_stiffness=0.0,
+                 column_stiffness=None, damping_ratio=0.3, follow=False, mean_periods=4.0):
+        self.sim = sim
+        self.box = box
+        self.length = float(length)
+        self.normal_stress = float(normal_stress)
+        self.mass = float(mass)
+        self.every = int(every)
+        self.damping = float(damping)
+        self.cns_stiffness = float(cns_stiffness)
+        self.column_stiffness = column_stiffness
+        self.damping_ratio = float(damping_ratio)
+        self.follow = bool(follow)
+        self.mean_periods = float(mean_periods)
+        self.mean_velocity = 0.0
+        self.origin = float(sim.state.walls.p0[box.top, 1])
+        self.velocity_down = 0.0
+        self.grip_velocity = 0.0
+        self._column_value = 0.0
+        self._column_age = self.column_every  # compute at the first update
+        self._upper = np.asarray(box.upper, dtype=np.int64)
+
+    #: updates between re-evaluations of the column stiffness (it changes slowly: contacts form and
+    #: open over hundreds of steps; evaluating it at every update cost ~10 % of a run)
+    column_every = 10
+
+    def state(self) -> dict:
+        """The evolving state (for checkpoints)."""
+        return {"velocity_down": self.velocity_down, "mean_velocity": self.mean_velocity, "origin": self.origin,
+                "grip_velocity": self.grip_velocity, "column_value": self._column_value,
+                "column_age": self._column_age}
+
+    def restore(self, state: dict) -> None:
+        self.velocity_down = float(state["velocity_down"])
+        self.mean_velocity = float(state["mean_velocity"])
+        self.origin = float(state["origin"])
+        self.grip_velocity = float(state["grip_velocity"])
+        self._column_value = float(state["column_value"])
+        self._column_age = int(state["column_age"])
+
+    @property
+    def dilation(self) -> float:
+        """Upward plate displacement since construction [m]."""
+        return float(self.sim.state.walls.p0[self.box.top, 1]) - self.origin
+
+    def target_stress(self) -> float:
+        """σ_n + k_cns u_n [Pa], compression positive."""
+        return self.normal_stress + self.cns_stiffness * self.dilation
+
+    def measured_stress(self) -> float:
+        """Normal stress of the balls on the plate at the last step [Pa], compression positive."""
+        return float(self.sim.state.walls.force[self.box.top, 1]) / (self.length * self.sim.state.params.thickness)
+
+    def error(self) -> float:
+        target = self.target_stress()
+        return abs(self.measured_stress() - target) / abs(target)
+
+    def update(self) -> None:
+        t = self.sim.state.params.thickness
+        h = self.every * self.sim.state.params.dt
+        net = (self.target_stress() - self.measured_stress()) * self.length * t  # downward
+        damp = -self.damping * abs(net) * np.sign(self.velocity_down)
+        v = self.velocity_down + (net + damp) / self.mass * h
+        if self.column_stiffness is not None:
+            if self._column_age >= self.column_every:
+                self._column_value = float(self.column_stiffness())
+                self._column_age = 0
+            self._column_age += 1
+            stiffness = self._column_value
+            # viscous damper relative to the slow (running-mean) plate velocity: it damps the
+            # plate-on-column oscillation but exerts no force on a steady dilation
+            c = self.damping_ratio * 2.0 * math.sqrt(max(stiffness, 0.0) * self.mass)
+            period = 2.0 * math.pi * math.sqrt(self.mass / stiffness) if stiffness > 0 else 0.0
+            reference = self.mean_velocity if self.follow else 0.0
+            v = (v + c * h / self.mass * reference) / (1.0 + c * h / self.mass)  # semi-implicit
+            if self.follow and period > 0:
+                self.mean_velocity += (v - self.mean_velocity) * min(1.0, h / (self.mean_periods * period))
+        self.velocity_down = v
+        if not (math.isfinite(self.grip_velocity) and math.isfinite(v)):
+            raise RuntimeError(f"loading plate: non-finite velocity (grip {self.grip_velocity!r}, plate {v!r} m/s)")
+        # one write for the three walls of the upper box (Simulation.set_wall_velocity validates each
+        # call; this runs every servo update)
+        walls = self.sim.state.walls.velocity
+        walls[self._upper, 0] = self.grip_velocity
+        walls[self._upper, 1] = -v
+
+    def stop(self) -> None:
+        self.velocity_down = 0.0
+        for w in self.box.upper:
+            self.sim.set_wall_velocity(w, (0.0, 0.0))
