@@ -1,0 +1,326 @@
+"""Results of a virtual direct shear test: the measured joint stresses, the history Dataset
+(variables, snapshots, cracks), its summary (peaks, Patton, curve checks) and the netCDF file.
+
+:mod:`dem.shearbox.direct_shear` runs the test and records a row per interval with
+:func:`joint_stresses`; :func:`history_dataset` turns the rows into the Dataset,
+:func:`summary` reduces it to the attributes it carries and :func:`write_result` writes it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from profiles.atomic import atomic_path
+
+from .. import observables
+from ..laws.registry import SMOOTH_JOINT
+from .sample import LOWER_BLOCK, UPPER_BLOCK
+
+__all__ = ["SNAPSHOTS", "mean_joint_plane", "joint_stresses", "snapshot", "history_dataset", "add_crack_variables", "run_attributes", "summary",
+           "write_result"]
+
+#: the contact-force snapshots of the Dataset: after seating, at the peak grip stress, at the end
+SNAPSHOTS = ("seating", "peak", "end")
+
+
+def mean_joint_plane(profile_x, profile_z):
+    """Unit tangent (+x) and normal (up) of the mean joint plane, the shear plane of the box,
+    and the angle [deg] of the continuous least-squares line of the profile (for information).
+
+    The continuous fit minimises ``∫ (z(x) − a − b x)² dx`` of the piecewise-linear profile
+    (evaluated on 20 001 equally spaced points), not the fit through the vertices.
+    """
+    x = np.linspace(profile_x[0], profile_x[-1], 20_001)
+    slope = float(np.polyfit(x, np.interp(x, profile_x, profile_z), 1)[0])
+    return np.array([1.0, 0.0]), np.array([0.0, 1.0]), math.degrees(math.atan(slope))
+
+
+def joint_stresses(sim, tangent, normal, length):
+    """Forces of the joint on the upper block, projected on the mean joint plane.
+
+    Returns ``(shear, normal, contact_length, active, total, interface_shear, interface_normal)``:
+    shear and normal resultants [N] of the smooth joints on the upper-block balls (shear
+    positive against +x motion, normal compression positive); the summed length 2 R_sj of the
+    active (force-carrying) smooth joints [m]; their number; the number of smooth-joint rows;
+    and the resultants of *all* inter-block contacts (smooth joints plus any linear or bonded
+    contact across the joint, which the inserted approach lets form).
+    """
+    c = sim.state.contacts
+    b = sim.state.balls
+    joint = c.kind == SMOOTH_JOINT
+    # force on the upper-block ball: the stored force is on ball j
+    sign = np.where(c.sj_upper_is_b[joint] == 1, 1.0, -1.0)
+    fx = sign * c.force_x[joint]
+    fy = sign * c.force_y[joint]
+    shear = -float(np.sum(fx * tangent[0] + fy * tangent[1]))
+    normal_force = float(np.sum(fx * normal[0] + fy * normal[1]))
+    active = (c.sj_fn[joint] > 0) | (c.sj_state[joint] == 1)
+    contact_length = float(np.sum(c.sj_area[joint][active])) / sim.state.params.thickness
+    across = b.block[c.i] != b.block[c.j]
+    up_sign = np.where(b.block[c.j[across]] == UPPER_BLOCK, 1.0, -1.0)
+    ax = up_sign * c.force_x[across]
+    ay = up_sign * c.force_y[across]
+    interface_shear = -float(np.sum(ax * tangent[0] + ay * tangent[1]))
+    interface_normal = float(np.sum(ax * normal[0] + ay * normal[1]))
+    return (shear, normal_force, contact_length, int(np.count_nonzero(active)), int(np.count_nonzero(joint)),
+            interface_shear, interface_normal)
+
+
+def snapshot(sim):
+    """Contact forces (no walls) and ball positions of ``sim`` now, for the ``seating`` /
+    ``peak`` / ``end`` snapshots of the Dataset."""
+    forces = observables.contact_forces(sim, include_walls=False)
+    return {name: forces[name].values.copy() for name in
+            ("x", "y", "normal_force", "shear_force", "force_x", "force_y", "kind")}, \
+        sim.state.balls.position.copy()
+
+
+def add_crack_variables(ds: xr.Dataset, crack: np.ndarray, pairs: np.ndarray) -> None:
+    """Add the broken bonds to ``ds`` along a ``crack`` dimension, in place.
+
+    ``crack`` is (n, 5): mode (1 tension, 2 shear), contact point x, y [m], shear displacement
+    at breakage [m] and step; ``pairs`` (n, 2) the ball indices of each bond.
+    """
+    crack_fields = {"crack_x": (crack[:, 1], "m", "crack (broken bond) contact point x"),
+                    "crack_y": (crack[:, 2], "m", "crack (broken bond) contact point y"),
+                    "crack_mode": (crack[:, 0].astype(np.int8), "1", "crack mode: 1 tension, 2 shear"),
+                    "crack_shear_displacement": (crack[:, 3], "m",
+                                                 "shear displacement when the bond broke (interpolated between "
+                                                 "records)"),
+                    "crack_ball_i": (pairs[:, 0], "1", "ball index A of the broken bond"),
+                    "crack_ball_j": (pairs[:, 1], "1", "ball index B of the broken bond")}
+    for name, (values, units, long_name) in crack_fields.items():
+        ds[name] = ("crack", values, {"units": units, "long_name": long_name})
+
+
+_VARIABLES = {
+    "normal_displacement": ("m", "normal displacement of the top plate since seating (dilation positive)"),
+    "grip_shear_stress": ("Pa", "grip shear stress: x-force of the upper box on the upper block / (L t), mean over the record interval"),
+    "joint_shear_stress": ("Pa", "joint shear stress: smooth-joint forces on the upper block along the mean joint plane / (L t)"),
+    "joint_normal_stress": ("Pa", "joint normal stress: smooth-joint forces on the upper block normal to the mean joint plane / (L t), compression positive"),
+    "joint_shear_stress_contact": ("Pa", "joint shear stress over the active smooth-joint contact length (sum 2 R_sj t), i.e. divided by the length ratio"),
+    "joint_normal_stress_contact": ("Pa", "joint normal stress over the active smooth-joint contact length (sum 2 R_sj t)"),
+    "length_ratio": ("1", "length ratio: sum of active smooth-joint contact lengths 2 R_sj / L"),
+    "interface_shear_stress": ("Pa", "shear stress of all contacts between the blocks (smooth joints and any linear/bonded) / (L t)"),
+    "interface_normal_stress": ("Pa", "normal stress of all contacts between the blocks / (L t), compression positive"),
+    "normal_stress": ("Pa", "measured normal stress on the top plate, compression positive, mean over the record interval"),
+    "target_normal_stress": ("Pa", "servo target normal stress (CNS: grows with dilation), compression positive"),
+    "broken_bonds": ("1", "parallel bonds broken since seating"),
+    "broken_bonds_tension": ("1", "parallel bonds broken in tension since seating"),
+    "broken_bonds_shear": ("1", "parallel bonds broken in shear since seating"),
+    "active_smooth_joints": ("1", "smooth-joint contacts carrying force"),
+    "smooth_joints": ("1", "smooth-joint contacts (rows, small-strain: never deleted)"),
+    "cross_joint_linear_contacts": ("1", "touching linear/bonded contacts between balls of different blocks"),
+    "kinetic_energy": ("J", "kinetic energy of the balls (true masses)"),
+    "unbalanced_force_ratio": ("1", "mean unbalanced force / mean contact force"),
+    "grip_velocity": ("m s-1", "grip velocity"),
+    "step": ("1", "steps since the start of the test (seating included)"),
+}
+
+
+def history_dataset(rows, snapshots, balls):
+    u = np.array([r["shear_displacement"] for r in rows])
+    data = {}
+    for name, (units, long_name) in _VARIABLES.items():
+        values = np.array([r[name] for r in rows])
+        data[name] = ("record", values, {"units": units, "long_name": long_name})
+    coords = {"shear_displacement": ("record", u, {"units": "m", "long_name": "shear (grip) displacement since seating"}),
+              "snapshot": ("snapshot", np.array(SNAPSHOTS), {"long_name": "contact-force snapshot"})}
+    width = max(len(snapshots[k][0]["x"]) for k in SNAPSHOTS)
+    fields = {"x": ("m", "contact point x"), "y": ("m", "contact point y"),
+              "normal_force": ("N", "contact normal force on ball B, compression positive (law frame)"),
+              "shear_force": ("N", "contact shear force on ball B (law frame)"),
+              "force_x": ("N", "contact force on ball B, x"), "force_y": ("N", "contact force on ball B, y")}
+    for name, (units, long_name) in fields.items():
+        array = np.full((len(SNAPSHOTS), width), np.nan)
+        for k, key in enumerate(SNAPSHOTS):
+            values = snapshots[key][0][name]
+            array[k, :len(values)] = values
+        data[f"contact_{name}"] = (("snapshot", "contact"), array, {"units": units, "long_name": long_name})
+    kind = np.full((len(SNAPSHOTS), width), -9, dtype=np.int8)
+    for k, key in enumerate(SNAPSHOTS):
+        values = snapshots[key][0]["kind"]
+        kind[k, :len(values)] = values
+    data["contact_kind"] = (("snapshot", "contact"), kind,
+                            {"units": "1", "long_name": "contact kind: 0 linear, 1 bonded, 2 smooth joint, -9 padding"})
+    position = np.stack([snapshots[key][1] for key in SNAPSHOTS])
+    data["ball_x"] = (("snapshot", "ball"), position[:, :, 0], {"units": "m", "long_name": "ball centre x"})
+    data["ball_y"] = (("snapshot", "ball"), position[:, :, 1], {"units": "m", "long_name": "ball centre y"})
+    data["ball_radius"] = ("ball", balls.radius.copy(), {"units": "m", "long_name": "ball radius"})
+    data["ball_block"] = ("ball", balls.block.astype(np.int8),
+                          {"units": "1", "long_name": f"block: {LOWER_BLOCK} lower, {UPPER_BLOCK} upper"})
+    return xr.Dataset(data, coords=coords)
+
+
+def run_attributes(sim, sample, config, state, rows, *, ramp_steps, wall_seconds, cpu_seconds) -> dict:
+    """The Dataset attributes that describe a run: sample, loading, timing and the stage record.
+
+    Parameters
+    ----------
+    sim : dem.simulation.Simulation
+    sample : dem.shearbox.sample.ShearSample
+    config : dem.shearbox.direct_shear.ShearTestConfig
+    state : dict
+        The run's counters and stage values (``_ShearRun.s``).
+    rows : list of dict
+        The history rows (seating first).
+    ramp_steps : int
+        Steps of the velocity ramp.
+    wall_seconds, cpu_seconds : float
+        Time spent on the run, resumptions included.
+    """
+    s = state
+    tangent, _, trend_angle = mean_joint_plane(sample.profile_x, sample.profile_z)
+    return {
+        "title": "jointlab virtual direct shear test",
+        "genesis": sample.genesis,
+        "normal_stress_pa": float(config.normal_stress),
+        "cns_stiffness_pa_per_m": float(config.cns_stiffness),
+        "loading": "CNS" if config.cns_stiffness > 0 else "CNL",
+        "joint_length_m": float(sample.length),
+        "sample_height_m": float(sample.height),
+        "thickness_m": float(sample.thickness),
+        "gap_m": float(s["gap"]),
+        "particles": int(len(sim.state.balls)),
+        "radius_min_m": s["r_min"],
+        "radius_max_m": s["r_max"],
+        "material_radius_min_m": float(sample.material.radius_min),
+        "graded": int(bool(sample.graded)),
+        "bulk_radius_min_m": float(sample.bulk_radius_min if sample.graded else sample.material.radius_min),
+        "fine_band_m": float(sample.fine_band) if sample.graded else math.nan,
+        "timestep_s": float(s["dt"]),
+        "density_scaling": int(bool(config.density_scaling)),
+        "shear_velocity_m_per_s": float(s["shear_velocity"]),
+        "displacement_per_step_m": float(s["step_length"]),
+        "ramp_steps": int(ramp_steps),
+        "ramp_rule": ("inertia rule: peak M a / (1 - alpha) <= f mu sigma_n L t, f = "
+                      f"{config.ramp_inertia_fraction:g}, ramp distance <= {config.ramp_distance:g} m")
+                     if config.ramp_steps is None else "given",
+        "ramp_shape": str(config.ramp_shape),
+        "upper_block_inertial_mass_kg": float(s.get("upper_mass", math.nan)),
+        "plate_mass_kg": float(s["plate_mass"]),
+        "record_every_steps": int(s["record_every"]),
+        "grip_period_steps": float(s["grip_period"]),
+        "grip_damping_ratio": float(config.grip_damping_ratio),
+        "force_averaging": "grip and plate forces averaged over each record interval (sampled every update)",
+        "seating_steps": int(s["seat_steps"]),
+        "shear_steps": int(s["shear_steps"]),
+        "steps": int(s["seat_steps"] + s["shear_steps"]),
+        "seating_displacement_m": float(s["seating_displacement"]),
+        "seating_normal_stress_pa": float(rows[0]["normal_stress"]),
+        "bonds_initial": int(s["bonds_initial"]),
+        "stopped_early": int(s["stopped_early"]),
+        "stop_shear_displacement_m": float(rows[-1]["shear_displacement"]),
+        "sj_normal_stiffness_pa_per_m": float(sample.joint.normal_stiffness),
+        "sj_shear_stiffness_pa_per_m": float(sample.joint.shear_stiffness),
+        "sj_friction": float(sample.joint.friction),
+        "basic_friction_angle_deg": float(sample.joint.basic_friction_deg),
+        "sj_length_ratio_used": float(sample.joint.length_ratio),
+        "joint_source": sample.joint.source,
+        "material_name": sample.material.name,
+        "material_source": sample.material.source,
+        "bond_tensile_strength_mean_pa": float(sample.material.bond_tensile_strength_mean),
+        "bond_shear_strength_mean_pa": float(sample.material.bond_shear_strength_mean),
+        "strong_bonds": int(bool(sample.report.get("strong_bonds", False))),
+        "mean_joint_plane_angle_deg": float(math.degrees(math.atan2(tangent[1], tangent[0]))),
+        "profile_trend_angle_deg": float(trend_angle),
+        "stress_sign_convention": "compression positive; shear stress positive against the +x motion of the "
+                                  "upper block",
+        "genesis_wall_seconds": float(sample.report.get("wall_seconds", math.nan)),
+        "genesis_cpu_seconds": float(sample.report.get("cpu_seconds", math.nan)),
+        "wall_seconds": float(wall_seconds),
+        "cpu_seconds": float(cpu_seconds),
+    }
+
+
+def summary(ds: xr.Dataset) -> dict:
+    """Summary figures of a history Dataset.
+
+    ``peak_shear_stress_grip_pa``, ``peak_shear_stress_joint_pa`` (maxima of the two
+    curves), ``shear_displacement_at_peak_m`` (grip peak), ``peak_dilation_angle_deg``
+    (maximum of atan(du_n/du_s) over 5 % windows of the shear displacement, after the ramp),
+    ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
+    ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
+    ``peak_friction_ratio`` = peak grip stress / normal stress,
+    ``peak_at_end`` = 1 when the grip peak lies in the last 5 % of the shear displacement (the curve
+    was still rising: the "peak" is the strength mobilised at that displacement, not a maximum of
+    the curve), ``end_slope_pct_per_mm`` = rise of the grip curve over the last 20 % of the shear in
+    % of its end value per mm (a plateau is ~0),
+    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ̄_joint| / peak_grip (τ_grip: the grip's mean
+    over the record interval, τ̄_joint: the joint's mean of the interval's two ends) over every record from
+    seating up to the grip peak, the velocity ramp included (do the two curves agree all the way
+    to the peak? issue 5: within 5 % on real profiles); for information, the same over the records
+    of the ramp only (``curve_mismatch_ramp_pct``: there the grip also accelerates the
+    density-scaled upper block, ``F_grip − F_joint = M a / (1 − α)``: ~4 % of μ σ_n with the default
+    ramp on the thesis box, see ``ShearTestConfig.ramp_steps``; 6–15 % of the peak with the former
+    10 000-step linear ramp) and over the constant-velocity shear only
+    (``curve_mismatch_steady_pct``; records whose averaging interval lies after the ramp).
+    """
+    u = ds["shear_displacement"].values
+    grip = ds["grip_shear_stress"].values
+    joint = ds["joint_shear_stress"].values
+    un = ds["normal_displacement"].values
+    k = int(np.nanargmax(grip))
+    peak_grip = float(grip[k])
+    peak_joint = float(np.nanmax(joint))
+    window = 0.05 * (u[-1] - u[0]) if len(u) > 1 else 0.0
+    angles = []
+    for a in range(len(u)):
+        b = np.searchsorted(u, u[a] + window)
+        if b < len(u) and u[b] - u[a] > 0:
+            angles.append(math.degrees(math.atan2(un[b] - un[a], u[b] - u[a])))
+    tail = u >= u[0] + 0.9 * (u[-1] - u[0])
+    sigma = float(ds.attrs.get("normal_stress_pa", np.nan))
+    return {
+        "peak_shear_stress_grip_pa": peak_grip,
+        "peak_shear_stress_joint_pa": peak_joint,
+        "shear_displacement_at_peak_m": float(u[k]),
+        "peak_dilation_angle_deg": float(max(angles)) if angles else float("nan"),
+        "residual_shear_stress_pa": float(np.mean(grip[tail])),
+        "grip_joint_mismatch_pct": float(100.0 * (peak_joint - peak_grip) / peak_grip) if peak_grip else float("nan"),
+        "peak_friction_ratio": peak_grip / sigma if sigma > 0 else float("nan"),
+        "peak_at_end": int(u[k] >= u[0] + 0.95 * (u[-1] - u[0])) if len(u) > 1 else 1,
+        "end_slope_pct_per_mm": _end_slope(u, grip),
+        **_curve_mismatch(ds, u, grip, joint, k),
+    }
+
+
+def _end_slope(u, grip):
+    """Rise of the grip curve over the last 20 % of the shear (least-squares slope) in % of the end
+    value per mm of shear; NaN for fewer than 3 records there."""
+    tail = u >= u[0] + 0.8 * (u[-1] - u[0])
+    if np.count_nonzero(tail) < 3 or not grip[-1]:
+        return float("nan")
+    return float(100.0 * np.polyfit(u[tail], grip[tail], 1)[0] * 1e-3 / grip[-1])
+
+
+def _curve_mismatch(ds, u, grip, joint, k):
+    # a record averages the forces of the interval before it: steady once a whole interval follows the ramp
+    a = ds.attrs
+    first_steady = a.get("seating_steps", 0) + a.get("ramp_steps", 0) + a.get("record_every_steps", 0)
+    # The grip value of a record is its mean over the interval before it (load-cell averaging), the
+    # joint value is the state at the record: compare the grip mean with the joint at mid-interval
+    # (mean of the joint values at both ends). Without this alignment a curve rising by Δτ per
+    # record showed a spurious grip-joint difference of Δτ/2 (measured -12 kPa just after the ramp).
+    aligned = joint.copy()
+    aligned[1:] = 0.5 * (joint[1:] + joint[:-1])
+    difference = np.abs(grip - aligned) / grip[k] if grip[k] else np.full(grip.shape, np.nan)
+    ramp = ds["step"].values < first_steady
+    steady = ~ramp
+    steady[k + 1:] = False
+    ramp[k + 1:] = False
+
+    def largest(mask):
+        return float(100.0 * np.nanmax(difference[mask])) if mask.any() else float("nan")
+
+    return {"curve_mismatch_to_peak_pct": largest(ramp | steady), "curve_mismatch_ramp_pct": largest(ramp),
+            "curve_mismatch_steady_pct": largest(steady)}
+
+
+def write_result(ds: xr.Dataset, path) -> None:
+    """Write the Dataset to netCDF atomically (h5netcdf)."""
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, engine="h5netcdf")
