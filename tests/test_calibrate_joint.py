@@ -10,7 +10,7 @@ from dem.calibration.joint import (calibrate_joint, install_planar_joint, joint_
                                    load_planar_lab, smooth_joint_properties)
 from dem.calibration.lab_tests import make_specimen
 from dem.errors import DEMInputError
-from dem.genesis import rectangle_vessel
+from dem.geometry import rectangle_vessel
 from dem.laws.registry import SMOOTH_JOINT
 from dem.material import load_material
 

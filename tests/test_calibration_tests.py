@@ -10,7 +10,7 @@ from dem.calibration.rock import calibrated_material
 from dem.calibration.lab_tests import (apply_micro_parameters, biaxial_test, brazilian_test, disk_vessel,
                                    elastic_constants, make_specimen, resolution_radius, ucs_test)
 from dem.errors import DEMInputError
-from dem.genesis import polygon_area, rectangle_vessel
+from dem.geometry import polygon_area, rectangle_vessel
 from dem.material import load_material
 
 MATERIAL = load_material("data/materials/granite_thesis.json")

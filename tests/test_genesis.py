@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from dem import genesis as G
+from dem import geometry
 from dem import observables
 from dem.errors import DEMInputError
 from dem.laws.registry import BONDED
@@ -55,13 +56,13 @@ def _contacts_per_ball(sim, wall_gap=1e-4):
 @pytest.fixture(scope="module")
 def boxed():
     """Genesis in a 20 x 20 mm box, vessel kept (so the walls can be read after bonding)."""
-    return G.generate(MATERIAL, G.rectangle_vessel(WIDTH, WIDTH), seed=1, keep_vessel=True)
+    return G.generate(MATERIAL, geometry.rectangle_vessel(WIDTH, WIDTH), seed=1, keep_vessel=True)
 
 
 @pytest.fixture(scope="module")
 def released():
     """A smaller specimen released from its vessel (step 5 as in PC2004)."""
-    return G.generate(MATERIAL, G.rectangle_vessel(12e-3, 12e-3), seed=11)
+    return G.generate(MATERIAL, geometry.rectangle_vessel(12e-3, 12e-3), seed=11)
 
 
 def test_isotropic_stress_reached(boxed):
@@ -135,10 +136,10 @@ def test_bond_properties_from_material(boxed):
 def test_balls_inside_box(boxed):
     sim, _ = boxed
     b = sim.state.balls
-    vessel = G.rectangle_vessel(WIDTH, WIDTH)
-    assert G.points_in_polygon(b.position, vessel).all()
+    vessel = geometry.rectangle_vessel(WIDTH, WIDTH)
+    assert geometry.points_in_polygon(b.position, vessel).all()
     # wall overlaps are elastic and tiny at 0.1 MPa (F/K ~ 1e-6 R)
-    assert np.min((G.distance_to_polygon(b.position, vessel) - b.radius) / b.radius) > -1e-3
+    assert np.min((geometry.distance_to_polygon(b.position, vessel) - b.radius) / b.radius) > -1e-3
 
 
 def test_released_specimen_relaxes(released):
@@ -148,7 +149,7 @@ def test_released_specimen_relaxes(released):
     # floaters are judged inside the vessel (walls count as contacts, PC2004 step 3); once the
     # vessel is gone only balls on the specimen surface may have fewer than three contacts
     b = sim.state.balls
-    interior = G.distance_to_polygon(b.position, G.rectangle_vessel(12e-3, 12e-3)) > 2.5 * b.radius.max()
+    interior = geometry.distance_to_polygon(b.position, geometry.rectangle_vessel(12e-3, 12e-3)) > 2.5 * b.radius.max()
     assert interior.sum() > 50
     assert _contacts_per_ball(sim)[interior].min() >= 3
     # released: the locked-in stress relaxes towards zero but stays compressive
@@ -157,7 +158,7 @@ def test_released_specimen_relaxes(released):
 
 def test_reproducible_and_seed_dependent(released):
     sim, report = released
-    again, report_again = G.generate(MATERIAL, G.rectangle_vessel(12e-3, 12e-3), seed=11)
+    again, report_again = G.generate(MATERIAL, geometry.rectangle_vessel(12e-3, 12e-3), seed=11)
     a, b = sim.state, again.state
     assert np.array_equal(a.balls.position, b.balls.position)
     assert np.array_equal(a.balls.radius, b.balls.radius)
@@ -167,7 +168,7 @@ def test_reproducible_and_seed_dependent(released):
     assert np.array_equal(a.contacts.pb_shear, b.contacts.pb_shear)
     assert {k: v for k, v in report.items() if k != "wall_seconds"} == \
         {k: v for k, v in report_again.items() if k != "wall_seconds"}
-    other, _ = G.generate(MATERIAL, G.rectangle_vessel(12e-3, 12e-3), seed=12)
+    other, _ = G.generate(MATERIAL, geometry.rectangle_vessel(12e-3, 12e-3), seed=12)
     assert other.state.balls.radius.shape != a.balls.radius.shape or \
         not np.array_equal(other.state.balls.position, a.balls.position)
 
@@ -191,11 +192,11 @@ def test_sawtooth_polygon_vessel():
     # lower block of a shear box whose top follows a saw-tooth joint profile (2 mm teeth)
     x = np.linspace(0.0, WIDTH, 9)
     z = 12e-3 + 2e-3 * (np.arange(9) % 2)
-    vessel = G.profile_vessel(x, z, side="below", level=0.0)
+    vessel = geometry.profile_vessel(x, z, side="below", level=0.0)
     sim, report = G.generate(MATERIAL, vessel, seed=5, keep_vessel=True)
     b = sim.state.balls
-    assert G.points_in_polygon(b.position, vessel).all()
-    assert np.min((G.distance_to_polygon(b.position, vessel) - b.radius) / b.radius) > -1e-3
+    assert geometry.points_in_polygon(b.position, vessel).all()
+    assert np.min((geometry.distance_to_polygon(b.position, vessel) - b.radius) / b.radius) > -1e-3
     assert report["wall_stress"] is None
     assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
     assert report["floaters_left"] == 0 and _contacts_per_ball(sim).min() >= 3
@@ -210,12 +211,12 @@ def test_draw_radii_and_placement():
     assert radii.min() >= 0.4e-3 and radii.max() <= 1.66 * 0.4e-3
     covered = np.cumsum(np.pi * radii ** 2)
     assert covered[-1] >= 0.92 * area > covered[-2]
-    vessel = G.rectangle_vessel(10e-3, 10e-3)
+    vessel = geometry.rectangle_vessel(10e-3, 10e-3)
     pos = G.place_disks(vessel, 0.5 * radii, rng, wall_margin=radii)
     d = np.hypot(*(pos[:, None] - pos[None]).transpose(2, 0, 1))
     iu = np.triu_indices(len(radii), 1)
     assert np.all(d[iu] >= (0.5 * radii[:, None] + 0.5 * radii[None])[iu])
-    assert np.all(G.distance_to_polygon(pos, vessel) >= radii)
+    assert np.all(geometry.distance_to_polygon(pos, vessel) >= radii)
     with pytest.raises(DEMInputError, match="place_disks"):
         G.place_disks(vessel, np.full(200, 1e-3), rng, max_tries=200)
 
@@ -227,7 +228,7 @@ def test_tangent_circle_oracle():
     centres = np.array([[0.0, 0.0], [2 * R, 0.0], [R, np.sqrt(3) * R]])
     position = np.vstack([centres, [[R + 1e-5, 0.5 * R]]])
     radius = np.array([R, R, R, 0.1 * R])
-    vessel = G.rectangle_vessel(10 * R, 10 * R, (-5 * R, -5 * R))
+    vessel = geometry.rectangle_vessel(10 * R, 10 * R, (-5 * R, -5 * R))
     new_pos, new_r, fixed = G.fix_floaters(position, radius, np.array([3]), vessel,
                                            radius_bounds=(0.01 * R, 2 * R), overlap=0.0)
     assert fixed.all()
@@ -237,29 +238,29 @@ def test_tangent_circle_oracle():
 
 def test_vessel_validation():
     with pytest.raises(DEMInputError, match="cross"):
-        G.validate_polygon([[0, 0], [1, 1], [1, 0], [0, 1]])
+        geometry.validate_polygon([[0, 0], [1, 1], [1, 0], [0, 1]])
     with pytest.raises(DEMInputError, match="m >= 3"):
-        G.validate_polygon([[0, 0], [1, 0]])
+        geometry.validate_polygon([[0, 0], [1, 0]])
     with pytest.raises(DEMInputError, match="below the profile"):
-        G.profile_vessel([0, 1], [0, 0.1], side="below", level=0.05)
-    clockwise = G.validate_polygon([[0, 0], [0, 1], [1, 1], [1, 0]])
-    assert G.polygon_area(clockwise) == pytest.approx(1.0)
+        geometry.profile_vessel([0, 1], [0, 0.1], side="below", level=0.05)
+    clockwise = geometry.validate_polygon([[0, 0], [0, 1], [1, 1], [1, 0]])
+    assert geometry.polygon_area(clockwise) == pytest.approx(1.0)
     with pytest.raises(DEMInputError, match="isotropic_stress"):
-        G.generate(MATERIAL, G.rectangle_vessel(5e-3, 5e-3), seed=0, isotropic_stress=1e5)
+        G.generate(MATERIAL, geometry.rectangle_vessel(5e-3, 5e-3), seed=0, isotropic_stress=1e5)
     with pytest.raises(DEMInputError, match="material"):
-        G.generate({"density": 1}, G.rectangle_vessel(5e-3, 5e-3), seed=0)
+        G.generate({"density": 1}, geometry.rectangle_vessel(5e-3, 5e-3), seed=0)
 
 
 @pytest.mark.slow
 def test_thesis_size_specimen():
     # 70 x 70 mm at Rmin 0.375 mm (~5000 disks)
-    sim, report = G.generate(MATERIAL, G.rectangle_vessel(70e-3, 70e-3), seed=2)
+    sim, report = G.generate(MATERIAL, geometry.rectangle_vessel(70e-3, 70e-3), seed=2)
     assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
     sxx, syy = report["wall_stress"]
     assert 0.5 * (sxx + syy) == pytest.approx(SIGMA0, rel=0.05)
     assert report["floaters_left"] == 0
     b = sim.state.balls  # released specimen: judge floaters away from its surface
-    interior = G.distance_to_polygon(b.position, G.rectangle_vessel(70e-3, 70e-3)) > 2.5 * b.radius.max()
+    interior = geometry.distance_to_polygon(b.position, geometry.rectangle_vessel(70e-3, 70e-3)) > 2.5 * b.radius.max()
     assert _contacts_per_ball(sim)[interior].min() >= 3
     assert report["particles"] > 4000
     assert 0.12 < report["porosity"] < 0.2
@@ -269,28 +270,28 @@ def test_profile_vessel_geometry():
     # saw-tooth of 4 teeth, height 2 mm over 20 mm: area under = 20 x 12 + 1/2 x 20 x 2 mm^2
     x = np.linspace(0.0, WIDTH, 9)
     z = 12e-3 + 2e-3 * (np.arange(9) % 2)
-    below = G.profile_vessel(x, z, side="below", level=0.0)
-    assert G.polygon_area(below) == pytest.approx(20e-3 * 12e-3 + 0.5 * 20e-3 * 2e-3, rel=1e-12)
-    above = G.profile_vessel(x, z, side="above", level=30e-3)
-    assert G.polygon_area(above) == pytest.approx(20e-3 * 16e-3 + 0.5 * 20e-3 * 2e-3, rel=1e-12)
+    below = geometry.profile_vessel(x, z, side="below", level=0.0)
+    assert geometry.polygon_area(below) == pytest.approx(20e-3 * 12e-3 + 0.5 * 20e-3 * 2e-3, rel=1e-12)
+    above = geometry.profile_vessel(x, z, side="above", level=30e-3)
+    assert geometry.polygon_area(above) == pytest.approx(20e-3 * 16e-3 + 0.5 * 20e-3 * 2e-3, rel=1e-12)
     # the two blocks share the profile edge: a point just below it is in the lower block only
     probe = np.array([[5e-3, 13e-3 - 1e-6]])   # on the rising flank between x = 2.5 and 5 mm
     z_at = np.interp(probe[0, 0], x, z)
     probe[0, 1] = z_at - 1e-6
-    assert G.points_in_polygon(probe, below)[0] and not G.points_in_polygon(probe, above)[0]
+    assert geometry.points_in_polygon(probe, below)[0] and not geometry.points_in_polygon(probe, above)[0]
 
 
 def test_placement_of_a_disk_too_large_for_the_vessel_fails_instead_of_looping():
     # Every candidate point is rejected (the disk is wider than the vessel), so the tries must
     # add up across candidate batches and end in an error naming the disk.
-    vessel = G.rectangle_vessel(0.01, 0.01)
+    vessel = geometry.rectangle_vessel(0.01, 0.01)
     with pytest.raises(DEMInputError, match="could not place disk 0 of 1"):
         G.place_disks(vessel, np.array([0.02]), np.random.default_rng(0), max_tries=5000)
 
 
 # ---------------------------------------------------------------------------- graded genesis
 GRADED_LINE = np.array([[0.0, 5e-3], [8e-3, 6e-3], [16e-3, 5e-3]])  # a gentle two-segment "profile"
-GRADED_VESSEL = G.rectangle_vessel(16e-3, 10e-3)
+GRADED_VESSEL = geometry.rectangle_vessel(16e-3, 10e-3)
 R_FINE, R_BULK, BAND = 0.15e-3, 0.375e-3, 1.5e-3
 
 
@@ -308,10 +309,10 @@ def uniform_fine_and_coarse():
 def test_zone_area_of_a_band_across_a_rectangle():
     # oracle: a straight line across a 16 x 10 mm rectangle, band 1.5 mm inside it: 16 x 3 mm
     line = np.array([[-1.0, 5e-3], [1.0, 5e-3]])
-    area = G.zone_area(GRADED_VESSEL, line, 1.5e-3, 0.05e-3)
+    area = geometry.zone_area(GRADED_VESSEL, line, 1.5e-3, 0.05e-3)
     # midpoint rule on a 0.05 mm grid: the band edges fall on grid lines; 0.5 %
     assert area == pytest.approx(16e-3 * 3e-3, rel=5e-3)
-    assert G.distance_to_polyline([[0.0, 7e-3], [3.0, 5e-3]], line) == pytest.approx([2e-3, 2.0])
+    assert geometry.distance_to_polyline([[0.0, 7e-3], [3.0, 5e-3]], line) == pytest.approx([2e-3, 2.0])
 
 
 def test_graded_genesis_radii_follow_the_zones(graded):
@@ -334,21 +335,21 @@ def test_graded_genesis_radii_follow_the_zones(graded):
     # of the bulk (seen: 11 of 345 beyond band + 0.5 mm, the farthest 2 mm): 97 % of the fine
     # disks stay within one bulk diameter of the band, all within three; no bulk disk comes
     # nearer the line than band - one bulk diameter
-    d = G.distance_to_polyline(b.position, GRADED_LINE)
+    d = geometry.distance_to_polyline(b.position, GRADED_LINE)
     reach = 2.0 * ratio * R_BULK * scale
     assert np.quantile(d[fine], 0.97) < BAND + reach and d[fine].max() < BAND + 3 * reach
     assert d[~fine].min() > BAND - reach
     assert np.mean(d[fine] < BAND) > 0.8 and np.mean(d[~fine] >= BAND) > 0.9
     # the fine zone holds the fine disks' share of the area: zone area (1 - n) / mean disk area
-    zone_area = G.zone_area(GRADED_VESSEL, GRADED_LINE, BAND, 0.5 * R_FINE)
+    zone_area = geometry.zone_area(GRADED_VESSEL, GRADED_LINE, BAND, 0.5 * R_FINE)
     assert report["fine_zone_area"] == pytest.approx(zone_area)
 
 
 def test_graded_genesis_inside_vessel_bonded_and_packed_like_uniform(graded, uniform_fine_and_coarse):
     sim, report = graded
     b = sim.state.balls
-    assert G.points_in_polygon(b.position, GRADED_VESSEL).all()
-    assert np.min((G.distance_to_polygon(b.position, GRADED_VESSEL) - b.radius) / b.radius) > -1e-3
+    assert geometry.points_in_polygon(b.position, GRADED_VESSEL).all()
+    assert np.min((geometry.distance_to_polygon(b.position, GRADED_VESSEL) - b.radius) / b.radius) > -1e-3
     assert report["floaters_left"] == 0 and _contacts_per_ball(sim).min() >= 3
     assert report["achieved_mean_stress"] == pytest.approx(SIGMA0, rel=0.05)
     # bonded: every ball holds at least one intact bond; bond coordination like a uniform packing

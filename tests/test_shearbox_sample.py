@@ -263,7 +263,7 @@ def test_uniform_samples_are_bit_identical_to_those_before_grading(two_block, in
 
 
 def test_graded_sample_fine_band_along_the_joint_and_round_trip(tmp_path):
-    from dem.genesis import distance_to_polyline
+    from dem.geometry import distance_to_polyline
     from dem.shearbox.direct_shear import ShearTestConfig, run_shear_test
 
     band = 1.0e-3

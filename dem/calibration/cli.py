@@ -112,7 +112,7 @@ def _check_output(output, material_path):
 
 
 def _run_test(args) -> int:
-    from ..genesis import rectangle_vessel
+    from ..geometry import rectangle_vessel
     from .lab_tests import biaxial_test, brazilian_test, disk_vessel, make_specimen, ucs_test
 
     if args.kind not in TESTS:

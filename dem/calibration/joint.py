@@ -64,7 +64,7 @@ import time
 import numpy as np
 
 from ..errors import DEMInputError
-from ..genesis import rectangle_vessel
+from ..geometry import rectangle_vessel
 from ..joint_rule import JointRule
 from ..laws.registry import BONDED
 from ..material import Material

@@ -49,7 +49,8 @@ import numpy as np
 import xarray as xr
 
 from ..errors import DEMInputError
-from ..genesis import generate, rectangle_vessel
+from ..genesis import generate
+from ..geometry import rectangle_vessel
 from ..laws.parallel_bond import bond_stiffness
 from ..laws.registry import BONDED
 from ..material import Material

@@ -36,7 +36,7 @@ import numpy as np
 from profiles.atomic import atomic_path
 
 from ..errors import DEMInputError
-from ..genesis import rectangle_vessel
+from ..geometry import rectangle_vessel
 from ..material import Material, save_material
 from .lab_tests import apply_micro_parameters, make_specimen, resolution_radius, ucs_test
 

@@ -90,7 +90,8 @@ from ..calibration.joint_properties import (DATA_FOLDER, GENESIS_APPROACHES, JOI
                                             calibrated_joint_properties, stress_scaled_joint_properties,
                                             thesis_joint_properties)
 from ..errors import DEMInputError
-from ..genesis import generate, profile_vessel, rectangle_vessel
+from ..genesis import generate
+from ..geometry import profile_vessel, rectangle_vessel
 from ..joint_rule import JointRule
 from ..laws.registry import BONDED, SMOOTH_JOINT
 from ..laws.smooth_joint import profile_height_at, segment_under_point
