@@ -89,6 +89,7 @@ import json
 import logging
 import math
 import time
+from itertools import combinations
 
 import numpy as np
 from numba import njit
@@ -424,9 +425,7 @@ def fix_floaters(position, radius, floaters, vertices, *, radius_bounds, active=
     .. [1] Potyondy & Cundall (2004), section 3.1, step 3 (floaters: fewer than
        three contacts; PC2004 enlarge them, this is a static variant).
     """
-    from itertools import combinations
-
-    from scipy.spatial import cKDTree
+    from scipy.spatial import cKDTree  # here, not at the top: importing scipy.spatial takes ~0.65 s
 
     position = position.copy()
     radius = radius.copy()
@@ -869,7 +868,7 @@ def _check_grading(material, bulk_radius_min, fine_line, fine_band):
 
 def _contact_numbers_from_arrays(position, radius, vertices, keep):
     """Contacts per ball (overlapping balls among ``keep`` plus overlapped vessel edges)."""
-    from scipy.spatial import cKDTree
+    from scipy.spatial import cKDTree  # imported on use: see fix_floaters
 
     n = len(radius)
     index = np.flatnonzero(keep)

@@ -20,6 +20,7 @@ from profiles.atomic import atomic_path
 
 from .errors import DEMInputError
 from .joint_rule import JointRule
+from .neighbours import build_csr
 from .state import (CRACK_FLOAT_COLUMNS, CRACK_INT_COLUMNS, STIFFNESS_CONVENTION, Balls, Contacts, CrackLog, Neighbours,
                     Parameters, State, WallContacts, Walls)
 
@@ -64,8 +65,6 @@ def load_state(path: str | os.PathLike) -> State:
     DEMInputError
         If the file is not a jointlab DEM state or misses arrays.
     """
-    from .neighbours import build_csr
-
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as error:

@@ -99,6 +99,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -107,8 +108,11 @@ import xarray as xr
 from profiles.atomic import atomic_path
 
 from ..errors import DEMInputError
+from ..calibration.joint_properties import JointProperties
 from ..laws.registry import BONDED, SMOOTH_JOINT
+from ..material import Material
 from ..servo import LoadingPlate
+from ..simulation import Simulation
 from .results import (SNAPSHOTS, add_crack_variables, history_dataset, joint_stresses, mean_joint_plane, run_attributes,
                       snapshot, summary, write_result)
 from .sample import UPPER_BLOCK, ShearSample
@@ -511,8 +515,6 @@ class _ShearRun:
 
     def save(self, path) -> None:
         """Write the complete run state to one npz file (atomic)."""
-        import tempfile
-
         s = dict(self.s)
         s["elapsed_wall"] += time.perf_counter() - self._clock
         s["elapsed_cpu"] += time.process_time() - self._cpu
@@ -547,12 +549,6 @@ class _ShearRun:
 
     @classmethod
     def load(cls, path, callback=None, should_stop=None, checkpoint=None, meta_only=False):
-        import tempfile
-
-        from ..material import Material
-        from ..simulation import Simulation
-        from .sample import JointProperties
-
         where = os.fspath(path)
         try:
             data = np.load(path, allow_pickle=False)

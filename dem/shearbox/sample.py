@@ -84,6 +84,7 @@ import warnings
 import numpy as np
 
 from profiles.atomic import atomic_path
+from profiles.synthetic import sawtooth
 from profiles.validation import positive_number
 
 from ..calibration.joint_properties import (DATA_FOLDER, GENESIS_APPROACHES, JOINT_LENGTH_RATIO, JointProperties,
@@ -162,8 +163,6 @@ def sawtooth_profile(kind, angle_deg, *, n_teeth=3, length=0.060, drop_width=Non
     length, as profiles.synthetic); :func:`build_sample` callers typically pass R_min so that
     contacts on the drop face find that segment under them.
     """
-    from profiles.synthetic import sawtooth
-
     if kind not in ("isosceles", "right"):
         raise DEMInputError(f"sawtooth kind: expected 'isosceles' or 'right', found {kind!r}")
     if not (isinstance(n_teeth, (int, np.integer)) and n_teeth >= 1):
