@@ -58,9 +58,11 @@ class ContactLaw:
     persistent : callable or None
         ``persistent(c, rows) -> mask``: rows kept by a neighbour rebuild however
         far apart the balls are (intact bonds, joints).
-    breakable : callable or None
-        ``breakable(c, rows) -> mask``: rows whose bond can still break (the
-        engine reserves room in the crack log for each).
+    bond_state : tuple or None
+        ``(field, intact)``: the int8 field that holds the state of the law's
+        bond and its value while the bond can still break; the engine reserves
+        room in the crack log for every row of the law's kind in that state.
+        None: nothing to break.
     kind_after_break : str or None
         Name of the kind a row becomes when its bond breaks (a broken parallel
         bond is linear); None when it keeps its kind.
@@ -84,7 +86,7 @@ class ContactLaw:
     strain_energy: Callable | None = None
     stiffness: Callable | None = None
     persistent: Callable | None = None
-    breakable: Callable | None = None
+    bond_state: tuple | None = None
     kind_after_break: str | None = None
     cracks: Callable | None = None
     normal: Callable | None = None

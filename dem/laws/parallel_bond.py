@@ -413,7 +413,7 @@ def stiffness(c, rows, touching, arm_a, arm_b, thickness):
 
 
 def intact(c, rows):
-    """Rows with an intact bond: they survive neighbour rebuilds and can still break."""
+    """Rows with an intact bond: they survive neighbour rebuilds whatever the distance."""
     return rows & (c.pb_state == BOND_INTACT)
 
 
@@ -480,7 +480,7 @@ LAW = ContactLaw(
     strain_energy=strain_energy_sum,
     stiffness=stiffness,
     persistent=intact,
-    breakable=intact,
+    bond_state=("pb_state", BOND_INTACT),
     kind_after_break="linear",
     cracks=cracks,
 )

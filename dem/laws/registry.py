@@ -32,8 +32,9 @@ How to add a contact law
    tested on its own, and at the end ``LAW = ContactLaw(...)``
    (:class:`dem.laws.base.ContactLaw`) with its per-contact fields, the fields
    its update writes and the hooks that apply (strain energy, timestep
-   stiffness, persistence, breakability, cracks, reported normal). An install
-   function that sets its fields on chosen rows belongs there too.
+   stiffness, persistence, the state of a breakable bond, cracks, reported
+   normal). An install function that sets its fields on chosen rows belongs
+   there too.
 2. Register it: import the module here and append ``<law>.LAW`` to
    :data:`LAWS` (its kind is the next integer, ``KIND_OF["<law>"]``; its fields
    become columns of the contacts with ``CF_<FIELD>`` / ``CI_<FIELD>``
@@ -54,6 +55,7 @@ up from its declaration.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from . import linear, parallel_bond, smooth_joint
 from .base import F8, I1, I4
@@ -134,12 +136,22 @@ def is_persistent(contacts) -> np.ndarray:
     return keep
 
 
-def count_breakable(contacts) -> int:
-    """Number of rows whose bond can still break (intact parallel bonds, bonded smooth joints)."""
+@njit(cache=True)
+def _count_in_state(kind, own_kind, state, value):
     count = 0
-    for index, law in enumerate(LAWS):
-        if law.breakable is not None:
-            count += int(np.count_nonzero(law.breakable(contacts, ACTS_ON[index][contacts.kind])))
+    for k in range(kind.shape[0]):
+        count += (kind[k] == own_kind) & (state[k] == value)  # no branch: the loop vectorises
+    return count
+
+
+def count_breakable(contacts) -> int:
+    """Number of rows whose bond can still break (intact parallel bonds, bonded smooth joints);
+    compiled, one pass per law with a bond: it runs before every call of the step kernel."""
+    count = 0
+    for kind, law in enumerate(LAWS):
+        if law.bond_state is not None:
+            field, intact = law.bond_state
+            count += int(_count_in_state(contacts.kind, kind, getattr(contacts, field), intact))
     return count
 
 

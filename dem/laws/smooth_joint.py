@@ -436,11 +436,6 @@ def persistent(c, rows):
     return rows
 
 
-def breakable(c, rows):
-    """Bonded joints can still break."""
-    return rows & (c.sj_state == SJ_BONDED)
-
-
 def cracks(c, rows, thickness):
     """Broken bonded joints, as a crack along the joint of length ``A_sj / t``."""
     broken = np.flatnonzero(rows & (c.sj_state >= SJ_BROKEN_TENSION))
@@ -509,7 +504,7 @@ LAW = ContactLaw(
     strain_energy=strain_energy_sum,
     stiffness=stiffness,
     persistent=persistent,
-    breakable=breakable,
+    bond_state=("sj_state", SJ_BONDED),
     cracks=cracks,
     normal=reported_normal,
 )
