@@ -17,7 +17,7 @@ Two joint-genesis approaches (physics.md §3.5, §8.3):
     merged into one simulation keeping their bonds (and the locked-in force of
     the bonded contacts); every touching inter-block contact becomes a smooth
     joint oriented by the profile segment under its contact point, and the
-    engine's joint rule (``Parameters.joint_rule``) does the same for every
+    engine's joint rule (``State.joint_rule``, :class:`dem.joint_rule.JointRule`) does the same for every
     inter-block contact that forms later, during seating and shearing. Block
     membership is per ball, fixed: no ball can change side.
 ``"inserted"`` (the thesis / PFC standard)
@@ -80,15 +80,20 @@ import json
 import math
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from profiles.atomic import atomic_path
+from profiles.synthetic import sawtooth
 from profiles.validation import positive_number
 
+from ..calibration.joint_properties import (DATA_FOLDER, GENESIS_APPROACHES, JOINT_LENGTH_RATIO, JointProperties,
+                                            calibrated_joint_properties, stress_scaled_joint_properties,
+                                            thesis_joint_properties, with_joint_stiffness)
 from ..errors import DEMInputError
-from ..genesis import generate, profile_vessel, rectangle_vessel
+from ..genesis import generate
+from ..geometry import profile_vessel, rectangle_vessel
+from ..joint_rule import JointRule
 from ..laws.registry import BONDED, SMOOTH_JOINT
 from ..laws.smooth_joint import profile_height_at, segment_under_point
 from ..laws.surface_joint import build_surface_joint
@@ -104,9 +109,6 @@ __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning"
 
 LOWER_BLOCK = 0
 UPPER_BLOCK = 1
-GENESIS_APPROACHES = ("two-block", "inserted")
-#: data/ folder of the repository (materials, thesis laboratory data)
-DATA_FOLDER = Path(__file__).resolve().parents[2] / "data"
 #: fewer particles than this along a joint segment triggers :class:`ShearBoxWarning`
 MIN_PARTICLES_PER_SEGMENT = 3.0
 #: largest edge of the two-block sample's joint walls, in R_min (every disk along the joint carries
@@ -117,195 +119,6 @@ JOINT_NODE_SPACING_RADII = 0.5
 class ShearBoxWarning(UserWarning):
     """A sample that can be built but is likely to misrepresent the joint (e.g. too few
     particles per joint segment)."""
-
-
-# ---------------------------------------------------------------------------- joint properties
-@dataclasses.dataclass(frozen=True)
-class JointProperties:
-    """Smooth-joint micro-properties (physics.md §3.3), SI.
-
-    Parameters
-    ----------
-    normal_stiffness, shear_stiffness : float
-        ``sj_kn``, ``sj_ks`` per unit area [Pa/m].
-    friction : float
-        ``sj_fric`` μ = tan φ_b.
-    tan_dilation : float
-        tan ψ of the micro slip surfaces (0: no micro dilation).
-    length_ratio : float
-        L_rat used to derive the stiffnesses from the laboratory ones (1 if none).
-    source : str
-        Where the values come from.
-    """
-
-    normal_stiffness: float
-    shear_stiffness: float
-    friction: float
-    tan_dilation: float = 0.0
-    length_ratio: float = 1.0
-    source: str = ""
-
-    def __post_init__(self):
-        for name in ("normal_stiffness", "shear_stiffness", "length_ratio"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise DEMInputError(f"JointProperties: {name}: expected a finite value > 0, found {value!r}")
-        for name in ("friction", "tan_dilation"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise DEMInputError(f"JointProperties: {name}: expected a finite value >= 0, found {value!r}")
-
-    @property
-    def basic_friction_deg(self) -> float:
-        """φ_b = atan μ [deg]."""
-        return math.degrees(math.atan(self.friction))
-
-    def replace(self, **changes) -> "JointProperties":
-        return dataclasses.replace(self, **changes)
-
-
-def thesis_joint_properties(path=None, *, length_ratio=None, friction=None) -> JointProperties:
-    """Smooth-joint properties from the thesis' planar-joint laboratory tests.
-
-    ``sj_kn = K_n / L_rat`` and ``sj_ks = K_s / L_rat`` with the average laboratory
-    stiffnesses of table 4.3 (K_n = 30 GPa/m, K_s = 11 GPa/m) and the thesis'
-    length ratio L_rat = 1.59 (resolution 15) unless ``length_ratio`` is given;
-    μ = 0.61 (the thesis' sj_fric) unless ``friction`` is given.
-
-    Parameters
-    ----------
-    path : path-like, optional
-        The laboratory-data JSON (default data/thesis_lab_data.json).
-    length_ratio : float, optional
-        L_rat (> 0).
-    friction : float, optional
-        μ (>= 0).
-
-    References
-    ----------
-    .. [1] Thesis (shared/seed), chapter 4.4, eq. 4.1 and table 4.2; table 4.3.
-    """
-    path = DATA_FOLDER / "thesis_lab_data.json" if path is None else Path(path)
-    with open(path, encoding="utf-8") as handle:
-        data = json.load(handle)
-    try:
-        average = data["planar_joint_tests"]["average"]
-        calibration = data["smooth_joint_calibration"]
-        kn = float(average["normal_stiffness_Pa_per_m"])
-        ks = float(average["shear_stiffness_Pa_per_m"])
-        ratio = float(calibration["length_ratio"]) if length_ratio is None else float(length_ratio)
-        mu = float(calibration["sj_friction_coefficient"]) if friction is None else float(friction)
-        tan_psi = math.tan(math.radians(float(calibration.get("sj_dilation_angle_deg", 0.0))))
-    except (KeyError, TypeError, ValueError) as error:
-        raise DEMInputError(f"{path}: expected planar_joint_tests.average and smooth_joint_calibration "
-                            f"entries with numbers, found an error: {error}") from None
-    if not (np.isfinite(ratio) and ratio > 0):
-        raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
-    return JointProperties(normal_stiffness=kn / ratio, shear_stiffness=ks / ratio, friction=mu,
-                           tan_dilation=tan_psi, length_ratio=ratio,
-                           source=f"{path.name}: lab K_n = {kn:.4g} Pa/m, K_s = {ks:.4g} Pa/m divided by "
-                                  f"L_rat = {ratio:.4g}; friction {mu:.4g}")
-
-
-#: Length ratio L_rat = Σ 2 R_sj / L of a planar joint in the thesis box (60 × 30 mm, thesis
-#: granite, R_min 0.375 mm): thesis eq. 4.1 on the joint calibration's inserted planar joint,
-#: measured with :func:`dem.calibration.joint.shear_box_length_ratio` ("inserted"; ``python
-#: bench/shear.py --length-ratio``; 2026-12-13): seeds 0 / 1: 1.249 / 1.238 (82 / 85 joint
-#: contacts). L_rat is a packing statistic (dimensionless, nearly independent of R_min at a fixed
-#: radius ratio), so the value serves every R_min and both genesis approaches. The two-block
-#: interface has no installation length ratio (its blocks meet surface to surface: no contact
-#: touches before seating); its *active* length ratio after seating at 1 MPa depends on the
-#: joint stiffness itself (measured 0.574 with k_n = 19 GPa/m, 0.366 / 0.403 with 52 GPa/m,
-#: seeds 1 / 2), so scaling by it has no fixed point; the two-block joint is therefore softer in
-#: closure than the laboratory joint (K_n ≈ 0.4–0.6 × 30 GPa/m). Peak strengths — the acceptance
-#: quantity — depend on μ and the geometry, not on k (physics.md §10.3).
-JOINT_LENGTH_RATIO = 1.24
-
-
-def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ratio=None) -> JointProperties:
-    """Smooth-joint properties from the joint calibration (module docstring): laboratory planar-joint
-    stiffnesses and basic friction angle scaled by the length ratio of the genesis approach.
-
-    Parameters
-    ----------
-    genesis : {"two-block", "inserted"}
-        Genesis approach (named in ``source``; both use :data:`JOINT_LENGTH_RATIO`).
-    lab_path : path-like, optional
-        Laboratory data (default data/thesis_lab_data.json; :func:`dem.calibration.joint.load_planar_lab`).
-    length_ratio : float, optional
-        L_rat to use instead of :data:`JOINT_LENGTH_RATIO`.
-
-    References
-    ----------
-    .. [1] Thesis (shared/seed), chapter 4.4, eqs. 4.1–4.3; physics.md §3.3.
-    """
-    from ..calibration.joint import load_planar_lab, smooth_joint_properties
-
-    if genesis not in GENESIS_APPROACHES:
-        raise DEMInputError(f"genesis: expected one of {GENESIS_APPROACHES}, found {genesis!r}")
-    path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
-    lab = load_planar_lab(path)
-    # the two-block sample's joint walls are the whole trace: no length ratio to correct for
-    ratio = (1.0 if genesis == "two-block" else JOINT_LENGTH_RATIO) if length_ratio is None else float(length_ratio)
-    if not (np.isfinite(ratio) and ratio > 0):
-        raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
-    props = smooth_joint_properties(lab["normal_stiffness"], lab["shear_stiffness"], lab["friction_angle_deg"], ratio)
-    return JointProperties(normal_stiffness=props["sj_normal_stiffness"], shear_stiffness=props["sj_shear_stiffness"],
-                           friction=props["sj_friction"], tan_dilation=0.0, length_ratio=ratio,
-                           source=f"joint calibration: {path.name} planar tests {','.join(lab['tests'])}: "
-                                  f"K_n = {lab['normal_stiffness']:.4g} Pa/m, K_s = {lab['shear_stiffness']:.4g} Pa/m "
-                                  f"divided by L_rat = {ratio:.4g} (planar joint, eq. 4.1; {genesis} sample); "
-                                  f"phi_b = {lab['friction_angle_deg']:.4g} deg")
-
-
-def with_joint_stiffness(joint: JointProperties, normal_stiffness=None, shear_stiffness=None) -> JointProperties:
-    """``joint`` with the macroscopic joint stiffnesses K_n, K_s [Pa/m] given (None keeps the
-    calibration's): the micro-parameters are ``K / L_rat`` (L_rat = 1 for the two-block joint
-    walls, which cover the whole trace).
-
-    Raises
-    ------
-    DEMInputError
-        A stiffness that is not finite and > 0.
-    """
-    changes = {}
-    for name, key, value in (("--joint-kn", "normal_stiffness", normal_stiffness),
-                             ("--joint-ks", "shear_stiffness", shear_stiffness)):
-        if value is None:
-            continue
-        value = positive_number(name, value, error=DEMInputError)
-        changes[key] = float(value) / joint.length_ratio
-    if not changes:
-        return joint
-    words = ", ".join(f"{key.split('_')[0]} K = {value * joint.length_ratio:.4g} Pa/m" for key, value in changes.items())
-    return joint.replace(source=f"{joint.source}; macroscopic {words} given", **changes)
-
-
-def stress_scaled_joint_properties(normal_stress, genesis="two-block", *, lab_path=None) -> JointProperties:
-    """:func:`calibrated_joint_properties` with k_n and k_s scaled by σ_n / σ_lab (σ_lab = the normal
-    stress of the laboratory planar tests, 1 MPa), for tests far above the calibration stress.
-
-    A constant-stiffness joint calibrated at 1 MPa closes σ_n / K_n: 0.8 mm at 10 MPa, 2.5 mm at
-    30 MPa on the two-block interface (measured: the blocks interpenetrate by several particle
-    diameters and the elastic shear displacement to the peak exceeds 1 mm). Real joints stiffen
-    with σ_n (Bandis et al. 1983: the closure tends to a maximum V_m, K_n grows hyperbolically,
-    K_s grows with σ_n too); scaling both by σ_n / σ_lab keeps the closure and the elastic shear
-    displacement at their calibrated values. No scaling below σ_lab.
-
-    References
-    ----------
-    .. [1] Bandis, S.C., Lumsden, A.C. & Barton, N.R. (1983). Fundamentals of rock joint
-       deformation. Int. J. Rock Mech. Min. Sci. 20(6):249-268.
-    """
-    from ..calibration.joint import load_planar_lab
-
-    if not (np.isfinite(normal_stress) and normal_stress > 0):
-        raise DEMInputError(f"normal_stress: expected a finite stress > 0 Pa, found {normal_stress!r}")
-    path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
-    joint = calibrated_joint_properties(genesis, lab_path=path)
-    scale = max(1.0, float(normal_stress) / load_planar_lab(path)["normal_stress"])
-    return joint.replace(normal_stiffness=joint.normal_stiffness * scale, shear_stiffness=joint.shear_stiffness * scale,
-                         source=f"{joint.source}; k_n, k_s x {scale:.4g} (sigma_n / sigma_lab)")
 
 
 def default_material(radius_min=None) -> Material:
@@ -355,8 +168,6 @@ def sawtooth_profile(kind, angle_deg, *, n_teeth=3, length=0.060, drop_width=Non
     length, as profiles.synthetic); :func:`build_sample` callers typically pass R_min so that
     contacts on the drop face find that segment under them.
     """
-    from profiles.synthetic import sawtooth
-
     if kind not in ("isosceles", "right"):
         raise DEMInputError(f"sawtooth kind: expected 'isosceles' or 'right', found {kind!r}")
     if not (isinstance(n_teeth, (int, np.integer)) and n_teeth >= 1):
@@ -396,7 +207,7 @@ def check_profile_resolution(profile_x, profile_z, radius_min, radius_ratio):
 # ---------------------------------------------------------------------------- sample
 @dataclasses.dataclass
 class ShearSample:
-    """A shear-box sample ready for :func:`dem.shearbox.test.run_shear_test`.
+    """A shear-box sample ready for :func:`dem.shearbox.direct_shear.run_shear_test`.
 
     Attributes
     ----------
@@ -492,9 +303,9 @@ def set_joint_properties(sample: ShearSample, joint: JointProperties) -> ShearSa
     sim = sample.sim
     if len(sim.state.walls):
         raise DEMInputError("sample: expected a sample without walls (not yet sheared)")
-    sim.state.params = dataclasses.replace(sim.state.params, sj_kn=joint.normal_stiffness,
-                                           sj_ks=joint.shear_stiffness, sj_friction=joint.friction,
-                                           sj_tan_dilation=joint.tan_dilation)
+    sim.state.joint_rule = dataclasses.replace(sim.state.joint_rule, kn=joint.normal_stiffness,
+                                               ks=joint.shear_stiffness, friction=joint.friction,
+                                               tan_dilation=joint.tan_dilation)
     c = sim.state.contacts
     rows = c.kind == SMOOTH_JOINT
     c.sj_kn[rows] = joint.normal_stiffness
@@ -511,7 +322,7 @@ def set_joint_properties(sample: ShearSample, joint: JointProperties) -> ShearSa
     return sample
 
 
-def _merge(sources, blocks, material, *, strong_bonds, params):
+def _merge(sources, blocks, material, *, strong_bonds, params, joint_rule):
     """One Simulation holding the balls of ``sources`` (bonded genesis results), block id per
     source (scalar) or per ball (array), bonds and locked-in contact forces copied."""
     position = np.concatenate([s.state.balls.position for s in sources])
@@ -520,7 +331,8 @@ def _merge(sources, blocks, material, *, strong_bonds, params):
                             for s, b in zip(sources, blocks)])
     field = lambda name: np.concatenate([getattr(s.state.balls, name) for s in sources])  # noqa: E731
     sim = Simulation.from_arrays(position, radius, kn=field("kn"), ks=field("ks"), friction=field("friction"),
-                                 mass=field("mass"), inertia=field("inertia"), block=block, params=params)
+                                 mass=field("mass"), inertia=field("inertia"), block=block, params=params,
+                                 joint_rule=joint_rule)
     offset = 0
     copied = ("fn", "fs", "normal_mode", "pb_fn", "pb_fs", "pb_moment")
     for s in sources:
@@ -720,9 +532,9 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     profile = np.column_stack([x, z])
     if bulk_radius_min is not None:
         options.update(bulk_radius_min=bulk_radius_min, fine_line=profile, fine_band=fine_band)
-    params = dict(thickness=thickness, damping=0.7, normal_mode=0, skin=0.1 * material.radius_min,
-                  sj_kn=joint.normal_stiffness, sj_ks=joint.shear_stiffness, sj_friction=joint.friction,
-                  sj_tan_dilation=joint.tan_dilation, joint_profile=profile, upper_block=UPPER_BLOCK)
+    params = dict(thickness=thickness, damping=0.7, normal_mode=0, skin=0.1 * material.radius_min)
+    rule = JointRule(profile=profile, upper_block=UPPER_BLOCK, kn=joint.normal_stiffness, ks=joint.shear_stiffness,
+                     friction=joint.friction, tan_dilation=joint.tan_dilation)
     reports = {}
     if genesis == "two-block":
         child = np.random.SeedSequence(int(seed)).generate_state(2)
@@ -732,7 +544,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
                                            seed=int(child[1]), **options)
         params["dt"] = min(lower.state.params.dt, upper.state.params.dt)
         sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
-                     params=Parameters(joint_rule=False, **params))
+                     params=Parameters(**params), joint_rule=rule)
         b = sim.state.balls
         sim.set_surface_joint(build_surface_joint(
             x, z, b.position, b.radius, b.rotation, b.block, lower_block=LOWER_BLOCK, upper_block=UPPER_BLOCK,
@@ -748,7 +560,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         block = np.where(side > 0, UPPER_BLOCK, LOWER_BLOCK).astype(np.int32)
         params["dt"] = whole.state.params.dt
         sim = _merge([whole], [block], material, strong_bonds=strong_bonds,
-                     params=Parameters(joint_rule=False, **params))
+                     params=Parameters(**params), joint_rule=rule)
         _insert_joint(sim, x, z, joint)
         fine_zone = getattr(whole, "genesis_fine", None)
     report = _joint_report(sim, float(x[-1]))

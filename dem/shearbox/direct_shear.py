@@ -10,7 +10,7 @@ Boundaries (physics.md §7.1). All walls are frictionless segments whose spring 
   horizontally with the grip velocity, vertically with the top plate (so the gap at joint
   level is kept while the sample dilates). The boxes do not touch each other: the box
   itself carries no shear.
-* Normal load: the top plate is a stress-controlled loading plate (:class:`LoadingPlate`: a
+* Normal load: the top plate is a stress-controlled loading plate (:class:`dem.servo.LoadingPlate`: a
   plate with mass driven by the target force — why not the PFC velocity servo of
   :mod:`dem.servo` is explained there) at σ_n (CNL), or at ``σ_n + k_cns u_n`` with the
   dilation u_n since seating (CNS, boundary stiffness ``k_cns`` in Pa/m).
@@ -70,7 +70,8 @@ Cracks. Parallel bonds broken after seating are listed along a ``crack`` dimensi
 crack log (:meth:`dem.simulation.Simulation.crack_log`: the point and cycle of breakage);
 :func:`dem.shearbox.damage.classify_cracks` places them on facing / other facets or in the bulk.
 
-Stress measures (physics.md §7.3): grip shear stress = x-force of the upper-box walls on the
+Stress measures (physics.md §7.3; computed in :mod:`dem.shearbox.results`, which also builds
+the Dataset and its summary): grip shear stress = x-force of the upper-box walls on the
 upper block / (L t); joint stresses = sum of the smooth-joint contact forces on the
 upper-block balls, projected on the mean joint plane, over L t, and over the current
 smooth-joint contact length Σ 2 R_sj t (thesis' "Re" stresses, i.e. with the length ratio).
@@ -98,6 +99,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -105,16 +107,20 @@ import xarray as xr
 
 from profiles.atomic import atomic_path
 
-from .. import observables
 from ..errors import DEMInputError
+from ..calibration.joint_properties import JointProperties
 from ..laws.registry import BONDED, SMOOTH_JOINT
-from .sample import LOWER_BLOCK, UPPER_BLOCK, ShearSample
+from ..material import Material
+from ..servo import LoadingPlate
+from ..simulation import Simulation
+from .results import (SNAPSHOTS, add_crack_variables, history_dataset, joint_stresses, joint_wall_displacement,
+                      mean_joint_plane, run_attributes, snapshot, summary, write_result)
+from .sample import UPPER_BLOCK, ShearSample
 
 __all__ = ["DEFAULT_STEP_FRACTION", "MIN_RAMP_STEPS", "ramp_steps_for", "ShearTestConfig", "ShearBox", "add_box", "run_shear_test", "resume_shear_test",
            "checkpoint_info", "ShearInterrupted", "write_result", "summary", "mean_joint_plane",
            "joint_stresses", "SNAPSHOTS", "CHECKPOINT_FORMAT"]
 
-SNAPSHOTS = ("seating", "peak", "end")
 #: default grip advance per step, in units of the material's R_min (module docstring)
 DEFAULT_STEP_FRACTION = 2.5e-5
 #: fewest steps of the velocity ramp under the default inertia rule (``ShearTestConfig.ramp_steps``)
@@ -178,7 +184,7 @@ class ShearTestConfig:
         Wall spring / ball spring (2, as the genesis vessel).
     plate_stiffness_factor : float
         Top-plate spring / ball spring (0.02). A soft plate contact lets the loading plate be
-        light (its mass scales with its contact stiffness, :class:`LoadingPlate`), so that it
+        light (its mass scales with its contact stiffness, :class:`dem.servo.LoadingPlate`), so that it
         follows dilation within a few hundred steps; the plate contacts stay ~100 times stiffer
         than the joint, their overlap ~1e-4 R.
     seating_tolerance, seating_ratio : float
@@ -196,7 +202,7 @@ class ShearTestConfig:
     grip_mean_periods : float
         Averaging time of ``F̄`` in rattle periods (4).
     plate_damping_ratio : float
-        Damping ratio of the loading plate's viscous damper (:class:`LoadingPlate`, 0.3). (Counting
+        Damping ratio of the loading plate's viscous damper (:class:`dem.servo.LoadingPlate`, 0.3). (Counting
         the upper block's mass in it, to damp the block's slow bounce on the joint, made the
         damper resist the onset of dilation: +7 % over Patton on 20° teeth at twice the default
         speed, measured.)
@@ -320,82 +326,6 @@ def ramp_steps_for(mass, velocity, dt, strength, area, fraction=0.01, *, damping
     return int(max(MIN_RAMP_STEPS, steps))
 
 
-def mean_joint_plane(profile_x, profile_z):
-    """Unit tangent (+x) and normal (up) of the mean joint plane, the shear plane of the box,
-    and the angle [deg] of the continuous least-squares line of the profile (for information).
-
-    The continuous fit minimises ``∫ (z(x) − a − b x)² dx`` of the piecewise-linear profile
-    (evaluated on 20 001 equally spaced points), not the fit through the vertices.
-    """
-    x = np.linspace(profile_x[0], profile_x[-1], 20_001)
-    slope = float(np.polyfit(x, np.interp(x, profile_x, profile_z), 1)[0])
-    return np.array([1.0, 0.0]), np.array([0.0, 1.0]), math.degrees(math.atan(slope))
-
-
-def joint_stresses(sim, tangent, normal, length):
-    """Forces of the joint on the upper block, projected on the mean joint plane.
-
-    Returns ``(shear, normal, contact_length, active, total, interface_shear, interface_normal)``:
-    shear and normal resultants [N] of the smooth joints on the upper-block balls (shear
-    positive against +x motion, normal compression positive); the summed length 2 R_sj of the
-    active (force-carrying) smooth joints [m]; their number; the number of smooth-joint rows;
-    and the resultants of *all* inter-block contacts (smooth joints plus any linear or bonded
-    contact across the joint, which the inserted approach lets form).
-    """
-    c = sim.state.contacts
-    b = sim.state.balls
-    joint = c.kind == SMOOTH_JOINT
-    # force on the upper-block ball: the stored force is on ball j
-    sign = np.where(c.sj_upper_is_b[joint] == 1, 1.0, -1.0)
-    fx = sign * c.force_x[joint]
-    fy = sign * c.force_y[joint]
-    shear = -float(np.sum(fx * tangent[0] + fy * tangent[1]))
-    normal_force = float(np.sum(fx * normal[0] + fy * normal[1]))
-    active = (c.sj_fn[joint] > 0) | (c.sj_state[joint] == 1)
-    contact_length = float(np.sum(c.sj_area[joint][active])) / sim.state.params.thickness
-    across = b.block[c.i] != b.block[c.j]
-    up_sign = np.where(b.block[c.j[across]] == UPPER_BLOCK, 1.0, -1.0)
-    ax = up_sign * c.force_x[across]
-    ay = up_sign * c.force_y[across]
-    interface_shear = -float(np.sum(ax * tangent[0] + ay * tangent[1]))
-    interface_normal = float(np.sum(ax * normal[0] + ay * normal[1]))
-    active_count, total = int(np.count_nonzero(active)), int(np.count_nonzero(joint))
-    walls = getattr(sim.state, "surface_joint", None)
-    if walls is not None:
-        # the joint walls' force on the upper block (the kernel's last step)
-        ball_force = walls.scratch(len(b))[2]
-        upper = b.block == UPPER_BLOCK
-        fx = float(np.sum(ball_force[upper, 0]))
-        fy = float(np.sum(ball_force[upper, 1]))
-        wall_shear = -(fx * tangent[0] + fy * tangent[1])
-        wall_normal = fx * normal[0] + fy * normal[1]
-        shear += wall_shear
-        normal_force += wall_normal
-        interface_shear += wall_shear
-        interface_normal += wall_normal
-        loaded = walls.fn > 0
-        # each wall covers the trace; the contact length is the loaded share of it
-        contact_length += float(np.sum(walls.area[loaded] * walls.cover[loaded])) / (2.0 * sim.state.params.thickness)
-        active_count += int(np.count_nonzero(loaded))
-        total += len(walls)
-    return (shear, normal_force, contact_length, active_count, total, interface_shear, interface_normal)
-
-
-def joint_wall_displacement(sim) -> tuple:
-    """Mean positions (m) of the upper joint wall relative to the lower one, along x and y
-    (area-weighted node means; the surface joint's present node coordinates), or (nan, nan)
-    for a sample without a surface joint. Differences between two moments are the joint's own
-    relative shear and normal displacements."""
-    walls = getattr(sim.state, "surface_joint", None)
-    if walls is None:
-        return float("nan"), float("nan")
-    nodes = walls.scratch(len(sim.state.balls))[0]
-    n = walls.lower_count
-    lower = np.average(nodes[:n], axis=0, weights=walls.area[:n])
-    upper = np.average(nodes[n:], axis=0, weights=walls.area[n:])
-    return float(upper[0] - lower[0]), float(upper[1] - lower[1])
-
-
 @dataclasses.dataclass
 class ShearBox:
     """Wall indices of the box: lower bottom, left, right; upper top plate, grip (left), right."""
@@ -415,7 +345,7 @@ class ShearBox:
 def add_box(sample: ShearSample, gap: float, wall_stiffness_factor: float = 2.0,
             plate_stiffness_factor: float = 0.02) -> ShearBox:
     """Add the six box walls around the sample (module docstring). The top plate's spring is
-    ``plate_stiffness_factor`` × the ball spring (see :class:`LoadingPlate`)."""
+    ``plate_stiffness_factor`` × the ball spring (see :class:`dem.servo.LoadingPlate`)."""
     sim = sample.sim
     b = sim.state.balls
     kn = wall_stiffness_factor * float(np.mean(b.kn))
@@ -434,136 +364,6 @@ def add_box(sample: ShearSample, gap: float, wall_stiffness_factor: float = 2.0,
                     top=sim.add_wall((-reach, half), (length + reach, half), kn=plate_kn, ks=plate_kn, friction=0.0),
                     grip=wall((0.0, z0 + gap), (0.0, half + reach)),
                     upper_right=wall((length, z1 + gap), (length, half + reach)))
-
-
-class LoadingPlate:
-    """Normal loading of the upper box: the top plate as a rigid body of mass ``M`` driven by the
-    target normal force, plus the rigid motion of the upper box.
-
-    Why not the PFC velocity servo (:class:`dem.servo.WallServo`, physics.md §6.1): its gain
-    must be bounded by the stiffness of the plate's wall contacts (it acts on them at once),
-    but the plate loads a column — upper block, joint, lower block — whose stiffness is set by
-    the smooth joints, ~10^3-10^4 times softer. With the stable gain the servo needs tens of
-    thousands of steps per time constant and, under CNL, lags the dilation by several MPa;
-    with the column's gain it chatters (measured: 5 MPa spikes, plate losing contact). A plate
-    with mass has neither problem: ``M dv/dt = F_target − F_balls + F_damp`` makes the contact
-    force equal the target whenever the plate is not accelerating (steady sliding, dilation at
-    constant rate), whatever the stiffness.
-
-    Integration every ``every`` steps (``h = every dt``), velocity held in between:
-    ``v += (F_target − F_up + F_d) h / M`` with PFC-style local damping ``F_d = −α |F| sign v``.
-    ``M = K_max h²`` with ``K_max`` = every top ball touching the plate (``L / 2 R_min`` contacts
-    of the plate–ball series stiffness) keeps ``ω h ≤ 1`` for the fastest plate–contact mode,
-    so the explicit update is stable. The plate contacts are soft
-    (``ShearTestConfig.plate_stiffness_factor``, still ~100 × the joint), which makes the plate
-    light and its oscillation on the column short (~10³ steps on the thesis box) against the
-    rise of dilation (~10⁵ steps); with stiff plate contacts the plate lagged the onset of
-    dilation and σ_n overshot by 4 % (measured). A viscous damper ``c = ζ 2 √(K_col M)`` (``ζ`` =
-    ``damping_ratio`` 0.3 of critical, for the plate on the column ``K_col`` = series of the
-    joint — active smooth joints' ``k_n A`` and touching linear contacts across it — and the
-    two block columns, an upper estimate) removes the slow plate-on-column oscillation. While
-    seating it acts on the plate velocity; while shearing (``follow``) on the velocity relative
-    to its running mean over ``mean_periods`` oscillation periods, so a steady dilation meets
-    no viscous force. CNS: ``F_target = (σ_n + k_cns u_n) L t``, with ``u_n`` the
-    upward plate displacement since the plate was created (dilation positive).
-
-    The side walls of the upper box copy the plate velocity (horizontal: the grip velocity).
-
-    References
-    ----------
-    .. [1] Cundall, P.A. (1987); Itasca PFC2D manual (local damping, applied to the plate here).
-    """
-
-    def __init__(self, sim, box, length, normal_stress, *, mass, every, damping=0.7, cns_stiffness=0.0,
-                 column_stiffness=None, damping_ratio=0.3, follow=False, mean_periods=4.0):
-        self.sim = sim
-        self.box = box
-        self.length = float(length)
-        self.normal_stress = float(normal_stress)
-        self.mass = float(mass)
-        self.every = int(every)
-        self.damping = float(damping)
-        self.cns_stiffness = float(cns_stiffness)
-        self.column_stiffness = column_stiffness
-        self.damping_ratio = float(damping_ratio)
-        self.follow = bool(follow)
-        self.mean_periods = float(mean_periods)
-        self.mean_velocity = 0.0
-        self.origin = float(sim.state.walls.p0[box.top, 1])
-        self.velocity_down = 0.0
-        self.grip_velocity = 0.0
-        self._column_value = 0.0
-        self._column_age = self.column_every  # compute at the first update
-        self._upper = np.asarray(box.upper, dtype=np.int64)
-
-    #: updates between re-evaluations of the column stiffness (it changes slowly: contacts form and
-    #: open over hundreds of steps; evaluating it at every update cost ~10 % of a run)
-    column_every = 10
-
-    def state(self) -> dict:
-        """The evolving state (for checkpoints)."""
-        return {"velocity_down": self.velocity_down, "mean_velocity": self.mean_velocity, "origin": self.origin,
-                "grip_velocity": self.grip_velocity, "column_value": self._column_value,
-                "column_age": self._column_age}
-
-    def restore(self, state: dict) -> None:
-        self.velocity_down = float(state["velocity_down"])
-        self.mean_velocity = float(state["mean_velocity"])
-        self.origin = float(state["origin"])
-        self.grip_velocity = float(state["grip_velocity"])
-        self._column_value = float(state["column_value"])
-        self._column_age = int(state["column_age"])
-
-    @property
-    def dilation(self) -> float:
-        """Upward plate displacement since construction [m]."""
-        return float(self.sim.state.walls.p0[self.box.top, 1]) - self.origin
-
-    def target_stress(self) -> float:
-        """σ_n + k_cns u_n [Pa], compression positive."""
-        return self.normal_stress + self.cns_stiffness * self.dilation
-
-    def measured_stress(self) -> float:
-        """Normal stress of the balls on the plate at the last step [Pa], compression positive."""
-        return float(self.sim.state.walls.force[self.box.top, 1]) / (self.length * self.sim.state.params.thickness)
-
-    def error(self) -> float:
-        target = self.target_stress()
-        return abs(self.measured_stress() - target) / abs(target)
-
-    def update(self) -> None:
-        t = self.sim.state.params.thickness
-        h = self.every * self.sim.state.params.dt
-        net = (self.target_stress() - self.measured_stress()) * self.length * t  # downward
-        damp = -self.damping * abs(net) * np.sign(self.velocity_down)
-        v = self.velocity_down + (net + damp) / self.mass * h
-        if self.column_stiffness is not None:
-            if self._column_age >= self.column_every:
-                self._column_value = float(self.column_stiffness())
-                self._column_age = 0
-            self._column_age += 1
-            stiffness = self._column_value
-            # viscous damper relative to the slow (running-mean) plate velocity: it damps the
-            # plate-on-column oscillation but exerts no force on a steady dilation
-            c = self.damping_ratio * 2.0 * math.sqrt(max(stiffness, 0.0) * self.mass)
-            period = 2.0 * math.pi * math.sqrt(self.mass / stiffness) if stiffness > 0 else 0.0
-            reference = self.mean_velocity if self.follow else 0.0
-            v = (v + c * h / self.mass * reference) / (1.0 + c * h / self.mass)  # semi-implicit
-            if self.follow and period > 0:
-                self.mean_velocity += (v - self.mean_velocity) * min(1.0, h / (self.mean_periods * period))
-        self.velocity_down = v
-        if not (math.isfinite(self.grip_velocity) and math.isfinite(v)):
-            raise RuntimeError(f"loading plate: non-finite velocity (grip {self.grip_velocity!r}, plate {v!r} m/s)")
-        # one write for the three walls of the upper box (Simulation.set_wall_velocity validates each
-        # call; this runs every servo update)
-        walls = self.sim.state.walls.velocity
-        walls[self._upper, 0] = self.grip_velocity
-        walls[self._upper, 1] = -v
-
-    def stop(self) -> None:
-        self.velocity_down = 0.0
-        for w in self.box.upper:
-            self.sim.set_wall_velocity(w, (0.0, 0.0))
 
 
 class _Progress:
@@ -587,13 +387,6 @@ class _Progress:
         if self.enabled:
             sys.stderr.write("\n")
             sys.stderr.flush()
-
-
-def _snapshot(sim):
-    forces = observables.contact_forces(sim, include_walls=False)
-    return {name: forces[name].values.copy() for name in
-            ("x", "y", "normal_force", "shear_force", "force_x", "force_y", "kind")}, \
-        sim.state.balls.position.copy()
 
 
 class ShearInterrupted(RuntimeError):
@@ -722,8 +515,6 @@ class _ShearRun:
 
     def save(self, path) -> None:
         """Write the complete run state to one npz file (atomic)."""
-        import tempfile
-
         s = dict(self.s)
         s["elapsed_wall"] += time.perf_counter() - self._clock
         s["elapsed_cpu"] += time.process_time() - self._cpu
@@ -758,12 +549,6 @@ class _ShearRun:
 
     @classmethod
     def load(cls, path, callback=None, should_stop=None, checkpoint=None, meta_only=False):
-        import tempfile
-
-        from ..material import Material
-        from ..simulation import Simulation
-        from .sample import JointProperties
-
         where = os.fspath(path)
         try:
             data = np.load(path, allow_pickle=False)
@@ -858,7 +643,7 @@ class _ShearRun:
         s["joint_normal_closure_seated"] = float("nan") if joint_walls is None else joint_walls.normal_closure()
         s["top_seated"] = float(walls.p0[box.top, 1])
         s["grip_seated"] = float(walls.p0[box.grip, 0])
-        self.snapshots["seating"] = _snapshot(sim)
+        self.snapshots["seating"] = snapshot(sim)
         c = sim.state.contacts
         s["bonds_initial"] = int(np.count_nonzero((c.kind == BONDED) & (c.pb_state == 0)))
         balls = sim.state.balls
@@ -946,7 +731,7 @@ class _ShearRun:
             self._record()
         control.stop()
         self._shear_progress.done()
-        self.snapshots["end"] = _snapshot(sim)
+        self.snapshots["end"] = snapshot(sim)
         s["phase"] = "done"
 
     def _record(self) -> None:
@@ -1023,7 +808,7 @@ class _ShearRun:
             s["stopped_early"] = 1
         if row["grip_shear_stress"] > s["peak_grip"]:
             s["peak_grip"] = row["grip_shear_stress"]
-            self.snapshots["peak"] = _snapshot(sim)
+            self.snapshots["peak"] = snapshot(sim)
         self._shear_progress.show(u_s / self.config.shear_displacement,
                                   f"u {u_s * 1e3:.3f} mm tau {row['grip_shear_stress'] / 1e6:.3f} MPa")
 
@@ -1038,8 +823,7 @@ class _ShearRun:
 
     def _finish(self) -> xr.Dataset:
         sim, config, s, sample = self.sim, self.config, self.s, self.sample
-        tangent, _, trend_angle = mean_joint_plane(sample.profile_x, sample.profile_z)
-        ds = _to_dataset(self.rows, self.snapshots, sim.state.balls)
+        ds = history_dataset(self.rows, self.snapshots, sim.state.balls)
         crack = np.array(list(self.broken_mode.values()), dtype=float).reshape(-1, 5)
         pairs = np.array(list(self.broken_mode), dtype=np.int64).reshape(-1, 2)
         log = self._shear_cracks()
@@ -1049,78 +833,11 @@ class _ShearRun:
             crack = np.column_stack([log["mode"], log["x"], log["y"],
                                      np.interp(log["step"].astype(float), steps, u), log["step"]]).reshape(-1, 5)
             pairs = np.column_stack([log["ball_i"], log["ball_j"]]).astype(np.int64).reshape(-1, 2)
-        crack_fields = {"crack_x": (crack[:, 1], "m", "crack (broken bond) contact point x"),
-                        "crack_y": (crack[:, 2], "m", "crack (broken bond) contact point y"),
-                        "crack_mode": (crack[:, 0].astype(np.int8), "1", "crack mode: 1 tension, 2 shear"),
-                        "crack_shear_displacement": (crack[:, 3], "m",
-                                                     "shear displacement when the bond broke (interpolated between "
-                                                     "records)"),
-                        "crack_ball_i": (pairs[:, 0], "1", "ball index A of the broken bond"),
-                        "crack_ball_j": (pairs[:, 1], "1", "ball index B of the broken bond")}
-        for name, (values, units, long_name) in crack_fields.items():
-            ds[name] = ("crack", values, {"units": units, "long_name": long_name})
-        ds.attrs.update({
-            "title": "jointlab virtual direct shear test",
-            "genesis": sample.genesis,
-            "normal_stress_pa": float(config.normal_stress),
-            "cns_stiffness_pa_per_m": float(config.cns_stiffness),
-            "loading": "CNS" if config.cns_stiffness > 0 else "CNL",
-            "joint_length_m": float(sample.length),
-            "sample_height_m": float(sample.height),
-            "thickness_m": float(sample.thickness),
-            "gap_m": float(s["gap"]),
-            "particles": int(len(sim.state.balls)),
-            "joint_model": "surface joint" if getattr(sim.state, "surface_joint", None) is not None else "smooth joints",
-            "joint_normal_closure_m": float(s.get("joint_normal_closure_seated", float("nan"))),
-            "radius_min_m": s["r_min"],
-            "radius_max_m": s["r_max"],
-            "material_radius_min_m": float(sample.material.radius_min),
-            "graded": int(bool(sample.graded)),
-            "bulk_radius_min_m": float(sample.bulk_radius_min if sample.graded else sample.material.radius_min),
-            "fine_band_m": float(sample.fine_band) if sample.graded else math.nan,
-            "timestep_s": float(s["dt"]),
-            "density_scaling": int(bool(config.density_scaling)),
-            "shear_velocity_m_per_s": float(s["shear_velocity"]),
-            "displacement_per_step_m": float(s["step_length"]),
-            "ramp_steps": int(s["ramp_steps"]) if "ramp_steps" in s else int(config.ramp_steps or MIN_RAMP_STEPS),
-            "ramp_rule": ("inertia rule: peak M a / (1 - alpha) <= f mu sigma_n L t, f = "
-                          f"{config.ramp_inertia_fraction:g}, ramp distance <= {config.ramp_distance:g} m")
-                         if config.ramp_steps is None else "given",
-            "ramp_shape": str(config.ramp_shape),
-            "upper_block_inertial_mass_kg": float(s.get("upper_mass", math.nan)),
-            "plate_mass_kg": float(s["plate_mass"]),
-            "record_every_steps": int(s["record_every"]),
-            "grip_period_steps": float(s["grip_period"]),
-            "grip_damping_ratio": float(config.grip_damping_ratio),
-            "force_averaging": "grip and plate forces averaged over each record interval (sampled every update)",
-            "seating_steps": int(s["seat_steps"]),
-            "shear_steps": int(s["shear_steps"]),
-            "steps": int(s["seat_steps"] + s["shear_steps"]),
-            "seating_displacement_m": float(s["seating_displacement"]),
-            "seating_normal_stress_pa": float(self.rows[0]["normal_stress"]),
-            "bonds_initial": int(s["bonds_initial"]),
-            "stopped_early": int(s["stopped_early"]),
-            "stop_shear_displacement_m": float(self.rows[-1]["shear_displacement"]),
-            "sj_normal_stiffness_pa_per_m": float(sample.joint.normal_stiffness),
-            "sj_shear_stiffness_pa_per_m": float(sample.joint.shear_stiffness),
-            "sj_friction": float(sample.joint.friction),
-            "basic_friction_angle_deg": float(sample.joint.basic_friction_deg),
-            "sj_length_ratio_used": float(sample.joint.length_ratio),
-            "joint_source": sample.joint.source,
-            "material_name": sample.material.name,
-            "material_source": sample.material.source,
-            "bond_tensile_strength_mean_pa": float(sample.material.bond_tensile_strength_mean),
-            "bond_shear_strength_mean_pa": float(sample.material.bond_shear_strength_mean),
-            "strong_bonds": int(bool(sample.report.get("strong_bonds", False))),
-            "mean_joint_plane_angle_deg": float(math.degrees(math.atan2(tangent[1], tangent[0]))),
-            "profile_trend_angle_deg": float(trend_angle),
-            "stress_sign_convention": "compression positive; shear stress positive against the +x motion of the "
-                                      "upper block",
-            "genesis_wall_seconds": float(sample.report.get("wall_seconds", math.nan)),
-            "genesis_cpu_seconds": float(sample.report.get("cpu_seconds", math.nan)),
-            "wall_seconds": float(s["elapsed_wall"] + time.perf_counter() - self._clock),
-            "cpu_seconds": float(s["elapsed_cpu"] + time.process_time() - self._cpu),
-        })
+        add_crack_variables(ds, crack, pairs)
+        ramp_steps = int(s["ramp_steps"]) if "ramp_steps" in s else int(config.ramp_steps or MIN_RAMP_STEPS)
+        ds.attrs.update(run_attributes(sim, sample, config, s, self.rows, ramp_steps=ramp_steps,
+                                       wall_seconds=float(s["elapsed_wall"] + time.perf_counter() - self._clock),
+                                       cpu_seconds=float(s["elapsed_cpu"] + time.process_time() - self._cpu)))
         ds.attrs.update(summary(ds))
         return ds
 
@@ -1220,155 +937,3 @@ def checkpoint_info(checkpoint) -> dict:
     info["seating_steps"] = int(meta["state"]["seat_steps"])
     info["shear_steps"] = int(meta["state"].get("shear_steps", 0))
     return info
-
-
-_VARIABLES = {
-    "normal_displacement": ("m", "normal displacement of the top plate since seating (dilation positive)"),
-    "joint_normal_closure": ("m", "mean closure of the surface joint: area-weighted overlap of its two walls where they face each other (NaN without one)"),
-    "joint_shear_displacement": ("m", "relative x-displacement of the upper joint wall over the lower one since seating (the joint's own shear displacement)"),
-    "joint_normal_displacement": ("m", "relative y-displacement of the upper joint wall over the lower one since seating (the joint's own dilation)"),
-    "grip_shear_stress": ("Pa", "grip shear stress: x-force of the upper box on the upper block / (L t), mean over the record interval"),
-    "joint_shear_stress": ("Pa", "joint shear stress: smooth-joint forces on the upper block along the mean joint plane / (L t)"),
-    "joint_normal_stress": ("Pa", "joint normal stress: smooth-joint forces on the upper block normal to the mean joint plane / (L t), compression positive"),
-    "joint_shear_stress_contact": ("Pa", "joint shear stress over the active smooth-joint contact length (sum 2 R_sj t), i.e. divided by the length ratio"),
-    "joint_normal_stress_contact": ("Pa", "joint normal stress over the active smooth-joint contact length (sum 2 R_sj t)"),
-    "length_ratio": ("1", "length ratio: sum of active smooth-joint contact lengths 2 R_sj / L"),
-    "interface_shear_stress": ("Pa", "shear stress of all contacts between the blocks (smooth joints and any linear/bonded) / (L t)"),
-    "interface_normal_stress": ("Pa", "normal stress of all contacts between the blocks / (L t), compression positive"),
-    "normal_stress": ("Pa", "measured normal stress on the top plate, compression positive, mean over the record interval"),
-    "target_normal_stress": ("Pa", "servo target normal stress (CNS: grows with dilation), compression positive"),
-    "broken_bonds": ("1", "parallel bonds broken since seating"),
-    "broken_bonds_tension": ("1", "parallel bonds broken in tension since seating"),
-    "broken_bonds_shear": ("1", "parallel bonds broken in shear since seating"),
-    "active_smooth_joints": ("1", "smooth-joint contacts carrying force"),
-    "smooth_joints": ("1", "smooth-joint contacts (rows, small-strain: never deleted)"),
-    "cross_joint_linear_contacts": ("1", "touching linear/bonded contacts between balls of different blocks"),
-    "kinetic_energy": ("J", "kinetic energy of the balls (true masses)"),
-    "unbalanced_force_ratio": ("1", "mean unbalanced force / mean contact force"),
-    "grip_velocity": ("m s-1", "grip velocity"),
-    "step": ("1", "steps since the start of the test (seating included)"),
-}
-
-
-def _to_dataset(rows, snapshots, balls):
-    u = np.array([r["shear_displacement"] for r in rows])
-    data = {}
-    for name, (units, long_name) in _VARIABLES.items():
-        values = np.array([r[name] for r in rows])
-        data[name] = ("record", values, {"units": units, "long_name": long_name})
-    coords = {"shear_displacement": ("record", u, {"units": "m", "long_name": "shear (grip) displacement since seating"}),
-              "snapshot": ("snapshot", np.array(SNAPSHOTS), {"long_name": "contact-force snapshot"})}
-    width = max(len(snapshots[k][0]["x"]) for k in SNAPSHOTS)
-    fields = {"x": ("m", "contact point x"), "y": ("m", "contact point y"),
-              "normal_force": ("N", "contact normal force on ball B, compression positive (law frame)"),
-              "shear_force": ("N", "contact shear force on ball B (law frame)"),
-              "force_x": ("N", "contact force on ball B, x"), "force_y": ("N", "contact force on ball B, y")}
-    for name, (units, long_name) in fields.items():
-        array = np.full((len(SNAPSHOTS), width), np.nan)
-        for k, key in enumerate(SNAPSHOTS):
-            values = snapshots[key][0][name]
-            array[k, :len(values)] = values
-        data[f"contact_{name}"] = (("snapshot", "contact"), array, {"units": units, "long_name": long_name})
-    kind = np.full((len(SNAPSHOTS), width), -9, dtype=np.int8)
-    for k, key in enumerate(SNAPSHOTS):
-        values = snapshots[key][0]["kind"]
-        kind[k, :len(values)] = values
-    data["contact_kind"] = (("snapshot", "contact"), kind,
-                            {"units": "1", "long_name": "contact kind: 0 linear, 1 bonded, 2 smooth joint, -9 padding"})
-    position = np.stack([snapshots[key][1] for key in SNAPSHOTS])
-    data["ball_x"] = (("snapshot", "ball"), position[:, :, 0], {"units": "m", "long_name": "ball centre x"})
-    data["ball_y"] = (("snapshot", "ball"), position[:, :, 1], {"units": "m", "long_name": "ball centre y"})
-    data["ball_radius"] = ("ball", balls.radius.copy(), {"units": "m", "long_name": "ball radius"})
-    data["ball_block"] = ("ball", balls.block.astype(np.int8),
-                          {"units": "1", "long_name": f"block: {LOWER_BLOCK} lower, {UPPER_BLOCK} upper"})
-    return xr.Dataset(data, coords=coords)
-
-
-def summary(ds: xr.Dataset) -> dict:
-    """Summary figures of a history Dataset.
-
-    ``peak_shear_stress_grip_pa``, ``peak_shear_stress_joint_pa`` (maxima of the two
-    curves), ``shear_displacement_at_peak_m`` (grip peak), ``peak_dilation_angle_deg``
-    (maximum of atan(du_n/du_s) over 5 % windows of the shear displacement, after the ramp),
-    ``residual_shear_stress_pa`` (mean grip stress over the last 10 % of the displacement),
-    ``grip_joint_mismatch_pct`` = 100 (peak_joint − peak_grip) / peak_grip (thesis table 5.1),
-    ``peak_friction_ratio`` = peak grip stress / normal stress,
-    ``peak_at_end`` = 1 when the grip peak lies in the last 5 % of the shear displacement (the curve
-    was still rising: the "peak" is the strength mobilised at that displacement, not a maximum of
-    the curve), ``end_slope_pct_per_mm`` = rise of the grip curve over the last 20 % of the shear in
-    % of its end value per mm (a plateau is ~0),
-    ``curve_mismatch_to_peak_pct`` = 100 max |τ_grip − τ̄_joint| / peak_grip (τ_grip: the grip's mean
-    over the record interval, τ̄_joint: the joint's mean of the interval's two ends) over every record from
-    seating up to the grip peak, the velocity ramp included (do the two curves agree all the way
-    to the peak? issue 5: within 5 % on real profiles); for information, the same over the records
-    of the ramp only (``curve_mismatch_ramp_pct``: there the grip also accelerates the
-    density-scaled upper block, ``F_grip − F_joint = M a / (1 − α)``: ~4 % of μ σ_n with the default
-    ramp on the thesis box, see ``ShearTestConfig.ramp_steps``; 6–15 % of the peak with the former
-    10 000-step linear ramp) and over the constant-velocity shear only
-    (``curve_mismatch_steady_pct``; records whose averaging interval lies after the ramp).
-    """
-    u = ds["shear_displacement"].values
-    grip = ds["grip_shear_stress"].values
-    joint = ds["joint_shear_stress"].values
-    un = ds["normal_displacement"].values
-    k = int(np.nanargmax(grip))
-    peak_grip = float(grip[k])
-    peak_joint = float(np.nanmax(joint))
-    window = 0.05 * (u[-1] - u[0]) if len(u) > 1 else 0.0
-    angles = []
-    for a in range(len(u)):
-        b = np.searchsorted(u, u[a] + window)
-        if b < len(u) and u[b] - u[a] > 0:
-            angles.append(math.degrees(math.atan2(un[b] - un[a], u[b] - u[a])))
-    tail = u >= u[0] + 0.9 * (u[-1] - u[0])
-    sigma = float(ds.attrs.get("normal_stress_pa", np.nan))
-    return {
-        "peak_shear_stress_grip_pa": peak_grip,
-        "peak_shear_stress_joint_pa": peak_joint,
-        "shear_displacement_at_peak_m": float(u[k]),
-        "peak_dilation_angle_deg": float(max(angles)) if angles else float("nan"),
-        "residual_shear_stress_pa": float(np.mean(grip[tail])),
-        "grip_joint_mismatch_pct": float(100.0 * (peak_joint - peak_grip) / peak_grip) if peak_grip else float("nan"),
-        "peak_friction_ratio": peak_grip / sigma if sigma > 0 else float("nan"),
-        "peak_at_end": int(u[k] >= u[0] + 0.95 * (u[-1] - u[0])) if len(u) > 1 else 1,
-        "end_slope_pct_per_mm": _end_slope(u, grip),
-        **_curve_mismatch(ds, u, grip, joint, k),
-    }
-
-
-def _end_slope(u, grip):
-    """Rise of the grip curve over the last 20 % of the shear (least-squares slope) in % of the end
-    value per mm of shear; NaN for fewer than 3 records there."""
-    tail = u >= u[0] + 0.8 * (u[-1] - u[0])
-    if np.count_nonzero(tail) < 3 or not grip[-1]:
-        return float("nan")
-    return float(100.0 * np.polyfit(u[tail], grip[tail], 1)[0] * 1e-3 / grip[-1])
-
-
-def _curve_mismatch(ds, u, grip, joint, k):
-    # a record averages the forces of the interval before it: steady once a whole interval follows the ramp
-    a = ds.attrs
-    first_steady = a.get("seating_steps", 0) + a.get("ramp_steps", 0) + a.get("record_every_steps", 0)
-    # The grip value of a record is its mean over the interval before it (load-cell averaging), the
-    # joint value is the state at the record: compare the grip mean with the joint at mid-interval
-    # (mean of the joint values at both ends). Without this alignment a curve rising by Δτ per
-    # record showed a spurious grip-joint difference of Δτ/2 (measured -12 kPa just after the ramp).
-    aligned = joint.copy()
-    aligned[1:] = 0.5 * (joint[1:] + joint[:-1])
-    difference = np.abs(grip - aligned) / grip[k] if grip[k] else np.full(grip.shape, np.nan)
-    ramp = ds["step"].values < first_steady
-    steady = ~ramp
-    steady[k + 1:] = False
-    ramp[k + 1:] = False
-
-    def largest(mask):
-        return float(100.0 * np.nanmax(difference[mask])) if mask.any() else float("nan")
-
-    return {"curve_mismatch_to_peak_pct": largest(ramp | steady), "curve_mismatch_ramp_pct": largest(ramp),
-            "curve_mismatch_steady_pct": largest(steady)}
-
-
-def write_result(ds: xr.Dataset, path) -> None:
-    """Write the Dataset to netCDF atomically (h5netcdf)."""
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="h5netcdf")
