@@ -116,6 +116,7 @@ class RunSpec:
     stop_rule: tuple = ()  # sorted (name, value) pairs of StopAfterPeak, () = shear the whole displacement
     bulk_radius_min: float = None  # graded sample: R_min away from the joint [m]; None = uniform (radius_min)
     fine_band: float = None        # graded sample: half-width of the fine band [m]; None = build_sample's rule
+    joint_model: str = "smooth-joint"  # two-block: smooth joints or the surface joint (docs/joint.md)
 
     def computation(self) -> dict:
         """Everything that determines the result (all but the study position), JSON-ready.
@@ -136,6 +137,8 @@ class RunSpec:
         # settings added later are left out at their defaults, so earlier runs keep their keys
         if not self.stop_rule:
             values.pop("stop_rule")
+        if values["joint_model"] == "smooth-joint":
+            values.pop("joint_model")
         for name in ("bulk_radius_min", "fine_band"):
             if values[name] is None:
                 values.pop(name)
@@ -337,7 +340,7 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
                height=0.030, shear_displacement=1e-3, seed=1, strong_bonds=False, joint=None, jcs=None,
                jrc_regression="tse_cruden", lab_peak_shear_stress=None, tensile_strength=None, units="mm",
                grid_step=0.5e-3,
-               config=None, stop_rule=None, curve_points=DEFAULT_CURVE_POINTS) -> StudyPlan:
+               config=None, stop_rule=None, curve_points=DEFAULT_CURVE_POINTS, joint_model="smooth-joint") -> StudyPlan:
     """Plan a resolution study: one :class:`RunSpec` per (profile, step, normal stress).
 
     Parameters
@@ -379,6 +382,8 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         Smooth-joint properties (default :func:`dem.shearbox.sample.calibrated_joint_properties`
         of the genesis, as ``build_sample``; the thesis' own values:
         :func:`dem.shearbox.sample.thesis_joint_properties`).
+    joint_model : {"smooth-joint", "surface"}
+        Two-block genesis: how the blocks meet (``build_sample``; docs/joint.md).
     jcs : float, optional
         Joint wall compressive strength JCS_0 [Pa] for Barton's criterion (default: the lab UCS
         in data/thesis_lab_data.json).
@@ -456,8 +461,11 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
         raise DEMInputError(f"config: unknown ShearTestConfig field(s) {unknown}; expected some of {CONFIG_FIELDS}")
     for sigma in sigmas:  # every setting checked before any work
         ShearTestConfig(normal_stress=float(sigma), shear_displacement=shear_displacement, **config).validate()
-    if joint is None:
-        joint = calibrated_joint_properties(genesis)  # the default of build_sample / jointlab shear
+    if joint_model not in ("smooth-joint", "surface") or (joint_model == "surface" and genesis != "two-block"):
+        raise DEMInputError(f"joint_model: expected 'smooth-joint', or 'surface' with genesis 'two-block'; found "
+                            f"{joint_model!r} with genesis {genesis!r}")
+    if joint is None:  # the default of build_sample / jointlab shear
+        joint = calibrated_joint_properties(genesis, joint_model=joint_model)
     if jcs is None:
         with open(DATA_FOLDER / "thesis_lab_data.json", encoding="utf-8") as handle:
             jcs = float(json.load(handle)["intact_rock"]["uniaxial_compressive_strength_Pa"])
@@ -530,11 +538,12 @@ def plan_study(source, *, steps, normal_stresses, n_profiles=1, profile_index=No
                                     shear_displacement=shear_displacement, seed=seed,
                                     strong_bonds=bool(strong_bonds), joint=joint_tuple, config=config_tuple,
                                     stop_rule=stop_items, bulk_radius_min=bulks[s],
-                                    fine_band=None if bulks[s] is None else fine_band))
+                                    fine_band=None if bulks[s] is None else fine_band, joint_model=joint_model))
     parameters = {
         "source": os.fspath(source) if isinstance(source, (str, os.PathLike)) else description,
         "steps_m": steps.tolist(), "normal_stresses_pa": sigmas.tolist(), "n_profiles": int(n_profiles),
-        "profile_index": profile_index, "genesis": genesis, "radius_min_m": [float(r) for r in radii],
+        "profile_index": profile_index, "genesis": genesis, "joint_model": joint_model,
+        "radius_min_m": [float(r) for r in radii],
         "radius_rule": None if radius_min is not None else
         {"per_segment": float(radius_per_segment), "floor_m": float(radius_floor), "cap_m": float(radius_cap)},
         "graded": bool(graded), "bulk_radius_min_m": [float("nan") if b is None else float(b) for b in bulks],
@@ -663,7 +672,8 @@ def build_run_sample(spec: RunSpec) -> BuiltSample:
         sample = build_sample(np.array(spec.profile_x), np.array(spec.profile_z), genesis=spec.genesis,
                               height=spec.height, material=default_material(spec.radius_min), joint=joint,
                               seed=spec.seed, strong_bonds=spec.strong_bonds,
-                              bulk_radius_min=spec.bulk_radius_min, fine_band=spec.fine_band)
+                              bulk_radius_min=spec.bulk_radius_min, fine_band=spec.fine_band,
+                              joint_model=spec.joint_model)
     return BuiltSample(key=spec.sample_key, sample=sample,
                        warnings="; ".join(sorted({str(w.message) for w in caught})))
 

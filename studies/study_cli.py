@@ -59,6 +59,9 @@ def register(subparsers) -> None:
     parser.add_argument("--report", metavar="DIR", help="write the report (figures + README.md) into DIR")
     _common(parser)
     parser.add_argument("--genesis", choices=["two-block", "inserted"], default="two-block")
+    parser.add_argument("--joint-model", choices=["smooth-joint", "surface"], default="smooth-joint",
+                        help="two-block genesis: how the blocks meet: smooth joints where disks touch across the "
+                             "profile, or the surface joint (two mated walls carried by the blocks, docs/joint.md)")
     parser.add_argument("--n-profiles", type=int, default=None, metavar="N",
                         help="profiles cut from a scan (default 1, the mid profile; 5 with --profile-index)")
     parser.add_argument("--profile-index", type=int, default=None, metavar="I", help="keep only profile I")
@@ -230,7 +233,8 @@ def _joint_option(args):
         return None
     from dem.shearbox.sample import calibrated_joint_properties, with_joint_stiffness
 
-    return with_joint_stiffness(calibrated_joint_properties(args.genesis), args.joint_kn, args.joint_ks)
+    return with_joint_stiffness(calibrated_joint_properties(args.genesis, joint_model=args.joint_model),
+                                args.joint_kn, args.joint_ks)
 
 
 def run_study_command(args) -> int:
@@ -273,7 +277,7 @@ def run_study_command(args) -> int:
                       fine_band=args.fine_band, height=args.height, shear_displacement=args.shear_displacement,
                       seed=args.seed, strong_bonds=args.strong_bonds, jcs=args.jcs,
                       lab_peak_shear_stress=args.lab_peak, tensile_strength=args.tensile_strength, config=config,
-                      stop_rule=stop_rule, joint=_joint_option(args))
+                      stop_rule=stop_rule, joint=_joint_option(args), joint_model=args.joint_model)
     cache = Path(args.cache) if args.cache else out.with_suffix(".cache")
     if cache.exists() and not cache.is_dir():
         raise NotADirectoryError(f"--cache: {cache} exists and is not a folder; expected a folder (or a new name)")

@@ -13,7 +13,6 @@ import xarray as xr
 
 from dem.errors import DEMInputError
 from dem.laws.registry import SMOOTH_JOINT
-from dem.laws.surface_joint import node_positions
 from dem.shearbox.sample import UPPER_BLOCK, build_sample, load_sample, sawtooth_profile
 from dem.shearbox.direct_shear import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, summary, write_result
 from profiles.criteria import patton_shear_strength
@@ -65,29 +64,6 @@ def test_planar_joint_slides_at_the_smooth_joint_friction(planar_run):
     assert abs(ds["normal_displacement"].values[-1]) < 1e-2 * ds["shear_displacement"].values[-1]
 
 
-def test_planar_joint_is_mated_with_the_lab_stiffness(planar_run):
-    # the joint calibration's laboratory planar-joint stiffnesses are the joint's own: under
-    # sigma_n the joint closes sigma_n / K_n, before slip it deforms at K_s (both within 15 %,
-    # measured 0.1 % and 0.5 %), and it slides at mu (within 1 %), on the joint's own relative
-    # displacements (its walls), not the plate's or the grip's
-    sample, _, ds = planar_run
-    joint = sample.sim.state.surface_joint
-    assert joint.normal_stiffness == pytest.approx(30e9) and joint.shear_stiffness == pytest.approx(11.33e9, rel=1e-3)
-    closure = ds["joint_normal_closure"].values[0]
-    assert closure == pytest.approx(1e6 / joint.normal_stiffness, rel=0.15)
-    assert ds.attrs["joint_normal_closure_m"] == closure
-    tau = ds["joint_shear_stress"].values
-    slip = ds["joint_shear_displacement"].values
-    elastic = (tau > 0.05 * joint.friction * 1e6) & (tau < 0.5 * joint.friction * 1e6)
-    assert np.count_nonzero(elastic) >= 3
-    assert np.polyfit(slip[elastic], tau[elastic], 1)[0] == pytest.approx(joint.shear_stiffness, rel=0.15)
-    sliding = ds["shear_displacement"].values > 0.8 * ds["shear_displacement"].values[-1]
-    np.testing.assert_allclose(tau[sliding] / ds["joint_normal_stress"].values[sliding], joint.friction, rtol=0.01)
-    # the whole trace that still faces the other wall carries load
-    u_end = ds["shear_displacement"].values[-1]
-    assert joint.contact_fraction() == pytest.approx(1.0 - u_end / sample.length, abs=0.01)
-
-
 def test_two_block_ids_never_change_and_no_ball_crosses_the_joint(planar_run):
     sample, before, ds = planar_run
     b = sample.sim.state.balls
@@ -131,77 +107,50 @@ def test_dataset_layout_units_and_round_trip(planar_run, tmp_path):
     assert not (tmp_path / "missing").exists()
 
 
-def _penetration_into(wall, points, upward):
-    """Depth (m) of each point below (``upward``) or above the polyline ``wall`` (x increasing),
-    measured vertically by linear interpolation; NaN where the point's tributary strip (half-way
-    to its neighbours) lies wholly beyond the wall's ends. An oracle that shares no code with the
-    joint kernel (which measures along the normal)."""
-    half = 0.5 * np.max(np.diff(points[:, 0]))
-    inside = (points[:, 0] + half > wall[0, 0]) & (points[:, 0] - half < wall[-1, 0])
-    height = np.interp(points[:, 0], wall[:, 0], wall[:, 1])
-    depth = (height - points[:, 1]) if upward else (points[:, 1] - height)
-    return np.where(inside, depth, np.nan)
-
-
-@pytest.fixture(scope="module")
-def saw_run(sample_files):
-    numba.set_num_threads(1)
+def test_sawtooth_patton_and_new_joints_get_the_segment_normal(sample_files):
     sample = load_sample(sample_files["saw15"])
-    checked = [0, 0.0, 0.0]
+    x, z = sample.profile_x, sample.profile_z
+    d = np.column_stack([np.diff(x), np.diff(z)])
+    d /= np.hypot(d[:, 0], d[:, 1])[:, None]
+    normals = np.column_stack([-d[:, 1], d[:, 0]])
+    seen = set()
+    checked = [0]
 
-    def check_facing(sim, _row):
-        # every node that carries force faces the other wall and overlaps it: the share of the
-        # joint's normal force on nodes that do not face the other wall is exactly 0
-        joint, b = sim.state.surface_joint, sim.state.balls
-        nodes = np.zeros((len(joint), 2))
-        node_positions(joint.ball, joint.offset, joint.reference_rotation, b.position, b.rotation, nodes)
-        n = joint.lower_count
-        depth = np.concatenate([_penetration_into(nodes[n:], nodes[:n], upward=False),
-                                _penetration_into(nodes[:n], nodes[n:], upward=True)])
-        loaded = joint.fn > 0
-        # 10 nm: the callback sees positions one step after the forces (the grip advances ~3 nm
-        # a step); the oracle's vertical depth and the kernel's normal one differ at vertices
-        facing = np.isfinite(depth) & (depth > -1e-8)
-        checked[0] += int(np.count_nonzero(loaded))
-        checked[1] += float(np.sum(joint.fn[loaded & ~facing]))
-        checked[2] += float(np.sum(joint.fn[loaded]))
-        # no force between disks of different blocks: they meet only through the walls
-        c = sim.state.contacts
-        across = b.block[c.i] != b.block[c.j]
-        assert not np.any(c.force_x[across]) and not np.any(c.force_y[across])
+    def check_new_joints(sim, _row):
+        c, b = sim.state.contacts, sim.state.balls
+        rows = np.flatnonzero(c.kind == SMOOTH_JOINT)
+        new = [r for r in rows if (int(c.i[r]), int(c.j[r])) not in seen]
+        for r in new:
+            seen.add((int(c.i[r]), int(c.j[r])))
+        if not seen or len(seen) == len(new):
+            return  # first call: the joints formed while seating (checked the same way below)
+        for r in new:
+            pa, pb = b.position[c.i[r]], b.position[c.j[r]]
+            dist = np.hypot(*(pb - pa))
+            cx = pa[0] + (b.radius[c.i[r]] - 0.5 * (b.radius[c.i[r]] + b.radius[c.j[r]] - dist)) * (pb[0] - pa[0]) / dist
+            if np.min(np.abs(x - cx)) < 1e-6:
+                continue  # formed within 20 steps of here: may have been under the neighbour segment
+            k = min(max(np.searchsorted(x, cx, side="right") - 1, 0), len(x) - 2)
+            np.testing.assert_allclose([c.sj_nx[r], c.sj_ny[r]], normals[k], atol=1e-12)
+            assert (c.sj_upper_is_b[r] == 1) == (b.block[c.j[r]] == UPPER_BLOCK)
+            assert b.block[c.i[r]] != b.block[c.j[r]]
+            checked[0] += 1
 
-    # grip advance 1 nm per step (about half the default): the upper block's ride-up inertia on
-    # this small, density-scaled box adds ~4 % to the grip force at the default rate
-    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.5e-3, record_every=20,
-                                                displacement_per_step=1e-9), callback=check_facing)
-    return sample, ds, checked
-
-
-def test_sawtooth_patton_and_no_ghost_joint_forces(saw_run):
-    sample, ds, checked = saw_run
-    assert checked[0] > 100 and checked[2] > 0
-    assert checked[1] == 0.0
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=1e6, shear_displacement=0.5e-3, record_every=20),
+                        callback=check_new_joints)
+    assert checked[0] >= 3  # joints did form while shearing
     patton = patton_shear_strength(1e6, sample.joint.basic_friction_deg, 15.0)
     # Patton sigma_n tan(phi_b + i) for sliding up 15 deg facets with unbreakable asperities;
-    # 3 % on this 12 mm box (2 teeth; the full box is held to 2 % in the slow test)
+    # 3 % on this 12 mm box (2 teeth, ~18 joint contacts; the full box meets 2 % in the slow test)
     assert ds.attrs["peak_shear_stress_grip_pa"] == pytest.approx(patton, rel=0.03)
-    # grip against joint at the peak: 2.1 % measured here (the dilating block's inertia)
-    assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 3.0
-
-
-@pytest.mark.xfail(strict=True, reason="surface joint on a 2-tooth box: nodes whose closest point is a wall vertex "
-                   "take the vertices' mean normal, so the sliding ratio reads 1-3 % under tan(phi_b + i); and the "
-                   "lab-stiffness joint closes further as the facets' overlap shrinks, so the dilation rate is "
-                   "~20 % under tan i over 0.4-0.5 mm")
-def test_sawtooth_sliding_ratio_and_dilation_rate(saw_run):
-    sample, ds, _ = saw_run
     tail = ds["shear_displacement"].values > 0.4e-3
     ratio = ds["grip_shear_stress"].values[tail] / ds["normal_stress"].values[tail]
     np.testing.assert_allclose(ratio, math.tan(math.radians(sample.joint.basic_friction_deg + 15.0)), rtol=0.01)
-    # up-slope sliding of a rigid block dilates at tan i (5 % over the last 20 %)
+    # up-slope sliding of a rigid block dilates at tan i (1 % of ... 5 % over the last 20 %)
     u, un = ds["shear_displacement"].values, ds["normal_displacement"].values
     rate = (un[-1] - un[tail][0]) / (u[-1] - u[tail][0])
     assert rate == pytest.approx(math.tan(math.radians(15.0)), rel=0.05)
+    assert abs(ds.attrs["grip_joint_mismatch_pct"]) < 2.0
 
 
 def test_cns_normal_stress_grows_with_dilation(sample_files):

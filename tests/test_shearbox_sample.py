@@ -85,10 +85,9 @@ def test_calibrated_joint_properties_scale_the_lab_planar_tests_by_the_genesis_l
     tests = [data["planar_joint_tests"][name] for name in "ABC"]
     kn = np.mean([t["normal_stiffness_Pa_per_m"] for t in tests])
     ks = np.mean([t["shear_stiffness_Pa_per_m"] for t in tests])
-    # the two-block sample's joint walls cover the whole trace (dem.laws.surface_joint): the lab
-    # stiffnesses are its micro-parameters; the inserted smooth joints are scaled by L_rat
-    for genesis, ratio in (("two-block", 1.0), ("inserted", JOINT_LENGTH_RATIO)):
+    for genesis in ("two-block", "inserted"):
         joint = calibrated_joint_properties(genesis)
+        ratio = JOINT_LENGTH_RATIO
         # thesis eqs. 4.2-4.3: k = K_lab / L_rat; mu = tan(phi_b) with phi_b = 31.4 deg (table 6.2)
         assert joint.length_ratio == ratio
         assert joint.normal_stiffness == pytest.approx(kn / ratio, rel=1e-12)

@@ -22,13 +22,16 @@ import numpy as np
 from ..errors import DEMInputError
 
 __all__ = ["JointProperties", "thesis_joint_properties", "calibrated_joint_properties", "with_joint_stiffness",
-           "stress_scaled_joint_properties", "JOINT_LENGTH_RATIO", "GENESIS_APPROACHES", "length_ratio",
+           "stress_scaled_joint_properties", "JOINT_LENGTH_RATIO", "GENESIS_APPROACHES", "JOINT_MODELS", "length_ratio",
            "smooth_joint_properties", "load_planar_lab", "DATA_FOLDER"]
 
 #: data/ folder of the repository (materials, thesis laboratory data)
 DATA_FOLDER = Path(__file__).resolve().parents[2] / "data"
 #: joint-genesis approaches of the shear-box sample (:func:`dem.shearbox.sample.build_sample`)
 GENESIS_APPROACHES = ("two-block", "inserted")
+#: how the two blocks of a two-block sample meet: smooth joints formed where disks touch across the
+#: profile (the engine's joint rule), or the surface joint's walls (:mod:`dem.laws.surface_joint`)
+JOINT_MODELS = ("smooth-joint", "surface")
 
 
 def length_ratio(radius_a, radius_b, joint_length, radius_multiplier=1.0):
@@ -200,7 +203,8 @@ def thesis_joint_properties(path=None, *, length_ratio=None, friction=None) -> J
 JOINT_LENGTH_RATIO = 1.24
 
 
-def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ratio=None) -> JointProperties:
+def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ratio=None,
+                                joint_model="smooth-joint") -> JointProperties:
     """Smooth-joint properties from the joint calibration (module docstring): laboratory planar-joint
     stiffnesses and basic friction angle scaled by the length ratio of the genesis approach.
 
@@ -212,6 +216,9 @@ def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ra
         Laboratory data (default data/thesis_lab_data.json; :func:`load_planar_lab`).
     length_ratio : float, optional
         L_rat to use instead of :data:`JOINT_LENGTH_RATIO`.
+    joint_model : {"smooth-joint", "surface"}
+        How the blocks meet (:data:`JOINT_MODELS`): the surface joint's walls cover the whole trace,
+        so its stiffnesses are the laboratory ones (L_rat = 1).
 
     References
     ----------
@@ -221,8 +228,10 @@ def calibrated_joint_properties(genesis="two-block", *, lab_path=None, length_ra
         raise DEMInputError(f"genesis: expected one of {GENESIS_APPROACHES}, found {genesis!r}")
     path = DATA_FOLDER / "thesis_lab_data.json" if lab_path is None else Path(lab_path)
     lab = load_planar_lab(path)
-    # the two-block sample's joint walls are the whole trace (dem.laws.surface_joint): no length ratio
-    ratio = (1.0 if genesis == "two-block" else JOINT_LENGTH_RATIO) if length_ratio is None else float(length_ratio)
+    if joint_model not in JOINT_MODELS:
+        raise DEMInputError(f"joint_model: expected one of {JOINT_MODELS}, found {joint_model!r}")
+    # the surface joint's walls are the whole trace (dem.laws.surface_joint): no length ratio
+    ratio = (1.0 if joint_model == "surface" else JOINT_LENGTH_RATIO) if length_ratio is None else float(length_ratio)
     if not (np.isfinite(ratio) and ratio > 0):
         raise DEMInputError(f"length_ratio: expected a finite value > 0, found {ratio!r}")
     props = smooth_joint_properties(lab["normal_stiffness"], lab["shear_stiffness"], lab["friction_angle_deg"], ratio)

@@ -337,8 +337,9 @@ def _wall_pass(slave_first, slave_count, master_first, master_count, sign, nodes
         py = nodes[k, 1]
         # share of the node's tributary strip (half-way to its neighbours, along x) over the other
         # wall: the walls' ends (the box ends) pass nodes gradually, not one whole node at a time
-        left = 0.5 * (px - nodes[k - 1, 0]) if q > 0 else 0.5 * (nodes[k + 1, 0] - px)
-        right = 0.5 * (nodes[k + 1, 0] - px) if q < slave_count - 1 else left
+        # (an end node's strip runs inwards only, as its tributary length does)
+        left = 0.5 * (px - nodes[k - 1, 0]) if q > 0 else 0.0
+        right = 0.5 * (nodes[k + 1, 0] - px) if q < slave_count - 1 else 0.0
         strip_lo = max(px - left, nodes[master_first, 0])
         strip_hi = min(px + right, nodes[master_first + master_count - 1, 0])
         share = (strip_hi - strip_lo) / (left + right) if left + right > 0.0 else 1.0

@@ -80,6 +80,9 @@ def register(subparsers) -> None:
     parser.add_argument("--teeth", type=int, default=3, metavar="N", help="saw-tooth teeth over 60 mm (3)")
     parser.add_argument("--normal-stress", type=float, required=True, metavar="PA", help="sigma_n (Pa)")
     parser.add_argument("--genesis", choices=["two-block", "inserted"], default="two-block")
+    parser.add_argument("--joint-model", choices=["smooth-joint", "surface"], default="smooth-joint",
+                        help="two-block genesis: how the blocks meet: smooth joints where disks touch across the "
+                             "profile, or the surface joint (two mated walls carried by the blocks, docs/joint.md)")
     parser.add_argument("--rmin", type=float, default=None, metavar="M", help="minimum particle radius (m)")
     parser.add_argument("--rmin-bulk", type=float, default=None, metavar="M",
                         help="graded sample: minimum particle radius away from the joint (m), >= --rmin")
@@ -207,9 +210,11 @@ def _fingerprint(args) -> dict:
     keys = ("profile", "sawtooth", "angle", "teeth", "normal_stress", "genesis", "rmin", "cns", "shear_displacement",
             "height", "seed", "strong_bonds")
     values = {key: getattr(args, key) for key in keys}
-    for key in ("rmin_bulk", "fine_band"):  # only when given: checkpoints of uniform runs stay valid
+    for key in ("rmin_bulk", "fine_band", "joint_kn", "joint_ks"):  # only when given: earlier checkpoints stay valid
         if getattr(args, key, None) is not None:
             values[key] = getattr(args, key)
+    if getattr(args, "joint_model", "smooth-joint") != "smooth-joint":
+        values["joint_model"] = args.joint_model
     if args.profile is not None:
         digest = hashlib.sha256()
         with open(args.profile, "rb") as handle:
@@ -294,7 +299,10 @@ def run(args) -> int:
         raise DEMInputError(f"--shear-displacement: {shear!r} m is not shorter than half the joint length "
                             f"({length * 1e3:.4g} mm, {source}); expected < {0.5 * length!r} m (the blocks would "
                             f"overlap on less than half the joint)")
-    joint = with_joint_stiffness(calibrated_joint_properties(args.genesis), args.joint_kn, args.joint_ks)
+    if args.joint_model == "surface" and args.genesis != "two-block":
+        raise DEMInputError("--joint-model surface: needs --genesis two-block (the walls are the two blocks' faces)")
+    joint = with_joint_stiffness(calibrated_joint_properties(args.genesis, joint_model=args.joint_model),
+                                 args.joint_kn, args.joint_ks)
     config = ShearTestConfig(normal_stress=sigma, shear_displacement=shear, cns_stiffness=float(args.cns),
                              progress=True)
     config.validate()
@@ -342,7 +350,7 @@ def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sig
                     warnings.simplefilter("always", ShearBoxWarning)
                     sample = build_sample(x, z, genesis=args.genesis, height=height, material=material, joint=joint,
                                           bulk_radius_min=bulk, fine_band=band, seed=args.seed,
-                                          strong_bonds=args.strong_bonds)
+                                          strong_bonds=args.strong_bonds, joint_model=args.joint_model)
                 for warning in caught:
                     print(f"jointlab shear: warning: {warning.message}", file=sys.stderr)
                 print(f"jointlab shear: {sample.report['particles']} particles, {sample.report['bonds']} bonds; "

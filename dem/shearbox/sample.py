@@ -87,7 +87,8 @@ from profiles.atomic import atomic_path
 from profiles.synthetic import sawtooth
 from profiles.validation import positive_number
 
-from ..calibration.joint_properties import (DATA_FOLDER, GENESIS_APPROACHES, JOINT_LENGTH_RATIO, JointProperties,
+from ..calibration.joint_properties import (DATA_FOLDER, GENESIS_APPROACHES, JOINT_LENGTH_RATIO, JOINT_MODELS,
+                                            JointProperties,
                                             calibrated_joint_properties, stress_scaled_joint_properties,
                                             thesis_joint_properties, with_joint_stiffness)
 from ..errors import DEMInputError
@@ -103,7 +104,7 @@ from ..state import Parameters
 
 __all__ = ["LOWER_BLOCK", "UPPER_BLOCK", "GENESIS_APPROACHES", "ShearBoxWarning", "JointProperties",
            "thesis_joint_properties", "calibrated_joint_properties", "stress_scaled_joint_properties",
-           "with_joint_stiffness", "JOINT_LENGTH_RATIO", "place_profile", "sawtooth_profile", "particles_per_segment",
+           "with_joint_stiffness", "JOINT_LENGTH_RATIO", "JOINT_MODELS", "place_profile", "sawtooth_profile", "particles_per_segment",
            "check_profile_resolution", "default_fine_band", "FINE_BAND_BULK_DIAMETERS",
            "ShearSample", "build_sample", "load_sample", "set_joint_properties", "default_material", "DATA_FOLDER"]
 
@@ -245,6 +246,11 @@ class ShearSample:
     bulk_radius_min: float | None = None
     fine_band: float | None = None
     fine_zone: np.ndarray | None = None
+
+    @property
+    def joint_model(self) -> str:
+        """``"surface"`` when the blocks meet through a surface joint, else ``"smooth-joint"``."""
+        return "surface" if getattr(self.sim.state, "surface_joint", None) is not None else "smooth-joint"
 
     @property
     def graded(self) -> bool:
@@ -447,7 +453,7 @@ def default_fine_band(bulk_radius_min, radius_ratio=None) -> float:
 
 def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, material=None, joint=None,
                  radius_min=None, bulk_radius_min=None, fine_band=None, seed=0, strong_bonds=False, thickness=1.0,
-                 genesis_options=None) -> ShearSample:
+                 genesis_options=None, joint_model="smooth-joint") -> ShearSample:
     """Build a shear-box sample for a joint profile.
 
     Parameters
@@ -484,6 +490,10 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         Disk thickness t [m].
     genesis_options : dict, optional
         Extra keyword arguments of :func:`dem.genesis.generate`.
+    joint_model : {"smooth-joint", "surface"}
+        Two-block samples: how the blocks meet (:data:`JOINT_MODELS`): smooth joints where disks
+        touch across the profile, formed by the engine's joint rule while seating and shearing; or
+        the surface joint (:mod:`dem.laws.surface_joint`), two mated walls carried by the blocks.
 
     Returns
     -------
@@ -510,7 +520,12 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
     x, z = place_profile(profile_x, profile_z)
     material = default_material(radius_min) if material is None else (
         material if radius_min is None else material.replace(radius_min=float(radius_min)))
-    joint = calibrated_joint_properties(genesis) if joint is None else joint
+    if joint_model not in JOINT_MODELS:
+        raise DEMInputError(f"joint_model: expected one of {JOINT_MODELS}, found {joint_model!r}")
+    if joint_model == "surface" and genesis != "two-block":
+        raise DEMInputError(f"joint_model: 'surface' needs genesis 'two-block' (its walls are the two blocks' "
+                            f"faces), found genesis {genesis!r}")
+    joint = calibrated_joint_properties(genesis, joint_model=joint_model) if joint is None else joint
     if not isinstance(joint, JointProperties):
         raise DEMInputError(f"joint: expected JointProperties, found {type(joint).__name__}")
     if not (np.isfinite(height) and height > 0):
@@ -543,13 +558,19 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
         upper, reports["upper"] = generate(material, profile_vessel(x, z, side="above", level=half),
                                            seed=int(child[1]), **options)
         params["dt"] = min(lower.state.params.dt, upper.state.params.dt)
-        sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
-                     params=Parameters(**params), joint_rule=rule)
-        b = sim.state.balls
-        sim.set_surface_joint(build_surface_joint(
-            x, z, b.position, b.radius, b.rotation, b.block, lower_block=LOWER_BLOCK, upper_block=UPPER_BLOCK,
-            normal_stiffness=joint.normal_stiffness, shear_stiffness=joint.shear_stiffness, friction=joint.friction,
-            node_spacing=JOINT_NODE_SPACING_RADII * material.radius_min, thickness=thickness))
+        if joint_model == "surface":
+            sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
+                         params=Parameters(**params), joint_rule=rule)
+            b = sim.state.balls
+            sim.set_surface_joint(build_surface_joint(
+                x, z, b.position, b.radius, b.rotation, b.block, lower_block=LOWER_BLOCK, upper_block=UPPER_BLOCK,
+                normal_stiffness=joint.normal_stiffness, shear_stiffness=joint.shear_stiffness,
+                friction=joint.friction, node_spacing=JOINT_NODE_SPACING_RADII * material.radius_min,
+                thickness=thickness))
+        else:
+            sim = _merge([lower, upper], [LOWER_BLOCK, UPPER_BLOCK], material, strong_bonds=strong_bonds,
+                         params=Parameters(**params), joint_rule=dataclasses.replace(rule, enabled=True))
+            sim.apply_joint_rule()
         zones = [getattr(lower, "genesis_fine", None), getattr(upper, "genesis_fine", None)]
         fine_zone = None if any(zone is None for zone in zones) else np.concatenate(zones)
     else:
@@ -570,7 +591,7 @@ def build_sample(profile_x, profile_z, *, genesis="two-block", height=0.030, mat
                        "particles_fine": int(np.count_nonzero(fine_zone)) if fine_zone is not None else None,
                        "particles_bulk": int(np.count_nonzero(~fine_zone)) if fine_zone is not None else None,
                        "radius_max_final": float(b.radius.max())})
-    report.update({"genesis": genesis, "seed": int(seed), "strong_bonds": bool(strong_bonds),
+    report.update({"genesis": genesis, "joint_model": joint_model, "seed": int(seed), "strong_bonds": bool(strong_bonds),
                    "radius_min": float(material.radius_min), "radius_ratio": float(material.radius_ratio),
                    "segments": int(counts.size), "min_particles_per_segment": float(counts.min()),
                    "joint_length_ratio_used": float(joint.length_ratio), "genesis_reports": reports,

@@ -1,0 +1,248 @@
+"""The surface joint (dem.laws.surface_joint) against oracles that do not come from its code.
+
+Kernel tests put each wall on one rigid carrier, so the walls are exactly the profile and its
+shifted copy: the planar closure σ_n / k_n, the rigid-block ride-up v(u) = max_x [z(x) − z(x − u)]
+(Patton's kinematics) as k_n grows, and the sliding ratio tan(φ_b + i) on rigid teeth.
+Shear-box tests (12 × 8 mm box, R_min 0.25 mm, unbreakable bonds) check that the two-block joint is
+mated with the laboratory stiffness and that no force sits on nodes that do not face the other wall.
+"""
+import math
+
+import numba
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from dem.errors import DEMInputError
+from dem.laws.registry import BONDED, SMOOTH_JOINT
+from dem.laws.surface_joint import build_surface_joint, node_positions, resample_trace, surface_joint_forces
+from dem.shearbox.direct_shear import ShearTestConfig, run_shear_test
+from dem.shearbox.sample import (LOWER_BLOCK, UPPER_BLOCK, build_sample, calibrated_joint_properties, load_sample,
+                                 sawtooth_profile)
+from profiles.criteria import patton_shear_strength
+from profiles.synthetic import self_affine_profile
+
+SIGMA = 1e6  # Pa
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    numba.set_num_threads(1)
+
+
+def _rigid_pair(x, z, kn, ks, mu, spacing):
+    """A joint whose lower wall rides on ball 0 and upper wall on ball 1 (two rigid carriers)."""
+    position = np.array([[0.5 * (x[0] + x[-1]), -0.02], [0.5 * (x[0] + x[-1]), 0.02]])
+    joint = build_surface_joint(x, z, position, np.full(2, 1e-3), np.zeros(2), np.array([0, 1]), lower_block=0,
+                                upper_block=1, normal_stiffness=kn, shear_stiffness=ks, friction=mu,
+                                node_spacing=spacing)
+    return joint, position
+
+
+def _forces(joint, position, shift, velocity=(0.0, 0.0), dt=1e-6):
+    """Force (N) of the joint on the upper carrier shifted by ``shift`` (m), moving at ``velocity``."""
+    p = position.copy()
+    p[1] += shift
+    force = np.zeros((2, 2))
+    v = np.zeros((2, 2))
+    v[1] = velocity
+    nodes = np.zeros((len(joint), 2))
+    surface_joint_forces(joint.ball, joint.offset, joint.reference_rotation, joint.area, joint.fn, joint.fs,
+                         joint.gap, joint.cursor, joint.xi, joint.cover, joint.slip_work, joint.lower_count,
+                         joint.normal_stiffness, joint.shear_stiffness, joint.friction, p, np.zeros(2), v,
+                         np.zeros(2), dt, nodes, np.zeros_like(nodes), force, np.zeros(2))
+    return force[1]
+
+
+def test_resampled_wall_keeps_every_vertex_and_the_trace_length():
+    x = np.array([0.0, 1e-3, 1.2e-3, 4e-3])
+    z = np.array([0.0, 0.5e-3, 0.1e-3, 0.2e-3])
+    nodes, tributary = resample_trace(x, z, 0.3e-3)
+    assert all(np.any(np.all(np.isclose(nodes, [xv, zv], rtol=0, atol=1e-15), axis=1)) for xv, zv in zip(x, z))
+    assert np.max(np.hypot(*np.diff(nodes, axis=0).T)) <= 0.3e-3 * (1 + 1e-12)
+    assert np.sum(tributary) == pytest.approx(np.sum(np.hypot(np.diff(x), np.diff(z))), rel=1e-12)
+    with pytest.raises(DEMInputError, match="node_spacing"):
+        resample_trace(x, z, 0.0)
+
+
+def test_planar_joint_closes_sigma_over_kn():
+    x, z = np.array([0.0, 0.06]), np.zeros(2)
+    kn = 3e10
+    joint, position = _rigid_pair(x, z, kn, 1e10, 0.6, 1e-4)
+    # the two passes together carry k_n A delta: a closure of sigma_n / k_n holds sigma_n L t
+    force = _forces(joint, position, (0.0, -SIGMA / kn))
+    assert force[1] == pytest.approx(SIGMA * 0.06, rel=1e-9)
+    assert _forces(joint, position, (0.0, 1e-9))[1] == 0.0  # open: no force, no tension
+
+
+def test_rigid_blocks_ride_up_as_the_kinematic_dilation():
+    # oracle: a rigid upper block shifted by u over a rigid lower one rests at
+    # v(u) = max_x [z(x) - z(x - u)]; the joint's elastic closure under sigma_n L, spread over the
+    # few asperities in contact, vanishes as k_n grows (measured 1.2 % at 3e14 Pa/m, 0.01 % at 3e16)
+    x, z = self_affine_profile(61, 1e-3, hurst=0.8, rms=0.5e-3, seed=3)
+    fine = np.linspace(x[0], x[-1], 400_001)
+    errors = {}
+    for kn in (3e14, 3e16):
+        joint, position = _rigid_pair(x, z, kn, kn / 3, 0.6, 1e-4)
+        worst = 0.0
+        for u in (0.3e-3, 1e-3, 2e-3):
+            inside = fine - u >= x[0]
+            kinematic = np.max(np.interp(fine[inside], x, z) - np.interp(fine[inside] - u, x, z))
+            v = brentq(lambda v: _forces(joint, position, (u, v))[1] - SIGMA * 0.06, kinematic - 1e-3,
+                       kinematic + 1e-3, xtol=1e-12)
+            assert v <= kinematic  # the walls overlap under load, never float above the contact
+            worst = max(worst, abs(v / kinematic - 1.0))
+        errors[kn] = worst
+    assert errors[3e16] < 1e-3
+    assert errors[3e16] < 0.05 * errors[3e14]
+
+
+def test_rigid_teeth_slide_at_tan_phi_plus_i():
+    # oracle (Patton 1966): sliding up rigid facets inclined at i with friction tan(phi_b) needs
+    # F_x / F_y = tan(phi_b + i); the upper carrier slides along the facets at a servo-held load
+    x, z = sawtooth_profile("isosceles", 15.0, n_teeth=2, length=0.012)
+    kn, mu = 3e10, math.tan(math.radians(31.4))
+    joint, position = _rigid_pair(x, z, kn, kn / 3, mu, 1.25e-4)
+    step = 1e-8  # m per call along x, rising at tan i
+    u, v = 0.0, -SIGMA / kn
+    ratios = []
+    for k in range(40_000):
+        force = _forces(joint, position, (u, v), velocity=(step / 1e-6, step * math.tan(math.radians(15)) / 1e-6))
+        v += 0.5 * (force[1] - SIGMA * 0.012) / (kn * 0.012)
+        u += step
+        if u > 0.25e-3:
+            ratios.append(-force[0] / force[1])
+    expected = math.tan(math.radians(31.4 + 15.0))
+    assert np.median(ratios) == pytest.approx(expected, rel=1e-3)
+    assert np.mean(ratios) == pytest.approx(expected, rel=5e-3)
+    # brief dips (2.2 % measured) while a node passes a tooth tip and changes face
+    assert np.min(ratios) > 0.97 * expected
+
+
+# ------------------------------------------------------------------ shear box
+@pytest.fixture(scope="module")
+def planar_run():
+    numba.set_num_threads(1)
+    sample = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=3, strong_bonds=True,
+                          joint_model="surface")
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=SIGMA, shear_displacement=0.35e-3))
+    return sample, ds
+
+
+def test_planar_joint_is_mated_with_the_lab_stiffness(planar_run):
+    # the laboratory planar-joint stiffnesses are the joint's own: under sigma_n the joint closes
+    # sigma_n / K_n, before slip it deforms at K_s (both within 15 %; measured 0.1 % and 0.5 %),
+    # and it slides at mu (within 1 %), measured on the joint's own relative displacements (its
+    # walls), not the plate's or the grip's
+    sample, ds = planar_run
+    joint = sample.sim.state.surface_joint
+    assert sample.joint_model == "surface" and ds.attrs["joint_model"] == "surface joint"
+    assert joint.normal_stiffness == pytest.approx(30e9) and joint.shear_stiffness == pytest.approx(11.33e9, rel=1e-3)
+    closure = ds["joint_normal_closure"].values[0]
+    assert closure == pytest.approx(SIGMA / joint.normal_stiffness, rel=0.15)
+    assert ds.attrs["joint_normal_closure_m"] == closure
+    tau = ds["joint_shear_stress"].values
+    slip = ds["joint_shear_displacement"].values
+    elastic = (tau > 0.05 * joint.friction * SIGMA) & (tau < 0.5 * joint.friction * SIGMA)
+    assert np.count_nonzero(elastic) >= 3
+    assert np.polyfit(slip[elastic], tau[elastic], 1)[0] == pytest.approx(joint.shear_stiffness, rel=0.15)
+    sliding = ds["shear_displacement"].values > 0.8 * ds["shear_displacement"].values[-1]
+    np.testing.assert_allclose(tau[sliding] / ds["joint_normal_stress"].values[sliding], joint.friction, rtol=0.01)
+    # the whole trace that still faces the other wall carries load
+    u_end = ds["shear_displacement"].values[-1]
+    assert joint.contact_fraction() == pytest.approx(1.0 - u_end / sample.length, abs=0.01)
+
+
+def _penetration_into(wall, points, upward):
+    """Depth (m) of each point below (``upward``) or above the polyline ``wall`` (x increasing),
+    measured vertically by linear interpolation; NaN where the point's tributary strip (half-way
+    to its neighbours) lies wholly beyond the wall's ends. Shares no code with the kernel, which
+    measures along the normal."""
+    half = 0.5 * np.max(np.diff(points[:, 0]))
+    inside = (points[:, 0] + half > wall[0, 0]) & (points[:, 0] - half < wall[-1, 0])
+    height = np.interp(points[:, 0], wall[:, 0], wall[:, 1])
+    depth = (height - points[:, 1]) if upward else (points[:, 1] - height)
+    return np.where(inside, depth, np.nan)
+
+
+def test_sawtooth_joint_force_only_where_the_walls_face_and_patton_peak():
+    numba.set_num_threads(1)
+    x, z = sawtooth_profile("isosceles", 15.0, n_teeth=2, length=0.012)
+    sample = build_sample(x, z, height=0.008, radius_min=0.25e-3, seed=4, strong_bonds=True, joint_model="surface")
+    checked = [0, 0.0, 0.0]
+
+    def check_facing(sim, _row):
+        joint, b = sim.state.surface_joint, sim.state.balls
+        nodes = np.zeros((len(joint), 2))
+        node_positions(joint.ball, joint.offset, joint.reference_rotation, b.position, b.rotation, nodes)
+        n = joint.lower_count
+        depth = np.concatenate([_penetration_into(nodes[n:], nodes[:n], upward=False),
+                                _penetration_into(nodes[:n], nodes[n:], upward=True)])
+        loaded = joint.fn > 0
+        # 10 nm: the callback sees positions one step after the forces (the grip advances ~1 nm a
+        # step); the oracle's vertical depth and the kernel's normal one differ at vertices
+        facing = np.isfinite(depth) & (depth > -1e-8)
+        checked[0] += int(np.count_nonzero(loaded))
+        checked[1] += float(np.sum(joint.fn[loaded & ~facing]))
+        checked[2] += float(np.sum(joint.fn[loaded]))
+        # no force between disks of different blocks: they meet only through the walls
+        c = sim.state.contacts
+        across = b.block[c.i] != b.block[c.j]
+        assert not np.any(c.force_x[across]) and not np.any(c.force_y[across])
+
+    # grip advance 1 nm per step (a sixth of the default): the density-scaled upper block's
+    # inertia as it starts to ride up the teeth adds several % to the peak at the default rate
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=SIGMA, shear_displacement=0.5e-3, record_every=20,
+                                                displacement_per_step=1e-9), callback=check_facing)
+    # the share of the joint's normal force on nodes that do not face the other wall is 0
+    assert checked[0] > 100 and checked[2] > 0
+    assert checked[1] == 0.0
+    patton = patton_shear_strength(SIGMA, sample.joint.basic_friction_deg, 15.0)
+    assert ds.attrs["peak_shear_stress_joint_pa"] == pytest.approx(patton, rel=0.03)
+    assert ds["cross_joint_linear_contacts"].values.max() == 0
+
+
+def test_two_block_walls_are_the_profile_carried_by_each_block():
+    x, z = sawtooth_profile("isosceles", 15.0, n_teeth=2, length=0.012)
+    sample = build_sample(x, z, height=0.008, radius_min=0.25e-3, seed=4, joint_model="surface")
+    joint, b, c = sample.sim.state.surface_joint, sample.sim.state.balls, sample.sim.state.contacts
+    x, z = sample.profile_x, sample.profile_z
+    n = joint.lower_count
+    nodes = joint.offset + b.position[joint.ball]
+    # both walls lie on the profile (mated), every profile vertex is a node of each, and the
+    # tributary areas add up to the trace length times the thickness
+    for wall in (nodes[:n], nodes[n:]):
+        np.testing.assert_allclose(wall[:, 1], np.interp(wall[:, 0], x, z), atol=1e-12)
+        assert np.all(np.min(np.abs(wall[:, 0][None, :] - x[:, None]), axis=1) < 1e-12)
+    trace = np.sum(np.hypot(np.diff(x), np.diff(z)))
+    assert np.sum(joint.area[:n]) == pytest.approx(trace * sample.thickness, rel=1e-12)
+    # each wall is carried by its own block, by the disk whose surface is nearest the node
+    for start, stop, block in ((0, n, LOWER_BLOCK), (n, len(joint), UPPER_BLOCK)):
+        members = np.flatnonzero(b.block == block)
+        surface = np.hypot(*(nodes[start:stop, None, :] - b.position[members][None]).transpose(2, 0, 1)) - \
+            b.radius[members][None]
+        np.testing.assert_array_equal(members[np.argmin(surface, axis=1)], joint.ball[start:stop])
+    # no smooth joints, no joint rule, no bond across; the lab stiffnesses unscaled (L_rat = 1)
+    assert not np.any(c.kind == SMOOTH_JOINT) and not sample.sim.state.joint_rule.enabled
+    assert not np.any((c.kind == BONDED) & (b.block[c.i] != b.block[c.j]))
+    lab = calibrated_joint_properties("two-block", joint_model="surface")
+    assert lab.length_ratio == 1.0 and lab.normal_stiffness == pytest.approx(30e9)
+    assert joint.normal_stiffness == lab.normal_stiffness and joint.shear_stiffness == lab.shear_stiffness
+    assert joint.friction == lab.friction == sample.joint.friction
+    with pytest.raises(DEMInputError, match="joint_model"):
+        build_sample(x, z, genesis="inserted", height=0.008, radius_min=0.25e-3, joint_model="surface")
+
+
+def test_surface_joint_survives_save_and_load(tmp_path):
+    sample = build_sample([0.0, 0.012], [0.0, 0.0], height=0.008, radius_min=0.25e-3, seed=3, joint_model="surface")
+    sample.sim.run(50)
+    path = tmp_path / "sample.npz"
+    sample.save(path)
+    again = load_sample(path)
+    assert again.joint_model == "surface"
+    for name in again.sim.state.surface_joint.ARRAYS:
+        np.testing.assert_array_equal(getattr(again.sim.state.surface_joint, name),
+                                      getattr(sample.sim.state.surface_joint, name))
+    sample.sim.run(200)
+    again.sim.run(200)
+    np.testing.assert_array_equal(again.sim.state.balls.position, sample.sim.state.balls.position)
