@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import DEMInputError
 
-__all__ = ["DISK_FULL_ERRNOS", "OutputBusy", "OutputLock", "OutputWriteFailed", "check_existing_output",
+__all__ = ["DISK_FULL_ERRNOS", "OutputBusy", "OutputLock", "OutputWriteFailed", "RunStopped", "check_existing_output",
            "check_free_space", "check_output_folder", "settings_hash", "write_or_keep", "pending_result_path",
            "load_pending_result", "ignore_file_size_signal", "SETTINGS_ATTR"]
 
@@ -41,7 +41,11 @@ class OutputBusy(DEMInputError):
     """Another run holds the output's lock."""
 
 
-class OutputWriteFailed(RuntimeError):
+class RunStopped(RuntimeError):
+    """A run that cannot finish (exit status 1): the one-line message says why and what to change."""
+
+
+class OutputWriteFailed(RunStopped):
     """The output could not be written for lack of room; the message says what was kept."""
 
 

@@ -74,3 +74,23 @@ def check_box(particles: float, length: float, radius_min: float, radius_ratio: 
 def expected_output_bytes(particles: float) -> float:
     """Room to ask for one RUN.nc of a box of ``particles``."""
     return OUTPUT_BYTES_FIXED + OUTPUT_BYTES_PER_PARTICLE * float(particles)
+
+
+def rock_strength() -> float:
+    """Uniaxial compressive strength (Pa) of the rock the shear-box material is calibrated to
+    (``intact_rock`` of data/thesis_lab_data.json)."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "data" / "thesis_lab_data.json"
+    with open(path, encoding="utf-8") as handle:
+        return float(json.load(handle)["intact_rock"]["uniaxial_compressive_strength_Pa"])
+
+
+def check_normal_stress(sigma: float, option: str = "--normal-stress") -> None:
+    """A normal stress the bonded-disk rock can carry: at most its uniaxial compressive strength
+    (above it the blocks crush before the joint is seated, and the seating cannot converge)."""
+    strength = rock_strength()
+    if sigma > strength:
+        raise DEMInputError(f"{option}: {sigma:.4g} Pa is above the uniaxial compressive strength of the model "
+                            f"rock ({strength / 1e6:.4g} MPa); expected a normal stress <= {strength:.4g} Pa")

@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except _output_failure_types() as error:  # a full disk: the message says what was kept
+    except _output_failure_types() as error:  # a full disk, a seating that cannot converge: what to do
         print(f"jointlab {args.command}: stopped: {_one_line(error)}", file=sys.stderr)
         return EXIT_RUN_FAILED
     except _instability_type() as error:  # the message names the cause, the fix and the saved state
@@ -87,10 +87,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _output_failure_types() -> tuple[type[BaseException], ...]:
     try:
-        from dem.outputs import OutputWriteFailed
+        from dem.outputs import RunStopped
     except ImportError:  # pragma: no cover - a tree without the DEM package
         return ()
-    return (OutputWriteFailed,)
+    return (RunStopped,)
 
 
 def _instability_type() -> type[BaseException]:

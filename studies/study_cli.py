@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -34,6 +35,11 @@ from dem.errors import DEMInputError
 from dem.shearbox.cli import check_netcdf_output
 
 __all__ = ["register", "DEMO_SETTINGS", "JSON_KEYS"]
+
+#: room asked for a --report folder (figures and README.md)
+REPORT_BYTES = 32 * 2 ** 20
+#: --seed is stored in STUDY.nc as a 64-bit integer attribute
+SEED_MAX = 2 ** 63 - 1
 
 DATA_FOLDER = Path(__file__).resolve().parent.parent / "data"
 
@@ -95,6 +101,8 @@ def register(subparsers) -> None:
                              "as VTK files (DIR/vtk/*.vtp) for ParaView")
     parser.add_argument("--cache", metavar="DIR", help="run cache folder (default STUDY.cache beside --out)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing STUDY.nc that another study (other runs, another program) wrote")
     parser.set_defaults(func=run_study_command)
 
     demo = subparsers.add_parser("demo", help="the bundled scan through the whole chain (a few minutes)",
@@ -118,6 +126,8 @@ def _common(parser) -> None:
 
 
 def _check_outputs(out, report):
+    from dem.outputs import check_output_folder
+
     out = check_netcdf_output(out)
     if report is not None:
         report = Path(report)
@@ -125,7 +135,52 @@ def _check_outputs(out, report):
             raise NotADirectoryError(f"--report: {report} exists and is not a folder")
         if not report.parent.resolve().is_dir():
             raise FileNotFoundError(f"--report: folder {report.parent} does not exist")
+        check_output_folder(report, "--report", REPORT_BYTES)
     return out, (None if report is None else Path(report))
+
+
+def _preflight(plan, out, report, vtk, cache, overwrite) -> str:
+    """Before any run: each run's box (particles and memory estimated from the box and R_min),
+    room for the cache, STUDY.nc and the report, STUDY.nc not another study's, and no damaged
+    checkpoint among the runs to resume. Returns the study's settings hash."""
+    from dem.outputs import check_existing_output, check_free_space, settings_hash
+    from dem.preflight import check_box, estimate_particles, expected_output_bytes
+    from dem.shearbox.cli import _read_checkpoint
+    from dem.shearbox.sample import default_material
+
+    from .runner import checkpoint_path
+
+    specs = list({spec.key: spec for spec in plan}.values())
+    need = 0.0
+    for spec in specs:
+        material = default_material(spec.radius_min)
+        length = float(spec.profile_x[-1] - spec.profile_x[0])
+        bulk = spec.bulk_radius_min if spec.graded else None
+        particles = estimate_particles(length, spec.height, spec.radius_min, material.radius_ratio,
+                                       material.porosity, bulk, spec.band_half_width if bulk else None)
+        check_box(particles, length, spec.radius_min, material.radius_ratio, "--rmin",
+                  f"a {length * 1e3:.4g} mm x {spec.height * 1e3:.4g} mm box, {spec.label()}")
+        need += 2 * expected_output_bytes(particles)  # its cache entry and its part of STUDY.nc
+        if vtk:
+            need += expected_output_bytes(particles)
+    check_free_space(out.parent.resolve(), need, "--out")
+    if report is not None:
+        from dem.outputs import check_output_folder
+
+        check_output_folder(report, "--report", REPORT_BYTES + (need / 2 if vtk else 0))
+    settings = settings_hash(sorted(spec.key for spec in specs))
+    check_existing_output(out, "--out", settings, overwrite)
+    for spec in specs:
+        checkpoint = checkpoint_path(cache, spec)
+        if checkpoint.is_file():
+            _read_checkpoint(_checkpoint_meta, checkpoint)
+    return settings
+
+
+def _checkpoint_meta(path):
+    from dem.shearbox.test import checkpoint_info
+
+    return checkpoint_info(path)
 
 
 def _check_workers(workers, threads=1):
@@ -172,10 +227,12 @@ def _stop_on_signals(cache):
             signal.signal(sig, old)
 
 
-def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vtk=False, threads=1):
+def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vtk=False, threads=1, settings=None):
     from .report import summary_records, write_report
     from .runner import run_study
-    from .study import assemble, write_study
+    from dem.outputs import DISK_FULL_ERRNOS, SETTINGS_ATTR, OutputWriteFailed, write_or_keep
+
+    from .study import assemble
 
     clock = time.perf_counter()
     print(f"jointlab {label}: {len(plan)} runs ({plan.source}); cache {cache}", file=sys.stderr, flush=True)
@@ -197,9 +254,21 @@ def _execute(plan, *, out, report, cache, scheduler, workers, as_json, label, vt
         return 128 + int(signum)
     ds = assemble(plan, results)
     ds.attrs["command"] = " ".join(["jointlab"] + sys.argv[1:])
-    write_study(ds, out)
+    if settings is not None:
+        ds.attrs[SETTINGS_ATTR] = settings
+    try:
+        write_or_keep(ds, out, keep=False)
+    except OutputWriteFailed as error:
+        raise OutputWriteFailed(f"{error}; the finished runs are kept in {cache}: free space and run the same "
+                                f"command to write {out.name} without rerunning them") from None
     if report is not None:
-        write_report(ds, report, surface=plan.surface, runs=results, vtk=vtk)
+        try:
+            write_report(ds, report, surface=plan.surface, runs=results, vtk=vtk)
+        except OSError as error:
+            if error.errno not in DISK_FULL_ERRNOS:
+                raise
+            raise OutputWriteFailed(f"--report: {report}: the report could not be written "
+                                    f"({os.strerror(error.errno)}); {out.name} is written") from None
     wall = time.perf_counter() - clock
     records = summary_records(ds)
     if as_json:
@@ -239,6 +308,12 @@ def run_study_command(args) -> int:
     for value in args.normal_stress:
         if not (math.isfinite(value) and value > 0):
             raise DEMInputError(f"--normal-stress: expected finite values > 0 Pa, found {value!r}")
+        from dem.preflight import check_normal_stress
+
+        check_normal_stress(value)
+    if not 0 <= args.seed <= SEED_MAX:
+        raise DEMInputError(f"--seed: expected an integer >= 0 and <= {SEED_MAX} (stored as a 64-bit integer), "
+                            f"found {args.seed!r}")
     if args.n_profiles is not None and args.n_profiles < 1:
         raise DEMInputError(f"--n-profiles: expected an integer >= 1, found {args.n_profiles!r}")
     config = {}
@@ -264,8 +339,12 @@ def run_study_command(args) -> int:
         raise NotADirectoryError(f"--cache: {cache} exists and is not a folder; expected a folder (or a new name)")
     if args.vtk and report is None:
         raise DEMInputError("--vtk: needs --report DIR (the VTK files go to DIR/vtk)")
-    return _execute(plan, out=out, report=report, cache=cache, scheduler=args.scheduler, workers=args.workers,
-                    as_json=args.json, label="study", vtk=args.vtk, threads=args.threads)
+    settings = _preflight(plan, out, report, args.vtk, cache, args.overwrite)
+    from dem.outputs import OutputLock
+
+    with OutputLock(out):
+        return _execute(plan, out=out, report=report, cache=cache, scheduler=args.scheduler, workers=args.workers,
+                        as_json=args.json, label="study", vtk=args.vtk, threads=args.threads, settings=settings)
 
 
 def run_demo_command(args) -> int:

@@ -159,6 +159,37 @@ def _cli_checkpoint(inputs, out, content):
     return ["shear", "--profile", _profile_csv(inputs), "--normal-stress", "1e6", "--out", str(run)]
 
 
+def _truncated_npz(path: Path) -> None:
+    """A zip archive cut in half (a checkpoint whose writing was cut short on another machine)."""
+    np.savez(path, meta=np.array('{"format": "jointlab-shear-checkpoint"}'), data=np.random.default_rng(0).random(4000))
+    content = path.read_bytes()
+    path.write_bytes(content[:len(content) // 2])
+
+
+def _cli_truncated_checkpoint(inputs, out):
+    from dem.shearbox.cli import checkpoint_path
+
+    run = out / "run.nc"
+    _truncated_npz(checkpoint_path(run))
+    return ["shear", "--profile", _profile_csv(inputs), "--normal-stress", "1e6", "--out", str(run)]
+
+
+def _study_truncated_checkpoint(inputs, out):
+    from studies.runner import checkpoint_path
+    from studies.study import plan_study
+
+    source = _profile_csv(inputs)
+    plan = plan_study(source, steps=[1e-3], normal_stresses=[1e6])
+    cache = out / "study.cache"
+    cache.mkdir()
+    _truncated_npz(checkpoint_path(cache, list(plan)[0]))
+    return _study(inputs, out, source=source)
+
+
+def _short_profile(inputs):
+    return _write(inputs, "short.csv", "x_mm,z_mm\n0,0\n0.75,0.05\n1.5,0.1\n2.25,0.05\n3,0\n")
+
+
 # ------------------------------------------------------------------------------------ API cases
 def _api_profiles_netcdf_foreign(inputs):
     from profiles.tables import read_profiles_netcdf
@@ -472,6 +503,38 @@ CASES = [
          ("--rmin-bulk", "> 0")),
     Case("D37", "study: --uniform with a graded-sample option", STUDY,
          lambda i, o: _study(i, o, "--uniform", "--fine-band", "3e-3"), ("--uniform", "--fine-band")),
+    Case("D38", "--plot in an unwritable folder", SHEAR,
+         lambda i, o: _shear(i, o, "--plot", str(_unwritable_folder(o) / "plots")), ("--plot", "writable")),
+    Case("D39", "study --report in an unwritable folder", STUDY,
+         lambda i, o: _study(i, o, "--report", str(_unwritable_folder(o) / "report")), ("--report", "writable"),
+         subprocess=True),
+    Case("D40", "--seed beyond a 64-bit integer", SHEAR, lambda i, o: _shear(i, o, "--seed", "9" * 23),
+         ("--seed", "64-bit")),
+    Case("D41", "study --seed beyond a 64-bit integer", STUDY, lambda i, o: _study(i, o, "--seed", "9" * 23),
+         ("--seed", "64-bit")),
+    Case("D42", "--out naming a file another program wrote", SHEAR,
+         lambda i, o: _shear(i, o, "--out", _write(o, "notes.nc", "my notes\n")),
+         ("--out", "already exists", "--overwrite")),
+    Case("D43", "study --out naming a netCDF another program wrote", STUDY,
+         lambda i, o: _study(i, o)[:-1] + [_foreign_netcdf(o / "study.nc")],
+         ("--out", "already exists", "--overwrite")),
+    Case("D44", "--rmin 1e-6 (millions of particles)", SHEAR, lambda i, o: _shear(i, o, "--rmin", "1e-6"),
+         ("--rmin", "particles", "GiB", "expected at most")),
+    Case("D45", "study --rmin 1e-6 (millions of particles)", STUDY, lambda i, o: _study(i, o, "--rmin", "1e-6"),
+         ("--rmin", "particles", "GiB", "expected at most")),
+    Case("D46", "a 3 mm profile (a box of a few grains)", SHEAR, lambda i, o: _shear(i, o, profile=_short_profile(i)),
+         ("--rmin", "diameters along", "expected at least")),
+    Case("D47", "normal stress above the rock's strength (1e12 Pa)", SHEAR, lambda i, o: _shear(i, o, sigma="1e12"),
+         ("--normal-stress", "compressive strength")),
+    Case("D48", "study normal stress above the rock's strength", STUDY, lambda i, o: _study(i, o, sigma="1e12"),
+         ("--normal-stress", "compressive strength")),
+    Case("D49", "saved run to resume: a truncated shear checkpoint", SHEAR, _cli_truncated_checkpoint,
+         ("run.nc.checkpoint.npz", "damaged", "delete it")),
+    Case("D50", "study to resume: a truncated checkpoint of a run", STUDY, _study_truncated_checkpoint,
+         ("checkpoint-", "damaged", "delete it")),
+    Case("D51", "--teeth 10^30", SHEAR,
+         lambda i, o: ["shear", "--sawtooth", "right", "--angle", "10", "--teeth", "1" + "0" * 30,
+                       "--normal-stress", "1e6", "--out", str(o / "run.nc")], ("--teeth", "1000")),
     Case("D20", "saved run to resume: a shear checkpoint that is not one", SHEAR,
          lambda i, o: _cli_checkpoint(i, o, "garbage"), ("checkpoint.npz", "shear-test checkpoint")),
     Case("D21", "saved run to resume: an npz without the checkpoint entries", SHEAR,

@@ -43,10 +43,10 @@ import numpy as np
 from profiles.atomic import check_writable_folder
 
 from ..errors import DEMInputError
-from ..outputs import (DISK_FULL_ERRNOS, SETTINGS_ATTR, OutputLock, OutputWriteFailed, check_existing_output,
+from ..outputs import (DISK_FULL_ERRNOS, SETTINGS_ATTR, OutputLock, OutputWriteFailed, RunStopped, check_existing_output,
                        check_free_space, check_output_folder, load_pending_result, pending_result_path, settings_hash,
                        write_or_keep)
-from ..preflight import check_box, estimate_particles, expected_output_bytes
+from ..preflight import check_box, check_normal_stress, estimate_particles, expected_output_bytes
 
 __all__ = ["register", "JSON_KEYS", "TIMING_ATTRS", "checkpoint_path"]
 
@@ -195,6 +195,17 @@ def _read_checkpoint(read, checkpoint, **options):
                             f"to start afresh (the file is left for inspection)") from None
 
 
+def _seated(call, *args, **options):
+    """``call(*args, **options)``; a seating that found no equilibrium stops the run in one line."""
+    try:
+        return call(*args, **options)
+    except RuntimeError as error:
+        if not str(error).startswith("seating: no equilibrium"):
+            raise
+        raise RunStopped(f"{error}; the normal stress cannot be reached on this sample (a lower --normal-stress, "
+                         f"or a larger --height)") from None
+
+
 def _fingerprint(args) -> dict:
     """What decides the result of a run: every option but the output ones, and the profile file's
     sha256 (a checkpoint resumes only the same computation)."""
@@ -259,6 +270,7 @@ def run(args) -> int:
     clock = time.perf_counter()
     # ---- validate everything before any work
     sigma = _positive("--normal-stress", args.normal_stress)
+    check_normal_stress(sigma)
     shear = _positive("--shear-displacement", args.shear_displacement)
     height = _positive("--height", args.height)
     if not (math.isfinite(args.cns) and args.cns >= 0):
@@ -328,7 +340,7 @@ def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sig
             if resume:
                 print(f"jointlab shear: resuming from {checkpoint} ({info['phase']} stage, "
                       f"{info['seating_steps'] + info['shear_steps']} steps done)", file=sys.stderr, flush=True)
-                ds = _read_checkpoint(resume_shear_test, checkpoint, should_stop=stop)
+                ds = _seated(_read_checkpoint, resume_shear_test, checkpoint, should_stop=stop)
             else:
                 print(f"jointlab shear: building the {args.genesis} sample ({source})", file=sys.stderr, flush=True)
                 with warnings.catch_warnings(record=True) as caught:
@@ -340,8 +352,8 @@ def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sig
                     print(f"jointlab shear: warning: {warning.message}", file=sys.stderr)
                 print(f"jointlab shear: {sample.report['particles']} particles, {sample.report['bonds']} bonds; "
                       f"seating at {sigma / 1e6:g} MPa", file=sys.stderr, flush=True)
-                ds = run_shear_test(sample, config, should_stop=stop, checkpoint=checkpoint,
-                                    checkpoint_info={"command": fingerprint})
+                ds = _seated(run_shear_test, sample, config, should_stop=stop, checkpoint=checkpoint,
+                             checkpoint_info={"command": fingerprint})
         except ShearInterrupted:
             name = signal.Signals(stop.signum).name if stop.signum else "stop"
             print(f"jointlab shear: interrupted by {name}; checkpoint saved to {checkpoint}; run the same command "
