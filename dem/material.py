@@ -193,6 +193,9 @@ def _validate(values: dict, where: str) -> None:
         value = values[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise DEMInputError(f"{where}: key {key!r}: expected a number {expected}, found {value!r}")
+        if isinstance(value, int) and abs(value) > 1e300:  # beyond float: math.isfinite would overflow
+            raise DEMInputError(f"{where}: key {key!r}: expected {expected}, found an integer of "
+                                f"{len(str(abs(value)))} digits")
         if not math.isfinite(value) or not check(value):
             raise DEMInputError(f"{where}: key {key!r}: expected {expected}, found {value!r}")
     for key in _TEXT_FIELDS:
@@ -251,6 +254,9 @@ def load_material(path) -> Material:
                             f"({error.msg})") from None
     except RecursionError:
         raise DEMInputError(f"{where}: JSON nested too deeply; expected a flat object of material keys") from None
+    except ValueError as error:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
+        raise DEMInputError(f"{where}: a number too long to read ({' '.join(str(error).split()[:8])}); expected "
+                            f"material values as ordinary numbers") from None
     if not isinstance(data, dict):
         raise DEMInputError(f"{where}: expected a JSON object of material keys, found {type(data).__name__}")
     data = dict(data)

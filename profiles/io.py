@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from profiles.errors import ProfileInputError
+from profiles.plausibility import ScanSizeWarning, check_ply_header, scan_size_warnings
 
 __all__ = ["read_scan", "binary_kind", "UNIT_TO_METRE", "MESH_SUFFIXES", "TEXT_SUFFIXES"]
 
@@ -116,6 +117,15 @@ def binary_kind(raw: bytes) -> str | None:
 
 
 def _decode(raw: bytes, path: Path) -> str:
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):  # UTF-16 with a byte-order mark (Windows "Unicode")
+        try:
+            return raw.decode("utf-16")
+        except UnicodeDecodeError as exc:
+            raise ProfileInputError(f"{path}: found UTF-16 text (byte-order mark) with undecodable bytes at byte "
+                                    f"offset {exc.start}; expected UTF-8 or UTF-16 text") from None
+    if len(raw) >= 4 and raw[1:8:2] == b"\x00" * len(raw[1:8:2]) and raw[0:8:2].isascii() and b"\x00" not in raw[0:8:2]:
+        raise ProfileInputError(f"{path}: found UTF-16 text without a byte-order mark; expected UTF-8 text "
+                                f"(re-save the file as UTF-8, or as UTF-16 with a byte-order mark)")
     kind = binary_kind(raw)
     if kind is not None:
         raise ProfileInputError(
@@ -460,6 +470,8 @@ def read_scan(path: str | os.PathLike, *, units: str = "mm", columns=(0, 1, 2),
     if path.is_dir():
         raise ProfileInputError(f"{path}: found a folder; expected a scan file")
     if path.suffix.lower() in MESH_SUFFIXES:
+        if path.suffix.lower() == ".ply":
+            check_ply_header(path)
         points = _read_mesh(path, mesh_points)
         finite = np.isfinite(points).all(axis=1)
         if not finite.all():
@@ -474,4 +486,6 @@ def read_scan(path: str | os.PathLike, *, units: str = "mm", columns=(0, 1, 2),
     points = np.ascontiguousarray(points, dtype=np.float64)
     points = _merge_duplicates(points, path)
     _check_geometry(points, path)
+    for finding in scan_size_warnings(points, path):
+        warnings.warn(finding, ScanSizeWarning, stacklevel=2)
     return points

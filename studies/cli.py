@@ -15,6 +15,7 @@ import errno
 import importlib
 import importlib.util
 import sys
+import warnings
 
 #: Modules that contribute sub-commands (each has ``register(subparsers)``).
 COMMAND_MODULES = ("profiles.cli", "dem.calibration.cli", "dem.shearbox.cli", "studies.study_cli")
@@ -68,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
 
         ignore_file_size_signal()  # past `ulimit -f` a write fails with EFBIG (one line) instead of SIGXFSZ
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning_line(args.command)
+            return int(args.func(args) or 0)
     except _input_error_types() as error:
         print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -83,6 +86,14 @@ def main(argv: list[str] | None = None) -> int:
     except _instability_type() as error:  # the message names the cause, the fix and the saved state
         print(f"jointlab {args.command}: stopped: {_one_line(error)}", file=sys.stderr)
         return EXIT_RUN_FAILED
+
+
+def _warning_line(command: str):
+    """``warnings.showwarning`` of a command: each warning as one line ``jointlab CMD: warning: ...``."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"jointlab {command}: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+
+    return show
 
 
 def _output_failure_types() -> tuple[type[BaseException], ...]:

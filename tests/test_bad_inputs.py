@@ -159,6 +159,19 @@ def _cli_checkpoint(inputs, out, content):
     return ["shear", "--profile", _profile_csv(inputs), "--normal-stress", "1e6", "--out", str(run)]
 
 
+def _grid_points(n=41, spacing_mm=0.25):
+    axis = np.arange(n) * spacing_mm
+    return [(x, y, 0.1 * np.sin(x)) for y in axis for x in axis]
+
+
+def _ply_claiming(inputs, vertices: int) -> str:
+    points = _grid_points()
+    body = "".join(f"{x:g} {y:g} {z:.5f}\n" for x, y, z in points)
+    header = (f"ply\nformat ascii 1.0\nelement vertex {vertices}\nproperty float x\nproperty float y\n"
+              "property float z\nend_header\n")
+    return _write(inputs, "claims.ply", header + body)
+
+
 def _truncated_npz(path: Path) -> None:
     """A zip archive cut in half (a checkpoint whose writing was cut short on another machine)."""
     np.savez(path, meta=np.array('{"format": "jointlab-shear-checkpoint"}'), data=np.random.default_rng(0).random(4000))
@@ -428,6 +441,18 @@ CASES = [
          ("m.json", "nested too deeply", "expected a flat object")),
     Case("M11", "material file does not exist", "jointlab test ucs --material",
          lambda i, o: ["test", "ucs", "--material", str(i / "none.json")], ("none.json", "no such material file")),
+    Case("S20", "UTF-16 text without a byte-order mark", PROFILES,
+         lambda i, o: _profiles(i, o, scan=_write(i, "u16.txt", _grid_scan().encode("utf-16-le"))),
+         ("u16.txt", "UTF-16", "byte-order mark", "UTF-8")),
+    Case("S21", "a PLY header claiming 2e9 vertices over a body of 1,681", PROFILES,
+         lambda i, o: _profiles(i, o, scan=_ply_claiming(i, 2_000_000_000)),
+         ("claims.ply", "declares 2000000000 vertices", "complete .ply")),
+    Case("M13", "material: a 5,000-digit integer", "jointlab test ucs --material",
+         lambda i, o: ["test", "ucs", "--material", _write(i, "m.json", MATERIAL.read_text(encoding="utf-8").replace(
+             "2660.0", "1" + "0" * 5000))], ("m.json", "too long")),
+    Case("M14", "material: a 4,001-digit integer (beyond a float)", "jointlab test ucs --material",
+         lambda i, o: ["test", "ucs", "--material", _write(i, "m.json", MATERIAL.read_text(encoding="utf-8").replace(
+             "2660.0", "1" + "0" * 4000))], ("m.json", "'density'", "4001 digits")),
     # ---- lab files (jointlab calibrate joint --lab)
     Case("L01", "lab file without the planar tests", "jointlab calibrate joint --lab",
          lambda i, o: ["calibrate", "joint", "--lab", _write(i, "lab.json", '{"planar_joint_tests": {"A": {}}}')],

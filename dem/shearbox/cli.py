@@ -118,6 +118,10 @@ def _profile(args, radius_min):
             x, z = read_profile_csv(args.profile)
         except ValueError as error:  # ProfileInputError names the file and line
             raise DEMInputError(str(error)) from None
+        from profiles.plausibility import ScanSizeWarning, profile_size_warnings
+
+        for finding in profile_size_warnings(x, z, args.profile):
+            warnings.warn(finding, ScanSizeWarning, stacklevel=2)
         return x, z, f"profile CSV {os.path.abspath(args.profile)}"
     if args.angle is None:
         raise DEMInputError("--angle: required with --sawtooth (facet angle in degrees, 0 <= angle < 90)")
