@@ -106,7 +106,7 @@ def _existing_settings(path: Path):
         with h5py.File(path, "r") as handle:
             value = handle.attrs.get(SETTINGS_ATTR)
     except Exception as error:  # noqa: BLE001 - any unreadable file is "not ours"
-        return None, f"not a netCDF-4 file jointlab wrote ({type(error).__name__})"
+        return None, f"not a netCDF-4 file that jointlab wrote: {type(error).__name__}"
     if value is None:
         return None, f"no {SETTINGS_ATTR} attribute: written by another program or another jointlab command"
     return (value.decode() if isinstance(value, bytes) else str(value)), ""
