@@ -15,8 +15,8 @@ import numpy as np
 
 from .errors import ProfileInputError
 
-#: Extent (m) of a rock-joint scan: from a 10 mm core face to a 1 m field exposure.
-JOINT_EXTENT_M = (5e-3, 1.0)
+#: Extent (m) of a rock-joint scan: a millimetre-sized test surface to a 1 m field exposure.
+JOINT_EXTENT_M = (1e-3, 1.0)
 #: Height range / extent above which the heights are in another unit than x, y.
 MAX_RELIEF_RATIO = 1.0
 

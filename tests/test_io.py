@@ -109,7 +109,8 @@ def test_duplicate_xy_are_merged_with_mean_z_and_warning(tmp_path):
     path = _write(tmp_path, "dups.txt", text)
     with pytest.warns(UserWarning, match=r"dups\.txt.*3 duplicate") as record:
         points = read_scan(path, units="m")
-    assert len(record) == 1
+    # one merge warning (heights of 1-5 m over a 1 m extent also give a ScanSizeWarning)
+    assert sum("duplicate(s) removed" in str(r.message) for r in record) == 1
     assert points.shape == (3, 3)
     by_xy = {(x, y): z for x, y, z in points}
     assert by_xy == {(0.0, 0.0): 3.0, (1.0, 0.0): 2.0, (0.0, 1.0): 4.0}  # (1+3+5)/3, (2+2)/2
