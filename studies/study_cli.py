@@ -3,7 +3,7 @@
 ``jointlab study SCAN --steps MM [MM ...] --normal-stress PA [PA ...] --out STUDY.nc [--report DIR]
 [--scheduler ADDRESS|local|synchronous] [--workers N] [--threads N] [--genesis two-block|inserted]
 [--n-profiles N] [--profile-index I] [--rmin M] [--rmin-bulk M] [--fine-band M] [--uniform] [--height M] [--shear-displacement M] [--seed N]
-[--displacement-per-step M] [--ramp-steps N] [--stop-after-peak [--stop-window M]] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--tensile-strength PA] [--vtk] [--cache DIR] [--json]``
+[--displacement-per-step M] [--ramp-steps N] [--stop-after-peak [--stop-window M]] [--strong-bonds] [--jcs PA] [--lab-peak PA] [--tensile-strength PA] [--vtk] [--cache DIR] [--overwrite] [--json]``
 
 SCAN is a scan file in mm (any format :func:`profiles.io.read_scan` reads) or a profile CSV
 (``.csv``, x, z in mm). Steps are given in mm; every other quantity in SI. Finished runs are
@@ -14,6 +14,11 @@ second signal ends it at once), and the same command continues them to the same 
 stress the DEM peaks and the Patton and Barton values on stdout. Exit status: 0; 1 when some run
 failed (it is recorded in the Dataset and the report, which are still written); 2 on bad input,
 with a one-line message and nothing written; 130 / 143 when interrupted by SIGINT / SIGTERM.
+Before any run: room for the cache, STUDY.nc and the report, each run's particles and memory
+(:mod:`dem.preflight`), no damaged checkpoint among the runs to resume, and an existing STUDY.nc
+replaced only when it holds the same runs (attribute ``settings_sha256``) or with ``--overwrite``;
+STUDY.nc.lock is held while the study runs. A full disk as STUDY.nc or the report is written ends
+with status 1 and one line; the finished runs stay in the cache, so the same command only writes.
 
 ``jointlab demo [--out-dir out/demo] [--workers N]``: the bundled scan
 (data/synthetic_joint_scan.txt), its mid profile at steps 1.5, 3 and 10 mm, σn = 1 MPa, coarse

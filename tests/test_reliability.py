@@ -6,7 +6,6 @@ converge. Each case checks the exit status, the one-line message and what is lef
 from __future__ import annotations
 
 import errno
-import fcntl
 import os
 import resource
 import subprocess

@@ -2,7 +2,7 @@
 
 ``jointlab shear (--profile FILE.csv | --sawtooth isosceles|right --angle DEG [--teeth N])
 --normal-stress PA [--genesis two-block|inserted] [--rmin M] [--rmin-bulk M] [--fine-band M]
-[--cns PA_PER_M] [--shear-displacement M] --out RUN.nc [--plot DIR] [--json]``
+[--cns PA_PER_M] [--shear-displacement M] --out RUN.nc [--overwrite] [--plot DIR] [--json]``
 
 ``--rmin-bulk M`` builds a graded sample: disks from ``--rmin`` in a band of half-width
 ``--fine-band`` (default :func:`dem.shearbox.sample.default_fine_band`, three mean bulk
@@ -11,7 +11,13 @@ diameters) along the profile, from ``--rmin-bulk`` (>= ``--rmin``) in the rest o
 Builds the sample (:func:`dem.shearbox.sample.build_sample`), seats and shears it
 (:func:`dem.shearbox.test.run_shear_test`) and writes the histories to RUN.nc (atomically).
 Progress on stderr. ``--json`` prints the summary (keys :data:`JSON_KEYS`) on stdout.
-All inputs are checked before the run; bad input leaves with status 2 and nothing written.
+All inputs are checked before the run; bad input leaves with status 2 and nothing written. Before the
+genesis the outputs are checked (writable, free space for the expected size, :mod:`dem.outputs`) and
+the particles and memory of the box estimated (:mod:`dem.preflight`). An existing RUN.nc is replaced
+only when it holds the same settings (attribute ``settings_sha256``) or with ``--overwrite``; while a
+run works on RUN.nc it holds ``RUN.nc.lock`` and a second run on that path is refused (status 2).
+When the disk is full (or ``ulimit -f`` reached) as RUN.nc is written, the finished result is kept
+in ``RUN.nc.result.npz`` (status 1, one line) and the same command then only writes it.
 Interruption: SIGINT (Ctrl-C) or SIGTERM during the run writes a checkpoint
 ``RUN.nc.checkpoint.npz`` next to the output (atomically: the engine state and the test's stage,
 counters and histories) at the next servo update, prints how to resume and exits with status
@@ -267,9 +273,8 @@ def run(args) -> int:
     from profiles.criteria import patton_shear_strength
     from profiles.roughness import inclination_stats
 
-    from .sample import ShearBoxWarning, build_sample, calibrated_joint_properties, default_material, place_profile
-    from .test import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test, run_shear_test,
-                       write_result)
+    from .sample import calibrated_joint_properties, default_material
+    from .test import ShearTestConfig
 
     clock = time.perf_counter()
     # ---- validate everything before any work
@@ -322,7 +327,7 @@ def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sig
                 patton_iavg, fingerprint, settings, clock) -> int:
     """The run once its output is locked: resume, or build, seat and shear; write RUN.nc."""
     from .sample import ShearBoxWarning, build_sample, place_profile
-    from .test import ShearInterrupted, checkpoint_info, resume_shear_test, run_shear_test, write_result
+    from .test import ShearInterrupted, checkpoint_info, resume_shear_test, run_shear_test
 
     kept = load_pending_result(out, settings)
     if kept is not None:
