@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import DEMInputError
 
-__all__ = ["DISK_FULL_ERRNOS", "OutputBusy", "OutputLock", "OutputWriteFailed", "check_existing_output",
+__all__ = ["DISK_FULL_ERRNOS", "OutputBusy", "OutputLock", "OutputWriteFailed", "RunStopped", "check_existing_output",
            "check_free_space", "check_output_folder", "settings_hash", "write_or_keep", "pending_result_path",
            "load_pending_result", "ignore_file_size_signal", "SETTINGS_ATTR"]
 
@@ -41,7 +41,11 @@ class OutputBusy(DEMInputError):
     """Another run holds the output's lock."""
 
 
-class OutputWriteFailed(RuntimeError):
+class RunStopped(RuntimeError):
+    """A run that cannot finish (exit status 1): the one-line message says why and what to change."""
+
+
+class OutputWriteFailed(RunStopped):
     """The output could not be written for lack of room; the message says what was kept."""
 
 
@@ -102,7 +106,7 @@ def _existing_settings(path: Path):
         with h5py.File(path, "r") as handle:
             value = handle.attrs.get(SETTINGS_ATTR)
     except Exception as error:  # noqa: BLE001 - any unreadable file is "not ours"
-        return None, f"not a netCDF-4 file jointlab wrote ({type(error).__name__})"
+        return None, f"not a netCDF-4 file that jointlab wrote: {type(error).__name__}"
     if value is None:
         return None, f"no {SETTINGS_ATTR} attribute: written by another program or another jointlab command"
     return (value.decode() if isinstance(value, bytes) else str(value)), ""

@@ -15,6 +15,7 @@ import errno
 import importlib
 import importlib.util
 import sys
+import warnings
 
 #: Sub-commands in ``jointlab --help`` order: name -> (module whose ``register(subparsers)`` adds it,
 #: the one-line help it registers). Only the module of the command being run is imported, so that
@@ -109,7 +110,9 @@ def main(argv: list[str] | None = None) -> int:
 
         ignore_file_size_signal()  # past `ulimit -f` a write fails with EFBIG (one line) instead of SIGXFSZ
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning_line(args.command)
+            return int(args.func(args) or 0)
     except _input_error_types() as error:
         print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -118,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"jointlab {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except _output_failure_types() as error:  # a full disk: the message says what was kept
+    except _output_failure_types() as error:  # a full disk, a seating that cannot converge: what to do
         print(f"jointlab {args.command}: stopped: {_one_line(error)}", file=sys.stderr)
         return EXIT_RUN_FAILED
     except _instability_type() as error:  # the message names the cause, the fix and the saved state
@@ -126,12 +129,20 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_RUN_FAILED
 
 
+def _warning_line(command: str):
+    """``warnings.showwarning`` of a command: each warning as one line ``jointlab CMD: warning: ...``."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"jointlab {command}: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+
+    return show
+
+
 def _output_failure_types() -> tuple[type[BaseException], ...]:
     try:
-        from dem.outputs import OutputWriteFailed
+        from dem.outputs import RunStopped
     except ImportError:  # pragma: no cover - a tree without the DEM package
         return ()
-    return (OutputWriteFailed,)
+    return (RunStopped,)
 
 
 def _instability_type() -> type[BaseException]:

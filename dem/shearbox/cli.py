@@ -2,7 +2,7 @@
 
 ``jointlab shear (--profile FILE.csv | --sawtooth isosceles|right --angle DEG [--teeth N])
 --normal-stress PA [--genesis two-block|inserted] [--rmin M] [--rmin-bulk M] [--fine-band M]
-[--cns PA_PER_M] [--shear-displacement M] --out RUN.nc [--plot DIR] [--json]``
+[--cns PA_PER_M] [--shear-displacement M] --out RUN.nc [--overwrite] [--plot DIR] [--json]``
 
 ``--rmin-bulk M`` builds a graded sample: disks from ``--rmin`` in a band of half-width
 ``--fine-band`` (default :func:`dem.shearbox.sample.default_fine_band`, three mean bulk
@@ -11,7 +11,13 @@ diameters) along the profile, from ``--rmin-bulk`` (>= ``--rmin``) in the rest o
 Builds the sample (:func:`dem.shearbox.sample.build_sample`), seats and shears it
 (:func:`dem.shearbox.direct_shear.run_shear_test`) and writes the histories to RUN.nc (atomically).
 Progress on stderr. ``--json`` prints the summary (keys :data:`JSON_KEYS`) on stdout.
-All inputs are checked before the run; bad input leaves with status 2 and nothing written.
+All inputs are checked before the run; bad input leaves with status 2 and nothing written. Before the
+genesis the outputs are checked (writable, free space for the expected size, :mod:`dem.outputs`) and
+the particles and memory of the box estimated (:mod:`dem.preflight`). An existing RUN.nc is replaced
+only when it holds the same settings (attribute ``settings_sha256``) or with ``--overwrite``; while a
+run works on RUN.nc it holds ``RUN.nc.lock`` and a second run on that path is refused (status 2).
+When the disk is full (or ``ulimit -f`` reached) as RUN.nc is written, the finished result is kept
+in ``RUN.nc.result.npz`` (status 1, one line) and the same command then only writes it.
 Interruption: SIGINT (Ctrl-C) or SIGTERM during the run writes a checkpoint
 ``RUN.nc.checkpoint.npz`` next to the output (atomically: the engine state and the test's stage,
 counters and histories) at the next servo update, prints how to resume and exits with status
@@ -43,10 +49,10 @@ import numpy as np
 from profiles.atomic import check_writable_folder
 
 from ..errors import DEMInputError
-from ..outputs import (DISK_FULL_ERRNOS, SETTINGS_ATTR, OutputLock, OutputWriteFailed, check_existing_output,
+from ..outputs import (DISK_FULL_ERRNOS, SETTINGS_ATTR, OutputLock, OutputWriteFailed, RunStopped, check_existing_output,
                        check_free_space, check_output_folder, load_pending_result, pending_result_path, settings_hash,
                        write_or_keep)
-from ..preflight import check_box, estimate_particles, expected_output_bytes
+from ..preflight import check_box, check_normal_stress, estimate_particles, expected_output_bytes
 
 __all__ = ["register", "JSON_KEYS", "TIMING_ATTRS", "checkpoint_path"]
 
@@ -127,6 +133,10 @@ def _profile(args, radius_min):
             x, z = read_profile_csv(args.profile)
         except ValueError as error:  # ProfileInputError names the file and line
             raise DEMInputError(str(error)) from None
+        from profiles.plausibility import ScanSizeWarning, profile_size_warnings
+
+        for finding in profile_size_warnings(x, z, args.profile):
+            warnings.warn(finding, ScanSizeWarning, stacklevel=2)
         return x, z, f"profile CSV {os.path.abspath(args.profile)}"
     if args.angle is None:
         raise DEMInputError("--angle: required with --sawtooth (facet angle in degrees, 0 <= angle < 90)")
@@ -204,6 +214,17 @@ def _read_checkpoint(read, checkpoint, **options):
                             f"to start afresh (the file is left for inspection)") from None
 
 
+def _seated(call, *args, **options):
+    """``call(*args, **options)``; a seating that found no equilibrium stops the run in one line."""
+    try:
+        return call(*args, **options)
+    except RuntimeError as error:
+        if not str(error).startswith("seating: no equilibrium"):
+            raise
+        raise RunStopped(f"{error}; the normal stress cannot be reached on this sample (a lower --normal-stress, "
+                         f"or a larger --height)") from None
+
+
 def _fingerprint(args) -> dict:
     """What decides the result of a run: every option but the output ones, and the profile file's
     sha256 (a checkpoint resumes only the same computation)."""
@@ -263,14 +284,13 @@ def run(args) -> int:
     from profiles.criteria import patton_shear_strength
     from profiles.roughness import inclination_stats
 
-    from .sample import (ShearBoxWarning, build_sample, calibrated_joint_properties, default_material, place_profile,
-                         with_joint_stiffness)
-    from .direct_shear import (ShearInterrupted, ShearTestConfig, checkpoint_info, resume_shear_test, run_shear_test,
-                       write_result)
+    from .direct_shear import ShearTestConfig
+    from .sample import calibrated_joint_properties, default_material, with_joint_stiffness
 
     clock = time.perf_counter()
     # ---- validate everything before any work
     sigma = _positive("--normal-stress", args.normal_stress)
+    check_normal_stress(sigma)
     shear = _positive("--shear-displacement", args.shear_displacement)
     height = _positive("--height", args.height)
     if not (math.isfinite(args.cns) and args.cns >= 0):
@@ -321,7 +341,7 @@ def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sig
                 patton_iavg, fingerprint, settings, clock) -> int:
     """The run once its output is locked: resume, or build, seat and shear; write RUN.nc."""
     from .sample import ShearBoxWarning, build_sample, place_profile
-    from .test import ShearInterrupted, checkpoint_info, resume_shear_test, run_shear_test, write_result
+    from .direct_shear import ShearInterrupted, checkpoint_info, resume_shear_test, run_shear_test
 
     kept = load_pending_result(out, settings)
     if kept is not None:
@@ -343,7 +363,7 @@ def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sig
             if resume:
                 print(f"jointlab shear: resuming from {checkpoint} ({info['phase']} stage, "
                       f"{info['seating_steps'] + info['shear_steps']} steps done)", file=sys.stderr, flush=True)
-                ds = _read_checkpoint(resume_shear_test, checkpoint, should_stop=stop)
+                ds = _seated(_read_checkpoint, resume_shear_test, checkpoint, should_stop=stop)
             else:
                 print(f"jointlab shear: building the {args.genesis} sample ({source})", file=sys.stderr, flush=True)
                 with warnings.catch_warnings(record=True) as caught:
@@ -355,8 +375,8 @@ def _run_locked(args, out, plot, x, z, source, material, height, bulk, band, sig
                     print(f"jointlab shear: warning: {warning.message}", file=sys.stderr)
                 print(f"jointlab shear: {sample.report['particles']} particles, {sample.report['bonds']} bonds; "
                       f"seating at {sigma / 1e6:g} MPa", file=sys.stderr, flush=True)
-                ds = run_shear_test(sample, config, should_stop=stop, checkpoint=checkpoint,
-                                    checkpoint_info={"command": fingerprint})
+                ds = _seated(run_shear_test, sample, config, should_stop=stop, checkpoint=checkpoint,
+                             checkpoint_info={"command": fingerprint})
         except ShearInterrupted:
             name = signal.Signals(stop.signum).name if stop.signum else "stop"
             print(f"jointlab shear: interrupted by {name}; checkpoint saved to {checkpoint}; run the same command "
