@@ -29,6 +29,10 @@ Suites (``--suite``):
     (:data:`dem.shearbox.sample.JOINT_LENGTH_RATIO`) and the active length ratio of the
     two-block interface after seating.
 
+``--joint-model surface`` shears the two-block samples through the surface joint
+(:mod:`dem.laws.surface_joint`, docs/joint.md) instead of smooth joints; the patton rows then also
+give the joint's closure at seating, the real rows the plate dilation beside a rigid block's.
+
 Every row: particles, steps (seating + shearing), genesis and test seconds (wall and CPU: the
 machine is shared, CPU seconds of this one-thread process are the better measure).
 Samples of the ``patton`` suite are cached in ``--cache`` by case, genesis, R_min and seed.
@@ -37,6 +41,7 @@ Usage::
 
     python bench/shear.py                                   # patton suite
     python bench/shear.py --cases iso20 --halve
+    python bench/shear.py --joint-model surface --speed 0.25      # the surface joint, a quarter of the grip speed
     python bench/shear.py --suite real --steps 10 3 1.5 --geneses two-block
     python bench/shear.py --suite real --steps 1 --graded-steps 1 --rmin-fine 1e-4 --fine-band 2e-3
     python bench/shear.py --suite degradation --sigmas 10 30
@@ -165,41 +170,46 @@ def _threads(n):
 
 
 # ---------------------------------------------------------------------------- patton
-def build_or_load(case, genesis, radius_min, seed, cache):
+def build_or_load(case, genesis, radius_min, seed, cache, joint_model="smooth-joint"):
     from dem.shearbox.sample import build_sample, calibrated_joint_properties, load_sample, sawtooth_profile
     from dem.shearbox.sample import set_joint_properties
 
     kind, angle = CASES[case]
-    path = Path(cache) / f"{case}_{genesis}_r{radius_min:.4g}_s{seed}.npz"
+    model = "" if joint_model == "smooth-joint" else f"_{joint_model}"
+    path = Path(cache) / f"{case}_{genesis}{model}_r{radius_min:.4g}_s{seed}.npz"
     if path.exists() and Path(f"{path}.sample.json").exists():
         # the blocks do not depend on the joint: cached samples get today's default joint
-        return set_joint_properties(load_sample(path), calibrated_joint_properties(genesis)), 0.0, 0.0, True
+        joint = calibrated_joint_properties(genesis, joint_model=joint_model)
+        return set_joint_properties(load_sample(path), joint), 0.0, 0.0, True
     if kind is None:
         x, z = np.array([0.0, 0.060]), np.zeros(2)
     else:
         x, z = sawtooth_profile(kind, angle, n_teeth=3, length=0.060, drop_width=radius_min)
     clock, cpu = time.perf_counter(), time.process_time()
-    sample = build_sample(x, z, genesis=genesis, radius_min=radius_min, seed=seed, strong_bonds=True)
+    sample = build_sample(x, z, genesis=genesis, radius_min=radius_min, seed=seed, strong_bonds=True,
+                          joint_model=joint_model)
     wall, cpu = time.perf_counter() - clock, time.process_time() - cpu
     Path(cache).mkdir(parents=True, exist_ok=True)
     sample.save(path)
     return load_sample(path), wall, cpu, False
 
 
-def run_patton_case(case, genesis, radius_min, seed, cache, shear_displacement, speed_factor=1.0, out=None):
+def run_patton_case(case, genesis, radius_min, seed, cache, shear_displacement, speed_factor=1.0, out=None,
+                    joint_model="smooth-joint"):
     from dem.shearbox.direct_shear import DEFAULT_STEP_FRACTION, ShearTestConfig, run_shear_test, write_result
     from profiles.criteria import patton_shear_strength
 
-    sample, genesis_wall, genesis_cpu, cached = build_or_load(case, genesis, radius_min, seed, cache)
+    sample, genesis_wall, genesis_cpu, cached = build_or_load(case, genesis, radius_min, seed, cache, joint_model)
     step = DEFAULT_STEP_FRACTION * float(sample.material.radius_min) * speed_factor
     config = ShearTestConfig(normal_stress=1e6, shear_displacement=shear_displacement, displacement_per_step=step)
     ds = run_shear_test(sample, config)
     if out:
-        write_result(ds, Path(out) / f"{case}_{genesis}_x{speed_factor:g}.nc")
+        write_result(ds, Path(out) / f"{case}_{genesis}_{joint_model}_x{speed_factor:g}.nc")
     _kind, angle = CASES[case]
     patton = float(patton_shear_strength(1e6, sample.joint.basic_friction_deg, angle))
     a = ds.attrs
-    return {"case": case, "genesis": genesis, "speed_factor": speed_factor, "particles": a["particles"],
+    return {"case": case, "genesis": genesis, "joint_model": joint_model, "speed_factor": speed_factor,
+            "particles": a["particles"], "joint_normal_closure_m": a["joint_normal_closure_m"],
             "steps": a["steps"], "seating_steps": a["seating_steps"], "shear_steps": a["shear_steps"],
             "genesis_wall_s": genesis_wall, "genesis_cpu_s": genesis_cpu, "sample_cached": cached,
             "test_wall_s": a["wall_seconds"], "test_cpu_s": a["cpu_seconds"],
@@ -217,18 +227,19 @@ def patton_suite(args):
         if case not in CASES:
             raise SystemExit(f"unknown case {case!r}; expected {', '.join(CASES)}")
         rows.append(run_patton_case(case, args.genesis, args.rmin, args.seed, args.cache, args.shear_displacement,
-                                    out=args.out))
+                                    speed_factor=args.speed, out=args.out, joint_model=args.joint_model))
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
         if args.halve:
             rows.append(run_patton_case(case, args.genesis, args.rmin, args.seed, args.cache,
-                                        args.shear_displacement, speed_factor=0.5, out=args.out))
+                                        args.shear_displacement, speed_factor=0.5 * args.speed, out=args.out,
+                                        joint_model=args.joint_model))
             full, half = rows[-2]["peak_grip_pa"], rows[-1]["peak_grip_pa"]
             rows[-1]["halving_change_pct"] = 100.0 * (half - full) / full
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
         return
-    print(f"patton suite: genesis {args.genesis}, R_min {args.rmin * 1e3:.3f} mm, sigma_n 1 MPa, "
+    print(f"patton suite: genesis {args.genesis}, joint model {args.joint_model}, R_min {args.rmin * 1e3:.3f} mm, sigma_n 1 MPa, "
           f"{args.shear_displacement * 1e3:g} mm shear, one thread, load average {os.getloadavg()[0]:.1f}")
     print(f"{'case':8} {'speed':>5} {'particles':>9} {'steps':>7} {'gen s':>6} {'test s':>7} {'test cpu':>8} "
           f"{'peak grip':>9} {'peak jnt':>9} {'Patton':>8} {'err %':>6} {'g-j %':>6} {'u_pk mm':>7} {'half %':>6}")
@@ -244,7 +255,7 @@ def patton_suite(args):
 
 # ---------------------------------------------------------------------------- real profile
 def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-3, radius_min=None,
-             bulk_radius_min=None, fine_band=None, out=None):
+             bulk_radius_min=None, fine_band=None, out=None, joint_model="smooth-joint"):
     """One real-profile run (mid profile of the bundled scan at ``step`` m); returns a table row.
     ``bulk_radius_min`` > R_min: a graded sample (fine band of half-width ``fine_band``, default
     :func:`dem.shearbox.sample.default_fine_band`)."""
@@ -268,7 +279,8 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ShearBoxWarning)
         sample = build_sample(x, z, genesis=genesis, material=default_material(r_min), seed=seed,
-                              bulk_radius_min=bulk_radius_min, fine_band=fine_band)
+                              bulk_radius_min=bulk_radius_min, fine_band=fine_band,
+                              joint_model=joint_model if genesis == "two-block" else "smooth-joint")
     genesis_wall, genesis_cpu = time.perf_counter() - clock, time.process_time() - cpu
     ds = run_shear_test(sample, ShearTestConfig(normal_stress=normal_stress, shear_displacement=shear_displacement))
     if out:
@@ -281,7 +293,14 @@ def run_real(step, genesis, *, seed=1, normal_stress=1e6, shear_displacement=1e-
     high = float(patton_shear_strength(normal_stress, phi, stats["imax"]))
     peak = a["peak_shear_stress_grip_pa"]
     curve = a["curve_mismatch_to_peak_pct"]
-    return {"genesis": genesis, "step_m": step, "radius_min_m": r_min, "particles": a["particles"],
+    u_end = float(ds["shear_displacement"].values[-1])
+    fine = np.linspace(sample.profile_x[0], sample.profile_x[-1], 200_001)
+    inside = fine - u_end >= sample.profile_x[0]
+    rigid = float(np.max(np.interp(fine[inside], sample.profile_x, sample.profile_z)
+                         - np.interp(fine[inside] - u_end, sample.profile_x, sample.profile_z)))
+    return {"genesis": genesis, "joint_model": sample.joint_model, "step_m": step, "radius_min_m": r_min,
+            "particles": a["particles"], "dilation_end_m": float(ds["normal_displacement"].values[-1]),
+            "rigid_dilation_end_m": rigid,
             "bulk_radius_min_m": a["bulk_radius_min_m"], "fine_band_m": a["fine_band_m"],
             "particles_fine": sample.report.get("particles_fine"), "ramp_steps": a["ramp_steps"],
             "genesis_steps": sum(r["steps"] for r in sample.report["genesis_reports"].values()),
@@ -310,17 +329,17 @@ def real_suite(args):
             else:
                 kwargs = {}
             rows.append(run_real(step_mm * 1e-3, genesis, seed=args.seed, shear_displacement=args.shear_displacement,
-                                 out=args.out, **kwargs))
+                                 out=args.out, joint_model=args.joint_model, **kwargs))
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
         return
-    print(f"real suite: mid profile of {SCAN.name}, sigma_n 1 MPa, {args.shear_displacement * 1e3:g} mm shear, "
+    print(f"real suite: mid profile of {SCAN.name}, joint model {args.joint_model}, sigma_n 1 MPa, {args.shear_displacement * 1e3:g} mm shear, "
           f"thesis granite bonds, one thread, load average {os.getloadavg()[0]:.1f}")
     print(f"{'genesis':9} {'step':>5} {'Rmin':>6} {'Rbulk':>6} {'p/seg':>5} {'particles':>9} {'steps':>7} "
           f"{'ramp':>6} {'gen cpu':>7} {'test wall':>9} {'test cpu':>8} {'peak grip':>9} {'peak jnt':>9} "
           f"{'P(iavg)':>7} {'P(imax)':>7} {'bounds':>6} {'curve %':>7} {'ramp %':>6} {'g-j %':>6} {'u_pk':>5} "
-          f"{'end %/mm':>8} {'cracks':>6} {'xlin':>4}")
+          f"{'end %/mm':>8} {'cracks':>6} {'xlin':>4} {'dil um':>6} {'rigid um':>8}")
     for r in rows:
         print(f"{r['genesis']:9} {r['step_m'] * 1e3:5.1f} {r['radius_min_m'] * 1e3:6.3f} "
               f"{r['bulk_radius_min_m'] * 1e3:6.3f} "
@@ -331,12 +350,14 @@ def real_suite(args):
               f"{'yes' if r['within_patton_bounds'] else 'NO':>6} {r['curve_mismatch_to_peak_pct']:7.2f} "
               f"{r['curve_mismatch_ramp_pct']:6.2f} "
               f"{r['peak_mismatch_pct']:6.2f} {r['u_peak_m'] * 1e3:5.2f} {r['end_slope_pct_per_mm']:8.2f} "
-              f"{r['broken_bonds']:6d} {r['cross_joint_linear_contacts_max']:4d}")
+              f"{r['broken_bonds']:6d} {r['cross_joint_linear_contacts_max']:4d} {r['dilation_end_m'] * 1e6:6.1f} "
+              f"{r['rigid_dilation_end_m'] * 1e6:8.1f}")
     print("MPa, mm, seconds; Rbulk = R_min away from the joint (graded sample when > Rmin); p/seg = fewest "
           "particles on a profile segment; curve = largest |grip - joint| from seating to the peak, ramp included, "
           "in % of the peak (criterion <= 5); ramp % = the same over the ramp only; bounds = Patton(phi_b + i_avg) "
           "<= peak <= Patton(phi_b + i_max); end %/mm = rise of the curve over the last 20 % of the shear; "
-          "xlin = most linear contacts across the joint at a record")
+          "xlin = most linear contacts across the joint at a record; dil = plate dilation at the end, rigid = "
+          "max_x [z(x) - z(x - u)] of a rigid block at the same shear")
 
 
 # ---------------------------------------------------------------------------- degradation
@@ -416,6 +437,10 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--shear-displacement", type=float, default=1e-3)
     parser.add_argument("--halve", action="store_true", help="rerun each case at half the grip speed")
+    parser.add_argument("--speed", type=float, default=1.0, help="patton suite: grip advance per step in units of "
+                        "the default (DEFAULT_STEP_FRACTION x R_min)")
+    parser.add_argument("--joint-model", default="smooth-joint", choices=["smooth-joint", "surface"],
+                        help="two-block genesis: smooth joints or the surface joint (docs/joint.md)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--cache", default="/tmp/jointlab_shear_cache")
     parser.add_argument("--out", default=None, help="folder for the netCDF histories")
