@@ -248,9 +248,9 @@ def _digest(sim):
 #: sha256 of the fixtures' samples built with commit 3e612bf, before graded samples existed
 #: (balls, contacts, bond strengths, joint frames): the uniform path must stay bit-identical so that
 #: cached samples and the measured Patton tables stay valid. The two-block value depends on the
-#: installed numpy / scipy: the same commit gives this one with numpy 2.4.6 and scipy 1.17.1
-#: (5fc3923e... with the releases of a week earlier); re-record it, from the commit above, when a new
-#: release changes it
+#: installed numpy / scipy: it was 5fc3923e... with the releases of early December 2026; commit
+#: e0273f6, which still gave that value then, gives this one with numpy 2.4.6 and scipy 1.17.1.
+#: Re-record it from an old commit when a new release changes it
 UNIFORM_DIGESTS = {"two-block": "219b53d0fc67f5733f332f5d63ce71532d074478f0410a59638389ca26fc5d89",
                    "inserted": "d94b415796750aadd604aafe474f8f2ee175d126a83d017534ad01301bb747c5"}
 
