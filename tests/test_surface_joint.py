@@ -18,7 +18,7 @@ from dem.laws.registry import BONDED, SMOOTH_JOINT
 from dem.laws.surface_joint import build_surface_joint, node_positions, resample_trace, surface_joint_forces
 from dem.shearbox.direct_shear import ShearTestConfig, run_shear_test
 from dem.shearbox.sample import (LOWER_BLOCK, UPPER_BLOCK, build_sample, calibrated_joint_properties, load_sample,
-                                 sawtooth_profile)
+                                 sawtooth_profile, with_joint_stiffness)
 from profiles.criteria import patton_shear_strength
 from profiles.synthetic import self_affine_profile
 
@@ -246,3 +246,37 @@ def test_surface_joint_survives_save_and_load(tmp_path):
     sample.sim.run(200)
     again.sim.run(200)
     np.testing.assert_array_equal(again.sim.state.balls.position, sample.sim.state.balls.position)
+
+
+@pytest.mark.slow
+def test_stiff_joint_rides_up_a_self_affine_profile_as_a_rigid_block():
+    # issue oracle: unbreakable bonds, a joint 100 x stiffer than the lab's, a self-affine profile
+    # sampled at 3 mm: the shear stress follows sigma_n tan(phi_b + atan dv/du) of a rigid block,
+    # v(u) = max_x [z(x) - z(x - u)] (10 %; measured within 3 % over 0.3-2 mm), and the dilation
+    # grows at the rigid block's rate (10 % between 0.5 and 2 mm; measured 9 %). The dilation itself
+    # trails v(u) by 15-30 um (41 % at 0.3 mm, 14 % at 2 mm, measured): the load sits on a few
+    # asperities, where even the stiff walls overlap by tens of um
+    numba.set_num_threads(1)
+    fine_x, fine_z = self_affine_profile(601, 1e-4, hurst=0.6, rms=1e-3, seed=5)
+    x = np.arange(0.0, 0.060 + 1e-12, 3e-3)
+    z = np.interp(x, fine_x, fine_z)
+    joint = with_joint_stiffness(calibrated_joint_properties("two-block", joint_model="surface"), 3e12, 1.133e12)
+    sample = build_sample(x, z, radius_min=0.375e-3, seed=1, strong_bonds=True, joint=joint, joint_model="surface")
+    ds = run_shear_test(sample, ShearTestConfig(normal_stress=SIGMA, shear_displacement=2e-3))
+    px, pz = sample.profile_x, sample.profile_z
+    grid = np.linspace(px[0], px[-1], 200_001)
+
+    def rigid(u):
+        inside = grid - u >= px[0]
+        return np.max(np.interp(grid[inside], px, pz) - np.interp(grid[inside] - u, px, pz))
+
+    u = ds["shear_displacement"].values
+    phi = math.radians(sample.joint.basic_friction_deg)
+    for target in (0.3e-3, 0.5e-3, 1e-3, 1.5e-3, 2e-3):
+        k = min(np.searchsorted(u, target), len(u) - 1)
+        slope = (rigid(u[k] + 2e-5) - rigid(u[k] - 2e-5)) / 4e-5
+        expected = SIGMA * math.tan(phi + math.atan(slope))
+        assert ds["joint_shear_stress"].values[k] == pytest.approx(expected, rel=0.10)
+    a, b = np.searchsorted(u, 0.5e-3), len(u) - 1
+    rate = (ds["normal_displacement"].values[b] - ds["normal_displacement"].values[a]) / (u[b] - u[a])
+    assert rate == pytest.approx((rigid(u[b]) - rigid(u[a])) / (u[b] - u[a]), rel=0.10)
