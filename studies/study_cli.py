@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 
 from dem.errors import DEMInputError
-from dem.shearbox.cli import check_netcdf_output
+from dem.shearbox.cli import add_joint_options, check_netcdf_output
 
 __all__ = ["register", "DEMO_SETTINGS", "JSON_KEYS"]
 
@@ -70,9 +70,6 @@ def register(subparsers) -> None:
     parser.add_argument("--report", metavar="DIR", help="write the report (figures + README.md) into DIR")
     _common(parser)
     parser.add_argument("--genesis", choices=["two-block", "inserted"], default="two-block")
-    parser.add_argument("--joint-model", choices=["smooth-joint", "surface"], default="smooth-joint",
-                        help="two-block genesis: how the blocks meet: smooth joints where disks touch across the "
-                             "profile, or the surface joint (two mated walls carried by the blocks, docs/joint.md)")
     parser.add_argument("--n-profiles", type=int, default=None, metavar="N",
                         help="profiles cut from a scan (default 1, the mid profile; 5 with --profile-index)")
     parser.add_argument("--profile-index", type=int, default=None, metavar="I", help="keep only profile I")
@@ -90,12 +87,7 @@ def register(subparsers) -> None:
                         help="uniform samples at R_min (no grading; slower at fine steps)")
     parser.add_argument("--height", type=float, default=0.030, metavar="M", help="sample height (m)")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
-    parser.add_argument("--joint-kn", type=float, default=None, metavar="PA_PER_M",
-                        help="macroscopic joint normal stiffness K_n (Pa/m); default: the joint calibration's "
-                             "(laboratory planar tests, 3e10)")
-    parser.add_argument("--joint-ks", type=float, default=None, metavar="PA_PER_M",
-                        help="macroscopic joint shear stiffness K_s (Pa/m); default: the joint calibration's "
-                             "(laboratory planar tests, 1.133e10)")
+    add_joint_options(parser)
     parser.add_argument("--displacement-per-step", type=float, default=None, metavar="M",
                         help="grip advance per DEM step at full speed (m; default 2.5e-5 R_min)")
     parser.add_argument("--ramp-steps", type=int, default=None, metavar="N", help="steps of the grip velocity ramp")

@@ -131,3 +131,36 @@ def test_graded_options_reach_build_sample(tmp_path, capsys, monkeypatch):
     assert code == 2 and "tripwire" in stderr
     assert seen["bulk_radius_min"] == 3.75e-4 and seen["fine_band"] == 2e-3 and seen["material"].radius_min == 2e-4
     assert list(tmp_path.iterdir()) == []
+
+
+def test_joint_options_reach_build_sample(tmp_path, capsys, monkeypatch):
+    # --joint-model surface and the macroscopic --joint-kn / --joint-ks reach the sample: the surface
+    # joint takes them as they are (no length ratio); a tripwire stops the run before the genesis
+    import dem.shearbox.sample as sample_module
+
+    seen = {}
+
+    def tripwire(*args, **kwargs):
+        seen.update(kwargs)
+        raise sample_module.DEMInputError("tripwire: genesis not wanted in this test")
+
+    monkeypatch.setattr(sample_module, "build_sample", tripwire)
+    code, _, stderr = _run(["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6",
+                            "--joint-model", "surface", "--joint-kn", "3e12", "--joint-ks", "1e12",
+                            "--out", str(tmp_path / "run.nc")], capsys)
+    assert code == 2 and "tripwire" in stderr
+    assert seen["joint_model"] == "surface"
+    assert seen["joint"].normal_stiffness == 3e12 and seen["joint"].shear_stiffness == 1e12
+    assert seen["joint"].length_ratio == 1.0
+    # the smooth-joint model divides the macroscopic stiffness by the calibrated length ratio
+    seen.clear()
+    code, _, _ = _run(["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", "--joint-kn", "3e12",
+                       "--out", str(tmp_path / "run.nc")], capsys)
+    assert seen["joint_model"] == "smooth-joint"
+    assert seen["joint"].normal_stiffness == pytest.approx(3e12 / seen["joint"].length_ratio)
+    assert seen["joint"].length_ratio > 1.0
+    for bad in (["--joint-kn", "0"], ["--joint-ks", "nan"], ["--joint-model", "surface", "--genesis", "inserted"]):
+        code, _, stderr = _run(["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", *bad,
+                                "--out", str(tmp_path / "run.nc")], capsys)
+        assert code == 2 and bad[0] in stderr
+    assert list(tmp_path.iterdir()) == []

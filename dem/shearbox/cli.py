@@ -54,7 +54,21 @@ from ..outputs import (DISK_FULL_ERRNOS, SETTINGS_ATTR, OutputLock, OutputWriteF
                        write_or_keep)
 from ..preflight import check_box, check_normal_stress, estimate_particles, expected_output_bytes
 
-__all__ = ["register", "JSON_KEYS", "TIMING_ATTRS", "checkpoint_path"]
+__all__ = ["register", "add_joint_options", "JSON_KEYS", "TIMING_ATTRS", "checkpoint_path"]
+
+
+def add_joint_options(parser) -> None:
+    """The joint options that ``jointlab shear`` and ``jointlab study`` share: ``--joint-model``,
+    ``--joint-kn``, ``--joint-ks``."""
+    parser.add_argument("--joint-model", choices=["smooth-joint", "surface"], default="smooth-joint",
+                        help="two-block genesis: how the blocks meet: smooth joints where disks touch across the "
+                             "profile, or the surface joint (two mated walls carried by the blocks, docs/joint.md)")
+    parser.add_argument("--joint-kn", type=float, default=None, metavar="PA_PER_M",
+                        help="macroscopic joint normal stiffness K_n (Pa/m); default: the joint calibration's "
+                             "(laboratory planar tests, 3e10)")
+    parser.add_argument("--joint-ks", type=float, default=None, metavar="PA_PER_M",
+                        help="macroscopic joint shear stiffness K_s (Pa/m); default: the joint calibration's "
+                             "(laboratory planar tests, 1.133e10)")
 
 #: attributes of RUN.nc that measure time (they differ between otherwise identical runs)
 TIMING_ATTRS = ("wall_seconds", "cpu_seconds", "total_wall_seconds", "genesis_wall_seconds", "genesis_cpu_seconds",
@@ -86,9 +100,6 @@ def register(subparsers) -> None:
     parser.add_argument("--teeth", type=int, default=3, metavar="N", help="saw-tooth teeth over 60 mm (3)")
     parser.add_argument("--normal-stress", type=float, required=True, metavar="PA", help="sigma_n (Pa)")
     parser.add_argument("--genesis", choices=["two-block", "inserted"], default="two-block")
-    parser.add_argument("--joint-model", choices=["smooth-joint", "surface"], default="smooth-joint",
-                        help="two-block genesis: how the blocks meet: smooth joints where disks touch across the "
-                             "profile, or the surface joint (two mated walls carried by the blocks, docs/joint.md)")
     parser.add_argument("--rmin", type=float, default=None, metavar="M", help="minimum particle radius (m)")
     parser.add_argument("--rmin-bulk", type=float, default=None, metavar="M",
                         help="graded sample: minimum particle radius away from the joint (m), >= --rmin")
@@ -98,12 +109,7 @@ def register(subparsers) -> None:
     parser.add_argument("--cns", type=float, default=0.0, metavar="PA_PER_M",
                         help="CNS boundary normal stiffness (Pa/m); 0 = CNL")
     parser.add_argument("--shear-displacement", type=float, default=1e-3, metavar="M")
-    parser.add_argument("--joint-kn", type=float, default=None, metavar="PA_PER_M",
-                        help="macroscopic joint normal stiffness K_n (Pa/m); default: the joint calibration's "
-                             "(laboratory planar tests, 3e10)")
-    parser.add_argument("--joint-ks", type=float, default=None, metavar="PA_PER_M",
-                        help="macroscopic joint shear stiffness K_s (Pa/m); default: the joint calibration's "
-                             "(laboratory planar tests, 1.133e10)")
+    add_joint_options(parser)
     parser.add_argument("--height", type=float, default=0.030, metavar="M", help="sample height (m)")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--strong-bonds", action="store_true", help="unbreakable parallel bonds")
