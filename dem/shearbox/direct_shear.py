@@ -652,14 +652,10 @@ class _ShearRun:
         if config.ramp_steps is None:
             # the planar strength mu sigma_n is the smallest the joint can have (sigma_n for mu = 0)
             strength = (sample.joint.friction if sample.joint.friction > 0 else 1.0) * config.normal_stress
-            # the grip reaches its speed before the joint can slip (half the elastic shear
-            # displacement mu sigma_n / K_s of a planar joint): while it accelerates the block the
-            # grip reads the joint plus the block's inertia, which must not fall on the peak
-            elastic_slip = strength / (sample.joint.shear_stiffness * sample.joint.length_ratio)
             ramp = ramp_steps_for(s["upper_mass"], s["shear_velocity"], dt, strength,
                                   sample.length * sample.thickness, config.ramp_inertia_fraction,
                                   damping=float(sim.state.params.damping), shape=config.ramp_shape,
-                                  max_distance=min(config.ramp_distance, 0.5 * elastic_slip))
+                                  max_distance=config.ramp_distance)
         else:
             ramp = int(config.ramp_steps)
         s["ramp_steps"] = ramp
