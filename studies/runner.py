@@ -153,10 +153,10 @@ def load_cached_sample(cache_dir, spec):
 
 
 def _write_cache(cache_dir, spec, ds) -> None:
-    from profiles.atomic import atomic_path
+    # encoded in memory first: a full disk or the file-size limit is then an OSError, not an HDF5 crash
+    from dem.outputs import write_netcdf
 
-    with atomic_path(cache_path(cache_dir, spec)) as tmp:
-        ds.to_netcdf(tmp, engine="h5netcdf")
+    write_netcdf(ds, cache_path(cache_dir, spec))
 
 
 def _write_sample_cache(cache_dir, spec, built) -> None:

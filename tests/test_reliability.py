@@ -8,6 +8,7 @@ from __future__ import annotations
 import errno
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import time
@@ -192,10 +193,20 @@ def test_no_space_left_keeps_the_dataset_round_trip(tmp_path):
 @pytest.mark.slow
 def test_study_past_the_file_size_limit_keeps_the_runs_and_the_same_command_writes(tmp_path, flat):
     out = tmp_path / "study.nc"
-    argv = ["study", flat, "--steps", "3", "--normal-stress", "1e6", "--scheduler", "synchronous", "--rmin",
-            "0.5e-3", "--height", "0.012", "--shear-displacement", "0.02e-3", "--strong-bonds", "--out", str(out)]
-    # the run's cache entry (~100 kB) fits, STUDY.nc (~112 kB) does not
-    code, _, stderr = jointlab(argv, tmp_path, file_size_limit=106_000)
+    options = ["--steps", "3", "--normal-stress", "1e6", "--scheduler", "synchronous", "--rmin", "0.5e-3", "--height",
+               "0.012", "--shear-displacement", "0.02e-3", "--strong-bonds"]
+    argv = ["study", flat, *options, "--out", str(out)]
+    # a limit between the sizes of the run's cache entry and of STUDY.nc, measured by the same
+    # study in another folder: the cache entry fits, STUDY.nc does not
+    probe = tmp_path / "probe"
+    probe.mkdir()
+    code, _, stderr = jointlab(["study", flat, *options, "--out", str(probe / "study.nc")], probe)
+    assert code == 0, stderr[-3000:]
+    entry = max(p.stat().st_size for p in (probe / "study.cache").iterdir())
+    whole = (probe / "study.nc").stat().st_size
+    assert entry < whole
+    shutil.rmtree(probe)
+    code, _, stderr = jointlab(argv, tmp_path, file_size_limit=(entry + whole) // 2)
     line = _last_line(stderr)
     assert code == 1 and "Traceback" not in stderr, stderr[-3000:]
     assert line.startswith("jointlab study: stopped: ") and "File too large" in line and "study.cache" in line
