@@ -228,6 +228,16 @@ def load_pending_result(out, settings_sha: str):
     return ds
 
 
+def _local_scheduler():
+    """A context in which xarray takes a thread lock for in-memory encoding: inside a Dask worker
+    it would ask the distributed scheduler for a lock named after the buffer, which fails."""
+    try:
+        import dask
+    except ImportError:
+        return contextlib.nullcontext()
+    return dask.config.set(scheduler="synchronous")
+
+
 def write_netcdf(ds, path) -> None:
     """Write ``ds`` to netCDF-4 (h5netcdf) atomically: encoded in memory, then written to a
     temporary file with plain writes and renamed. HDF5 never writes to the disk itself, so a full
@@ -237,7 +247,8 @@ def write_netcdf(ds, path) -> None:
     from profiles.atomic import atomic_path
 
     buffer = io.BytesIO()
-    ds.to_netcdf(buffer, engine="h5netcdf")
+    with _local_scheduler():
+        ds.to_netcdf(buffer, engine="h5netcdf")
     data = buffer.getbuffer()
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as handle:
