@@ -13,7 +13,7 @@ def test_write_netcdf_inside_a_dask_worker(tmp_path):
     # scheduler, which cannot name a lock after an in-memory buffer
     ds = xr.Dataset({"tau": ("record", np.linspace(0.0, 1.0, 5), {"units": "Pa", "long_name": "shear stress"})})
     path = tmp_path / "run.nc"
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
             client.submit(write_netcdf, ds, path).result()
     with xr.open_dataset(path, engine="h5netcdf") as again:
