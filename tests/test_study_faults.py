@@ -328,8 +328,11 @@ def test_a_failure_while_writing_leaves_no_file(saw_csv, tmp_path, monkeypatch):
 
     def crash_half_way(self, path, *args, **kwargs):
         real(self, path, *args, **kwargs)
-        with open(path, "r+b") as handle:  # a truncated file, then the crash
-            handle.truncate(os.path.getsize(path) // 2)
+        if hasattr(path, "getbuffer"):  # encoded in memory first: half the bytes, then the crash
+            path.truncate(len(path.getbuffer()) // 2)
+        else:
+            with open(path, "r+b") as handle:  # a truncated file, then the crash
+                handle.truncate(os.path.getsize(path) // 2)
         raise OSError("disk full (simulated)")
 
     monkeypatch.setattr(xr.Dataset, "to_netcdf", crash_half_way)
