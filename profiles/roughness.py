@@ -501,12 +501,7 @@ def jrc_from_z2(z2_value, regression: str = "tse_cruden", step: float | None = N
             f"regression: unknown name {regression!r}; expected one of {sorted(JRC_REGRESSIONS) + sorted(_FAMILIES)}"
         )
     entry = JRC_REGRESSIONS[regression]
-    try:
-        value = np.asarray(z2_value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ProfileInputError(f"z2_value: expected a number or array of numbers, got {z2_value!r}") from None
-    if not np.all(np.isfinite(value)) or np.any(value < 0):
-        raise ProfileInputError(f"z2_value: expected finite values >= 0, got {z2_value!r}")
+    value = _nonnegative_values("z2_value", z2_value, "")
     if step is not None:
         dx = positive_number("step", step)
         if hurst is not None:
@@ -514,17 +509,36 @@ def jrc_from_z2(z2_value, regression: str = "tse_cruden", step: float | None = N
             if not (math.isfinite(h) and 0 < h <= 1):
                 raise ProfileInputError(f"hurst: expected 0 < hurst <= 1, got {hurst!r}")
             value = value * np.exp((h - 1.0) * (math.log(entry.step_m) - math.log(dx)))
-        elif abs(dx - entry.step_m) > 0.1 * entry.step_m:
-            warnings.warn(
-                f"JRC regression {regression!r} ({entry.source}) was fitted at Δx = {entry.step_m * 1e3:g} mm; "
-                f"applied at Δx = {dx * 1e3:g} mm (differs by more than 10 %)",
-                RegressionStepWarning,
-                stacklevel=2,
-            )
+        else:
+            _warn_off_step(regression, entry, dx)
     elif hurst is not None:
         raise ProfileInputError("step: rescaling with hurst needs the profile step")
     result = entry.evaluate(value)
     return float(result) if np.ndim(result) == 0 else result
+
+
+def _nonnegative_values(name, values, unit):
+    """``values`` as a float64 array of finite values >= 0 (a :class:`ProfileInputError` naming
+    ``name`` otherwise)."""
+    try:
+        array = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ProfileInputError(f"{name}: expected a number or array of numbers, got {values!r}") from None
+    if not np.all(np.isfinite(array)) or np.any(array < 0):
+        raise ProfileInputError(f"{name}: expected finite values >= 0{unit}, got {values!r}")
+    return array
+
+
+def _warn_off_step(regression, entry, step):
+    """A :class:`RegressionStepWarning` (at the caller's caller) when ``step`` differs from the
+    regression's own sampling step by more than 10 %."""
+    if abs(step - entry.step_m) > 0.1 * entry.step_m:
+        warnings.warn(
+            f"JRC regression {regression!r} ({entry.source}) was fitted at Δx = {entry.step_m * 1e3:g} mm; "
+            f"applied at Δx = {step * 1e3:g} mm (differs by more than 10 %)",
+            RegressionStepWarning,
+            stacklevel=3,
+        )
 
 
 def jrc_from_theta(theta_c1_deg, regression: str = "tatone_grasselli_0.5mm", step: float | None = None):
@@ -560,21 +574,9 @@ def jrc_from_theta(theta_c1_deg, regression: str = "tatone_grasselli_0.5mm", ste
         raise ProfileInputError(f"regression: unknown name {regression!r}; expected one of "
                                 f"{sorted(THETA_JRC_REGRESSIONS)}")
     entry = THETA_JRC_REGRESSIONS[regression]
-    try:
-        value = np.asarray(theta_c1_deg, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ProfileInputError(f"theta_c1_deg: expected a number or array of numbers, got {theta_c1_deg!r}") from None
-    if not np.all(np.isfinite(value)) or np.any(value < 0):
-        raise ProfileInputError(f"theta_c1_deg: expected finite values >= 0 in degrees, got {theta_c1_deg!r}")
+    value = _nonnegative_values("theta_c1_deg", theta_c1_deg, " in degrees")
     if step is not None:
-        dx = positive_number("step", step)
-        if abs(dx - entry.step_m) > 0.1 * entry.step_m:
-            warnings.warn(
-                f"JRC regression {regression!r} ({entry.source}) was fitted at Δx = {entry.step_m * 1e3:g} mm; "
-                f"applied at Δx = {dx * 1e3:g} mm (differs by more than 10 %)",
-                RegressionStepWarning,
-                stacklevel=2,
-            )
+        _warn_off_step(regression, entry, positive_number("step", step))
     result = entry.evaluate(value)
     return float(result) if np.ndim(result) == 0 else result
 
