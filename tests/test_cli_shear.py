@@ -114,9 +114,8 @@ def test_small_run_writes_netcdf_plots_and_json(tmp_path, capsys):
     assert {p.name for p in (tmp_path / "plots").iterdir()} >= {"shear_stress.png", "contact_forces_peak.png"}
 
 
-def test_graded_options_reach_build_sample(tmp_path, capsys, monkeypatch):
-    # --rmin-bulk / --fine-band are passed on as bulk_radius_min / fine_band (the genesis itself is
-    # tested in tests/test_genesis.py and tests/test_shearbox_sample.py); a tripwire stops the run
+def _stop_at_genesis(monkeypatch) -> dict:
+    """Replace build_sample by a tripwire that records its keyword arguments and stops the run (exit 2)."""
     import dem.shearbox.sample as sample_module
 
     seen = {}
@@ -126,6 +125,13 @@ def test_graded_options_reach_build_sample(tmp_path, capsys, monkeypatch):
         raise sample_module.DEMInputError("tripwire: genesis not wanted in this test")
 
     monkeypatch.setattr(sample_module, "build_sample", tripwire)
+    return seen
+
+
+def test_graded_options_reach_build_sample(tmp_path, capsys, monkeypatch):
+    # --rmin-bulk / --fine-band are passed on as bulk_radius_min / fine_band (the genesis itself is
+    # tested in tests/test_genesis.py and tests/test_shearbox_sample.py); a tripwire stops the run
+    seen = _stop_at_genesis(monkeypatch)
     code, _, stderr = _run(["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6", "--rmin", "2e-4",
                             "--rmin-bulk", "3.75e-4", "--fine-band", "2e-3", "--out", str(tmp_path / "run.nc")], capsys)
     assert code == 2 and "tripwire" in stderr
@@ -136,15 +142,7 @@ def test_graded_options_reach_build_sample(tmp_path, capsys, monkeypatch):
 def test_joint_options_reach_build_sample(tmp_path, capsys, monkeypatch):
     # --joint-model surface and the macroscopic --joint-kn / --joint-ks reach the sample: the surface
     # joint takes them as they are (no length ratio); a tripwire stops the run before the genesis
-    import dem.shearbox.sample as sample_module
-
-    seen = {}
-
-    def tripwire(*args, **kwargs):
-        seen.update(kwargs)
-        raise sample_module.DEMInputError("tripwire: genesis not wanted in this test")
-
-    monkeypatch.setattr(sample_module, "build_sample", tripwire)
+    seen = _stop_at_genesis(monkeypatch)
     code, _, stderr = _run(["--sawtooth", "isosceles", "--angle", "10", "--normal-stress", "1e6",
                             "--joint-model", "surface", "--joint-kn", "3e12", "--joint-ks", "1e12",
                             "--out", str(tmp_path / "run.nc")], capsys)
