@@ -61,10 +61,8 @@ from scipy.spatial import cKDTree
 from ..errors import DEMInputError
 
 __all__ = ["SurfaceJoint", "resample_trace", "build_surface_joint", "surface_joint_forces", "node_positions",
-           "surface_joint_strain", "LOWER_WALL", "UPPER_WALL"]
+           "surface_joint_strain"]
 
-LOWER_WALL = 0
-UPPER_WALL = 1
 #: a node inside the other block next to one of its convex corners takes the face that its own wall
 #: runs along only when that face is better aligned by at least this (|cos| of the angle)
 ALIGNMENT_MARGIN = 0.01
